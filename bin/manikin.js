@@ -1,0 +1,50 @@
+#!/usr/bin/env node
+// The manikin command line. Later issues add `solve` and `eval`; `body` prints the body model.
+import { Command, InvalidArgumentError } from 'commander';
+import { readFileSync } from 'node:fs';
+import { JOINT_NAMES, LIMB_NAMES, LimbSolver, createBody, standingHeight } from '../dist/index.js';
+
+const pkg = JSON.parse(readFileSync(new URL('../package.json', import.meta.url), 'utf8'));
+
+function length(name) {
+  return (value) => {
+    const v = Number(value);
+    if (!Number.isFinite(v) || v <= 0) throw new InvalidArgumentError(`${name} must be a positive length in metres`);
+    return v;
+  };
+}
+
+const program = new Command('manikin').description(pkg.description).version(pkg.version);
+
+program
+  .command('body')
+  .description('print the body model for a height and optional segment lengths (metres)')
+  .option('--height <m>', 'standing height', length('height'), 1.6715)
+  .option('--upper-arm <m>', 'shoulder to elbow', length('upper-arm'))
+  .option('--forearm <m>', 'elbow to wrist', length('forearm'))
+  .option('--thigh <m>', 'hip to knee', length('thigh'))
+  .option('--shank <m>', 'knee to ankle', length('shank'))
+  .option('--torso <m>', 'pelvis to neck along the spine', length('torso'))
+  .option('--json', 'print JSON')
+  .action(async (o) => {
+    const opts = { height: o.height };
+    for (const k of ['upperArm', 'forearm', 'thigh', 'shank', 'torso']) if (o[k] !== undefined) opts[k] = o[k];
+    const body = createBody(opts);
+    const solver = await LimbSolver.load();
+    solver.setBody(body);
+    const limbs = Object.fromEntries(LIMB_NAMES.map((n, l) => [n, solver.reach(l)]));
+    solver.dispose();
+    const offsets = Object.fromEntries(JOINT_NAMES.map((n, j) => [n, Array.from(body.offsets.subarray(3 * j, 3 * j + 3))]));
+    const out = { standingHeight: standingHeight(body), ankleHeight: body.ankleHeight, headTop: body.headTop, offsets, limbs };
+    if (o.json) {
+      console.log(JSON.stringify(out, null, 2));
+    } else {
+      console.log(`standing height ${out.standingHeight.toFixed(4)} m`);
+      for (const [n, r] of Object.entries(limbs)) console.log(`${n.padEnd(10)} reach ${r.minDistance.toFixed(4)}..${r.maxDistance.toFixed(4)} m, flexion ${(r.minFlexion * 180 / Math.PI).toFixed(0)}..${(r.maxFlexion * 180 / Math.PI).toFixed(0)} deg`);
+    }
+  });
+
+program.parseAsync().catch((err) => {
+  console.error(`manikin: ${err.message}`);
+  process.exit(1);
+});

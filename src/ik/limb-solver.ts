@@ -1,0 +1,427 @@
+/**
+ * Typed wrapper of the wasm-ik module (the analytic limb solver, Rust compiled to
+ * wasm32-unknown-unknown). It owns the module's memory: it checks sizes, copies in, calls,
+ * re-reads the memory view (memory may have grown) and copies out. Nothing else touches raw
+ * memory. Calls reuse buffers allocated once, so solving allocates nothing per frame.
+ */
+import { BODY_INPUT, BODY_OUTPUT, INPUT, LAYOUT_CHECK, OUTPUT, SLOTS, SPEC, STATE, SWIVEL_INPUT_LEN } from './abi.js';
+import { SolverError, SolverLoadError } from './solver-error.js';
+import type { Body } from '../body/body-model.js';
+import { JOINT_COUNT, LIMB_NAMES } from '../body/skeleton.js';
+
+interface Exports {
+  memory: WebAssembly.Memory;
+  ik_layout(which: number): number;
+  ik_alloc(count: number): number;
+  ik_free(ptr: number, count: number): void;
+  ik_error_index(): number;
+  ik_set_limb(slot: number, spec: number): number;
+  ik_get_limb(slot: number, out: number): number;
+  ik_limb_reach(slot: number, out: number): number;
+  ik_set_body(offsets: number): number;
+  ik_solve_limb(slot: number, input: number, output: number, state: number): number;
+  ik_swivel_from_pose(slot: number, input: number, output: number): number;
+  ik_solve_batch(frames: number, input: number, output: number, state: number): number;
+  ik_solve_body(input: number, output: number, state: number): number;
+  ik_joint_angles(slot: number, rotations: number, output: number): number;
+}
+
+const REQUIRED_EXPORTS = [
+  'memory', 'ik_layout', 'ik_alloc', 'ik_free', 'ik_error_index', 'ik_set_limb', 'ik_get_limb', 'ik_limb_reach',
+  'ik_set_body', 'ik_solve_limb', 'ik_swivel_from_pose', 'ik_solve_batch', 'ik_solve_body', 'ik_joint_angles',
+] as const;
+
+/** Where to load the module from: a URL (http(s), file or relative), its bytes, or a compiled module. */
+export type SolverSource = URL | string | ArrayBuffer | ArrayBufferView | WebAssembly.Module;
+
+/** One limb's input in the flat layout, with named views onto it. */
+export class LimbInput {
+  readonly data = new Float64Array(INPUT.LEN);
+  /** World rotation of the limb base's parent (collar for arms, pelvis for legs), (x, y, z, w). */
+  readonly parentRotation = this.data.subarray(INPUT.PARENT_ROTATION, INPUT.PARENT_ROTATION + 4);
+  readonly basePosition = this.data.subarray(INPUT.BASE_POSITION, INPUT.BASE_POSITION + 3);
+  readonly targetPosition = this.data.subarray(INPUT.TARGET_POSITION, INPUT.TARGET_POSITION + 3);
+  /** World rotation wanted for the end joint (wrist, ankle). */
+  readonly targetRotation = this.data.subarray(INPUT.TARGET_ROTATION, INPUT.TARGET_ROTATION + 4);
+  /** World direction for the foot's toe bone (legs); all zero to use targetRotation instead. */
+  readonly aim = this.data.subarray(INPUT.AIM, INPUT.AIM + 3);
+  constructor() {
+    this.parentRotation[3] = 1;
+    this.targetRotation[3] = 1;
+  }
+  get swivel(): number {
+    return this.data[INPUT.SWIVEL]!;
+  }
+  set swivel(v: number) {
+    this.data[INPUT.SWIVEL] = v;
+  }
+}
+
+/** One limb's result, with named views. */
+export class LimbResult {
+  readonly data = new Float64Array(OUTPUT.LEN);
+  /** Local rotations (relative to the parent joint, T-pose rest), (x, y, z, w). */
+  readonly baseRotation = this.data.subarray(OUTPUT.BASE_ROTATION, OUTPUT.BASE_ROTATION + 4);
+  readonly midRotation = this.data.subarray(OUTPUT.MID_ROTATION, OUTPUT.MID_ROTATION + 4);
+  readonly endRotation = this.data.subarray(OUTPUT.END_ROTATION, OUTPUT.END_ROTATION + 4);
+  /** World positions of the elbow/knee and the wrist/ankle. */
+  readonly midPosition = this.data.subarray(OUTPUT.MID_POSITION, OUTPUT.MID_POSITION + 3);
+  readonly endPosition = this.data.subarray(OUTPUT.END_POSITION, OUTPUT.END_POSITION + 3);
+  /** Swivel of the solved pose (after range limits and continuity). */
+  get swivel(): number {
+    return this.data[OUTPUT.SWIVEL]!;
+  }
+  /** SolveFlags bits. */
+  get flags(): number {
+    return this.data[OUTPUT.FLAGS]!;
+  }
+}
+
+/** Per-limb memory of the stateful variant (twist continuity of near-straight limbs). */
+export class LimbState {
+  readonly data = new Float64Array(STATE.LEN);
+  reset(): this {
+    this.data.fill(0);
+    return this;
+  }
+}
+
+/** Whole-body input: root position, 22 local rotations (limb joints are solved) and 4 limb targets. */
+export class BodyInput {
+  readonly data = new Float64Array(BODY_INPUT.LEN);
+  readonly rootPosition = this.data.subarray(0, 3);
+  /** 22 x 4 local rotations; those of the limb joints are ignored (the solver sets them). */
+  readonly localRotations = this.data.subarray(BODY_INPUT.LOCAL_ROTATIONS, BODY_INPUT.LOCAL_ROTATIONS + 4 * JOINT_COUNT);
+  readonly limbs = LIMB_NAMES.map((_, l) => {
+    const at = BODY_INPUT.LIMBS + l * BODY_INPUT.LIMB_LEN;
+    const d = this.data;
+    return {
+      targetPosition: d.subarray(at + BODY_INPUT.LIMB_TARGET_POSITION, at + BODY_INPUT.LIMB_TARGET_POSITION + 3),
+      targetRotation: d.subarray(at + BODY_INPUT.LIMB_TARGET_ROTATION, at + BODY_INPUT.LIMB_TARGET_ROTATION + 4),
+      aim: d.subarray(at + BODY_INPUT.LIMB_AIM, at + BODY_INPUT.LIMB_AIM + 3),
+      get swivel() {
+        return d[at + BODY_INPUT.LIMB_SWIVEL]!;
+      },
+      set swivel(v: number) {
+        d[at + BODY_INPUT.LIMB_SWIVEL] = v;
+      },
+    };
+  });
+  constructor() {
+    for (let j = 0; j < JOINT_COUNT; j++) this.localRotations[4 * j + 3] = 1;
+    for (const l of this.limbs) l.targetRotation[3] = 1;
+  }
+}
+
+export class BodyResult {
+  readonly data = new Float64Array(BODY_OUTPUT.LEN);
+  readonly localRotations = this.data.subarray(0, 4 * JOINT_COUNT);
+  readonly worldPositions = this.data.subarray(BODY_OUTPUT.WORLD_POSITIONS, BODY_OUTPUT.WORLD_POSITIONS + 3 * JOINT_COUNT);
+  readonly swivels = this.data.subarray(BODY_OUTPUT.SWIVELS, BODY_OUTPUT.SWIVELS + 4);
+  readonly flags = this.data.subarray(BODY_OUTPUT.FLAGS, BODY_OUTPUT.FLAGS + 4);
+}
+
+export interface LimbReach {
+  minDistance: number;
+  maxDistance: number;
+  minFlexion: number;
+  maxFlexion: number;
+}
+
+/** Input of swivelFromPose (the inverse: a limb pose to its swivel angle). */
+export interface LimbPoseInput {
+  parentRotation: ArrayLike<number>;
+  basePosition: ArrayLike<number>;
+  midPosition: ArrayLike<number>;
+  endPosition: ArrayLike<number>;
+  /** World rotation of the base joint; used near a straight limb, where positions do not define the swivel. */
+  baseRotation?: ArrayLike<number>;
+}
+
+const SWIVEL_FIELDS = ['parentRotation', 'basePosition', 'midPosition', 'endPosition', 'baseRotation'] as const;
+
+async function readBytes(source: URL | string): Promise<ArrayBuffer | Response> {
+  const url = source instanceof URL ? source : new URL(source, globalThis.location?.href ?? `file://${process.cwd()}/`);
+  if (url.protocol === 'file:') {
+    const fsName = 'node:fs/promises';
+    const urlName = 'node:url';
+    const fs = (await import(/* @vite-ignore */ fsName)) as typeof import('node:fs/promises');
+    const { fileURLToPath } = (await import(/* @vite-ignore */ urlName)) as typeof import('node:url');
+    const buf = await fs.readFile(fileURLToPath(url));
+    return buf.buffer.slice(buf.byteOffset, buf.byteOffset + buf.byteLength) as ArrayBuffer;
+  }
+  const res = await fetch(url);
+  if (!res.ok) throw new SolverLoadError(`fetching ${url.href} gave HTTP ${res.status}`);
+  return res;
+}
+
+async function compile(source: SolverSource): Promise<WebAssembly.Module> {
+  if (source instanceof WebAssembly.Module) return source;
+  let bytes: ArrayBuffer | ArrayBufferView | Response;
+  let where = 'the given bytes';
+  if (source instanceof URL || typeof source === 'string') {
+    where = String(source);
+    try {
+      bytes = await readBytes(source);
+    } catch (err) {
+      if (err instanceof SolverLoadError) throw err;
+      throw new SolverLoadError(`could not read the wasm module at ${where}: ${(err as Error).message}`, { cause: err });
+    }
+  } else {
+    bytes = source;
+  }
+  try {
+    if (bytes instanceof Response) {
+      bytes = await bytes.arrayBuffer();
+    }
+    return await WebAssembly.compile(bytes as BufferSource);
+  } catch (err) {
+    throw new SolverLoadError(`${where} is not a valid WebAssembly module (${(err as Error).message})`, { cause: err });
+  }
+}
+
+/**
+ * The limb solver. `await LimbSolver.load()` finds the module next to this file (Vite and Node
+ * both resolve it); pass a URL, bytes or a compiled module to load it from elsewhere.
+ */
+export class LimbSolver {
+  private readonly _x: Exports;
+  private _f64: Float64Array;
+  // Buffers in module memory, allocated once (byte addresses).
+  private readonly _spec: number;
+  private readonly _in: number;
+  private readonly _out: number;
+  private readonly _state: number;
+  private readonly _body: number;
+  private readonly _bodyOut: number;
+  private readonly _bodyState: number;
+  private readonly _offsets: number;
+  private readonly _small: number;
+  private _batch = { ptr: 0, count: 0 };
+  private _disposed = false;
+
+  private constructor(exports: Exports) {
+    this._x = exports;
+    const alloc = (n: number) => {
+      const p = exports.ik_alloc(n);
+      if (p === 0) throw new SolverLoadError('the module could not allocate its buffers');
+      return p;
+    };
+    this._spec = alloc(SPEC.LEN);
+    this._in = alloc(INPUT.LEN);
+    this._out = alloc(OUTPUT.LEN);
+    this._state = alloc(STATE.LEN);
+    this._body = alloc(BODY_INPUT.LEN);
+    this._bodyOut = alloc(BODY_OUTPUT.LEN);
+    this._bodyState = alloc(4 * STATE.LEN);
+    this._offsets = alloc(3 * JOINT_COUNT);
+    this._small = alloc(SWIVEL_INPUT_LEN + 8);
+    this._f64 = new Float64Array(exports.memory.buffer);
+  }
+
+  static async load(source: SolverSource = new URL('./wasm-ik.wasm', import.meta.url)): Promise<LimbSolver> {
+    const module = await compile(source);
+    let instance: WebAssembly.Instance;
+    try {
+      instance = await WebAssembly.instantiate(module, {});
+    } catch (err) {
+      throw new SolverLoadError(`the module could not be instantiated (${(err as Error).message}); is it wasm-ik?`, { cause: err });
+    }
+    const x = instance.exports as Record<string, unknown>;
+    const missing = REQUIRED_EXPORTS.filter((n) => !(n in x));
+    if (missing.length > 0) throw new SolverLoadError(`the module is not wasm-ik: it lacks ${missing.join(', ')}`);
+    const exports = x as unknown as Exports;
+    LAYOUT_CHECK.forEach((len, i) => {
+      const got = exports.ik_layout(i);
+      if (got !== len) throw new SolverLoadError(`the module's layout ${i} has ${got} values, this wrapper expects ${len}: rebuild both from one version`);
+    });
+    return new LimbSolver(exports);
+  }
+
+  /** A view of module memory, renewed when memory has grown. */
+  private _mem(): Float64Array {
+    if (this._f64.buffer !== this._x.memory.buffer) this._f64 = new Float64Array(this._x.memory.buffer);
+    return this._f64;
+  }
+
+  private _check(call: string, code: number, item?: string): number {
+    if (code < 0) throw new SolverError(call, code, item);
+    return code;
+  }
+
+  private _live(call: string) {
+    if (this._disposed) throw new Error(`LimbSolver.${call}: the solver has been disposed`);
+  }
+
+  private _slot(call: string, slot: number) {
+    if (!Number.isInteger(slot) || slot < 0 || slot >= SLOTS) throw new RangeError(`LimbSolver.${call}: slot must be an integer in [0, ${SLOTS - 1}], got ${slot}`);
+  }
+
+  /** Use `body` for solveBody and put its four limbs in slots 0-3 (left arm, right arm, left leg, right leg). */
+  setBody(body: Body): this {
+    this._live('setBody');
+    if (body.offsets.length !== 3 * JOINT_COUNT) throw new RangeError(`LimbSolver.setBody: offsets must have ${3 * JOINT_COUNT} numbers, got ${body.offsets.length}`);
+    this._mem().set(body.offsets, this._offsets / 8);
+    this._check('setBody', this._x.ik_set_body(this._offsets));
+    return this;
+  }
+
+  /** Put a limb spec (SPEC layout, see docs/solver-abi.md) in `slot`. */
+  setLimb(slot: number, spec: ArrayLike<number>): this {
+    this._live('setLimb');
+    this._slot('setLimb', slot);
+    if (spec.length !== SPEC.LEN) throw new RangeError(`LimbSolver.setLimb: spec must have ${SPEC.LEN} numbers, got ${spec.length}`);
+    this._mem().set(spec, this._spec / 8);
+    this._check('setLimb', this._x.ik_set_limb(slot, this._spec));
+    return this;
+  }
+
+  /** A copy of the spec in `slot`. */
+  limbSpec(slot: number, out = new Float64Array(SPEC.LEN)): Float64Array {
+    this._live('limbSpec');
+    this._slot('limbSpec', slot);
+    this._check('limbSpec', this._x.ik_get_limb(slot, this._spec));
+    out.set(this._mem().subarray(this._spec / 8, this._spec / 8 + SPEC.LEN));
+    return out;
+  }
+
+  /** Distances the limb in `slot` reaches within its hinge range, and that range (radians). */
+  reach(slot: number): LimbReach {
+    this._live('reach');
+    this._slot('reach', slot);
+    this._check('reach', this._x.ik_limb_reach(slot, this._small));
+    const m = this._mem();
+    const o = this._small / 8;
+    return { minDistance: m[o]!, maxDistance: m[o + 1]!, minFlexion: m[o + 2]!, maxFlexion: m[o + 3]! };
+  }
+
+  /**
+   * Solve one limb with the spec in `slot`. Pass `state` for the stateful variant (one per limb,
+   * kept across frames). Returns `out`; throws SolverError, leaving `out` untouched, on bad input.
+   */
+  solveLimb(slot: number, input: LimbInput | Float64Array, out: LimbResult, state?: LimbState): LimbResult {
+    this._live('solveLimb');
+    const data = input instanceof LimbInput ? input.data : input;
+    if (data.length !== INPUT.LEN) throw new RangeError(`LimbSolver.solveLimb: input must have ${INPUT.LEN} numbers, got ${data.length}`);
+    const m = this._mem();
+    m.set(data, this._in / 8);
+    let statePtr = 0;
+    if (state) {
+      m.set(state.data, this._state / 8);
+      statePtr = this._state;
+    }
+    const r = this._x.ik_solve_limb(slot, this._in, this._out, statePtr);
+    if (r < 0) {
+      if (!Number.isInteger(slot) || slot < 0 || slot >= SLOTS) this._slot('solveLimb', slot);
+      throw new SolverError('solveLimb', r);
+    }
+    const m2 = this._mem();
+    out.data.set(m2.subarray(this._out / 8, this._out / 8 + OUTPUT.LEN));
+    if (state) state.data.set(m2.subarray(this._state / 8, this._state / 8 + STATE.LEN));
+    return out;
+  }
+
+  /** The swivel angle of a limb pose (world positions, optional base rotation) and its flags. */
+  swivelFromPose(slot: number, pose: LimbPoseInput): { swivel: number; flags: number } {
+    this._live('swivelFromPose');
+    this._slot('swivelFromPose', slot);
+    const m = this._mem();
+    const o = this._small / 8;
+    const sizes = [4, 3, 3, 3, 4] as const;
+    let at = o;
+    SWIVEL_FIELDS.forEach((f, i) => {
+      const v = pose[f];
+      const n = sizes[i]!;
+      if (v === undefined) {
+        m.fill(0, at, at + n);
+      } else {
+        if (v.length !== n) throw new RangeError(`LimbSolver.swivelFromPose: ${f} must have ${n} numbers, got ${v.length}`);
+        m.set(v, at);
+      }
+      at += n;
+    });
+    m[at] = pose.baseRotation ? 1 : 0;
+    this._check('swivelFromPose', this._x.ik_swivel_from_pose(slot, this._small, this._small + 8 * SWIVEL_INPUT_LEN));
+    const m2 = this._mem();
+    return { swivel: m2[o + SWIVEL_INPUT_LEN]!, flags: m2[o + SWIVEL_INPUT_LEN + 1]! };
+  }
+
+  /** Torso forward kinematics plus all four limbs, with the body from setBody. */
+  solveBody(input: BodyInput, out: BodyResult, states?: readonly [LimbState, LimbState, LimbState, LimbState]): BodyResult {
+    this._live('solveBody');
+    const m = this._mem();
+    m.set(input.data, this._body / 8);
+    if (states) states.forEach((s, i) => m.set(s.data, this._bodyState / 8 + i * STATE.LEN));
+    this._check('solveBody', this._x.ik_solve_body(this._body, this._bodyOut, states ? this._bodyState : 0));
+    const m2 = this._mem();
+    out.data.set(m2.subarray(this._bodyOut / 8, this._bodyOut / 8 + BODY_OUTPUT.LEN));
+    if (states) states.forEach((s, i) => s.data.set(m2.subarray(this._bodyState / 8 + i * STATE.LEN, this._bodyState / 8 + (i + 1) * STATE.LEN)));
+    return out;
+  }
+
+  /**
+   * Solve `frames` x 4 limbs (slots 0-3 per frame) in one call: `input` is frames x 4 x INPUT.LEN,
+   * `output` frames x 4 x OUTPUT.LEN, frame-major. `state` (4 x STATE.LEN) carries the stateful
+   * variant through the frames in order. Returns the OR of all flags. All input is checked before
+   * anything is written. The module buffer grows once to the largest batch seen.
+   */
+  solveBatch(frames: number, input: Float64Array, output: Float64Array, state?: Float64Array): number {
+    this._live('solveBatch');
+    if (!Number.isInteger(frames) || frames < 0) throw new RangeError(`LimbSolver.solveBatch: frames must be a non-negative integer, got ${frames}`);
+    const nIn = frames * 4 * INPUT.LEN;
+    const nOut = frames * 4 * OUTPUT.LEN;
+    if (input.length < nIn) throw new RangeError(`LimbSolver.solveBatch: input must have ${nIn} numbers for ${frames} frames, got ${input.length}`);
+    if (output.length < nOut) throw new RangeError(`LimbSolver.solveBatch: output must have ${nOut} numbers for ${frames} frames, got ${output.length}`);
+    if (state && state.length !== 4 * STATE.LEN) throw new RangeError(`LimbSolver.solveBatch: state must have ${4 * STATE.LEN} numbers, got ${state.length}`);
+    const need = nIn + nOut + 4 * STATE.LEN;
+    if (this._batch.count < need) {
+      if (this._batch.ptr) this._x.ik_free(this._batch.ptr, this._batch.count);
+      const ptr = this._x.ik_alloc(need);
+      if (ptr === 0) throw new RangeError(`LimbSolver.solveBatch: the module cannot allocate ${need} numbers for ${frames} frames`);
+      this._batch = { ptr, count: need };
+    }
+    const pIn = this._batch.ptr;
+    const pOut = pIn + 8 * nIn;
+    const pState = pOut + 8 * nOut;
+    const m = this._mem();
+    m.set(input.subarray(0, nIn), pIn / 8);
+    if (state) m.set(state, pState / 8);
+    const r = this._x.ik_solve_batch(frames, pIn, pOut, state ? pState : 0);
+    if (r < 0) {
+      const i = this._x.ik_error_index();
+      throw new SolverError('solveBatch', r, i >= 0 ? `frame ${Math.floor(i / 4)}, ${LIMB_NAMES[i % 4]}` : undefined);
+    }
+    const m2 = this._mem();
+    output.set(m2.subarray(pOut / 8, pOut / 8 + nOut));
+    if (state) state.set(m2.subarray(pState / 8, pState / 8 + 4 * STATE.LEN));
+    return r;
+  }
+
+  /** Degrees of freedom [base twist, flexion, end twist, swing1, swing2] (radians) of local limb rotations. */
+  jointAngles(slot: number, base: ArrayLike<number>, mid: ArrayLike<number>, end: ArrayLike<number>, out = new Float64Array(5)): Float64Array {
+    this._live('jointAngles');
+    this._slot('jointAngles', slot);
+    const m = this._mem();
+    const o = this._small / 8;
+    m.set(base, o);
+    m.set(mid, o + 4);
+    m.set(end, o + 8);
+    this._check('jointAngles', this._x.ik_joint_angles(slot, this._small, this._small + 8 * 12));
+    out.set(this._mem().subarray(o + 12, o + 17));
+    return out;
+  }
+
+  /** Free the module's buffers; the solver is unusable afterwards. */
+  dispose(): void {
+    if (this._disposed) return;
+    const x = this._x;
+    const bufs: [number, number][] = [
+      [this._spec, SPEC.LEN], [this._in, INPUT.LEN], [this._out, OUTPUT.LEN], [this._state, STATE.LEN],
+      [this._body, BODY_INPUT.LEN], [this._bodyOut, BODY_OUTPUT.LEN], [this._bodyState, 4 * STATE.LEN],
+      [this._offsets, 3 * JOINT_COUNT], [this._small, SWIVEL_INPUT_LEN + 8],
+    ];
+    for (const [p, n] of bufs) x.ik_free(p, n);
+    if (this._batch.ptr) x.ik_free(this._batch.ptr, this._batch.count);
+    this._disposed = true;
+  }
+}

@@ -1,0 +1,296 @@
+//! The wasm boundary: plain functions over linear memory. Every buffer is a run of `f64` whose
+//! layout is given by the `spec`, `input`, `output`, `state`, `body_input` and `body_output`
+//! modules. Functions return a non-negative value (flag bits) on success and a negative
+//! `SolveError` code on failure, in which case no output has been written. Nothing here panics on
+//! bad input; the solve paths allocate nothing.
+
+use crate::body::JOINT_COUNT;
+use crate::limb::{input, output, spec, state, unit_quat, Limb, LimbInput, SolveError};
+use crate::skeleton::{body_input, body_output, Rig};
+use glam::DVec3;
+use std::cell::UnsafeCell;
+
+pub const SLOTS: usize = 8;
+/// Input of `ik_swivel_from_pose`: parent rotation 4, base 3, mid 3, end 3, base world rotation 4,
+/// whether the base rotation is given 1.
+pub const SWIVEL_INPUT_LEN: usize = 18;
+
+struct Store {
+    limbs: [Option<Limb>; SLOTS],
+    rig: Option<Rig>,
+    error_index: i32,
+}
+
+struct Shared(UnsafeCell<Store>);
+// wasm32-unknown-unknown without threads: one caller at a time.
+unsafe impl Sync for Shared {}
+static STORE: Shared = Shared(UnsafeCell::new(Store { limbs: [None; SLOTS], rig: None, error_index: -1 }));
+
+fn store() -> &'static mut Store {
+    // SAFETY: single-threaded module; no reference outlives one exported call.
+    unsafe { &mut *STORE.0.get() }
+}
+
+/// A slice over caller memory, or None for a null or misaligned pointer.
+unsafe fn view<'a>(ptr: *const f64, len: usize) -> Option<&'a [f64]> {
+    if ptr.is_null() || (ptr as usize) % std::mem::align_of::<f64>() != 0 {
+        return None;
+    }
+    Some(std::slice::from_raw_parts(ptr, len))
+}
+unsafe fn view_mut<'a>(ptr: *mut f64, len: usize) -> Option<&'a mut [f64]> {
+    if ptr.is_null() || (ptr as usize) % std::mem::align_of::<f64>() != 0 {
+        return None;
+    }
+    Some(std::slice::from_raw_parts_mut(ptr, len))
+}
+
+fn finite3(s: &[f64], at: usize) -> Option<DVec3> {
+    let v = DVec3::new(s[at], s[at + 1], s[at + 2]);
+    v.is_finite().then_some(v)
+}
+
+/// Parse and check one limb input.
+pub fn parse_input(s: &[f64]) -> Result<LimbInput, SolveError> {
+    let q = |at: usize| unit_quat(s[at], s[at + 1], s[at + 2], s[at + 3]);
+    let parent_rotation = q(input::PARENT_ROTATION).ok_or(SolveError::ParentRotationInvalid)?;
+    let base_position = finite3(s, input::BASE_POSITION).ok_or(SolveError::BasePositionInvalid)?;
+    let target_position = finite3(s, input::TARGET_POSITION).ok_or(SolveError::TargetPositionInvalid)?;
+    let target_rotation = q(input::TARGET_ROTATION).ok_or(SolveError::TargetRotationInvalid)?;
+    let swivel = s[input::SWIVEL];
+    if !swivel.is_finite() {
+        return Err(SolveError::SwivelInvalid);
+    }
+    let aim = finite3(s, input::AIM).ok_or(SolveError::AimInvalid)?;
+    Ok(LimbInput { parent_rotation, base_position, target_position, target_rotation, swivel, aim })
+}
+
+fn write_pose(out: &mut [f64], p: &crate::limb::LimbPose) {
+    out[output::BASE_ROTATION..][..4].copy_from_slice(&p.base_rotation.to_array());
+    out[output::MID_ROTATION..][..4].copy_from_slice(&p.mid_rotation.to_array());
+    out[output::END_ROTATION..][..4].copy_from_slice(&p.end_rotation.to_array());
+    out[output::MID_POSITION..][..3].copy_from_slice(&p.mid_position.to_array());
+    out[output::END_POSITION..][..3].copy_from_slice(&p.end_position.to_array());
+    out[output::SWIVEL] = p.swivel;
+    out[output::FLAGS] = p.flags as f64;
+}
+
+fn state_array(s: &mut [f64]) -> &mut [f64; state::LEN] {
+    s.try_into().expect("state slice has state::LEN elements")
+}
+
+fn limb_at(slot: u32) -> Result<&'static Limb, SolveError> {
+    store().limbs.get(slot as usize).and_then(|l| l.as_ref()).ok_or(SolveError::BadArguments)
+}
+
+fn code(r: Result<i32, SolveError>) -> i32 {
+    r.unwrap_or_else(|e| e.code())
+}
+
+/// Sizes of the flat layouts, so the wrapper can check it agrees with this module.
+#[no_mangle]
+pub extern "C" fn ik_layout(which: u32) -> u32 {
+    (match which {
+        0 => spec::LEN,
+        1 => input::LEN,
+        2 => output::LEN,
+        3 => state::LEN,
+        4 => body_input::LEN,
+        5 => body_output::LEN,
+        6 => JOINT_COUNT,
+        7 => SLOTS,
+        8 => SWIVEL_INPUT_LEN,
+        _ => 0,
+    }) as u32
+}
+
+/// Allocate `count` f64 in linear memory (setup only, never in a solve path). Null on failure.
+#[no_mangle]
+pub extern "C" fn ik_alloc(count: u32) -> *mut f64 {
+    let Ok(layout) = std::alloc::Layout::array::<f64>(count.max(1) as usize) else {
+        return std::ptr::null_mut();
+    };
+    // SAFETY: non-zero size layout.
+    unsafe { std::alloc::alloc_zeroed(layout) as *mut f64 }
+}
+
+/// Free memory from `ik_alloc` (same count).
+#[no_mangle]
+pub unsafe extern "C" fn ik_free(ptr: *mut f64, count: u32) {
+    if let (false, Ok(layout)) = (ptr.is_null(), std::alloc::Layout::array::<f64>(count.max(1) as usize)) {
+        std::alloc::dealloc(ptr as *mut u8, layout);
+    }
+}
+
+/// Index (frame * 4 + limb) of the item that made the last batch call fail, or -1.
+#[no_mangle]
+pub extern "C" fn ik_error_index() -> i32 {
+    store().error_index
+}
+
+/// Validate a limb spec and keep it in `slot`.
+#[no_mangle]
+pub unsafe extern "C" fn ik_set_limb(slot: u32, spec_ptr: *const f64) -> i32 {
+    code((|| {
+        let s = view(spec_ptr, spec::LEN).ok_or(SolveError::BadArguments)?;
+        let slot = store().limbs.get_mut(slot as usize).ok_or(SolveError::BadArguments)?;
+        *slot = Some(Limb::new(s.try_into().map_err(|_| SolveError::BadArguments)?)?);
+        Ok(0)
+    })())
+}
+
+/// Copy the spec in `slot` out.
+#[no_mangle]
+pub unsafe extern "C" fn ik_get_limb(slot: u32, out_ptr: *mut f64) -> i32 {
+    code((|| {
+        let limb = limb_at(slot)?;
+        view_mut(out_ptr, spec::LEN).ok_or(SolveError::BadArguments)?.copy_from_slice(limb.raw());
+        Ok(0)
+    })())
+}
+
+/// Reach of the limb in `slot`: [min distance, max distance, min flexion, max flexion].
+#[no_mangle]
+pub unsafe extern "C" fn ik_limb_reach(slot: u32, out_ptr: *mut f64) -> i32 {
+    code((|| {
+        let limb = limb_at(slot)?;
+        let out = view_mut(out_ptr, 4).ok_or(SolveError::BadArguments)?;
+        let (d0, d1) = limb.reach();
+        let (t0, t1) = limb.hinge_range();
+        out.copy_from_slice(&[d0, d1, t0, t1]);
+        Ok(0)
+    })())
+}
+
+/// Set the body (22 x 3 rest offsets): builds the rig for `ik_solve_body` and puts its four limbs
+/// in slots 0-3 (left arm, right arm, left leg, right leg).
+#[no_mangle]
+pub unsafe extern "C" fn ik_set_body(offsets_ptr: *const f64) -> i32 {
+    code((|| {
+        let s = view(offsets_ptr, 3 * JOINT_COUNT).ok_or(SolveError::BadArguments)?;
+        let mut offsets = [DVec3::ZERO; JOINT_COUNT];
+        for (j, o) in offsets.iter_mut().enumerate() {
+            *o = DVec3::new(s[3 * j], s[3 * j + 1], s[3 * j + 2]);
+        }
+        let rig = Rig::from_offsets(&offsets)?;
+        let st = store();
+        for (slot, limb) in st.limbs.iter_mut().zip(rig.limbs.iter()) {
+            *slot = Some(*limb);
+        }
+        st.rig = Some(rig);
+        Ok(0)
+    })())
+}
+
+/// Solve one limb with the spec in `slot`. `state_ptr` (STATE_LEN f64, or null) selects the
+/// stateful variant. Returns the flag bits.
+#[no_mangle]
+pub unsafe extern "C" fn ik_solve_limb(slot: u32, in_ptr: *const f64, out_ptr: *mut f64, state_ptr: *mut f64) -> i32 {
+    code((|| {
+        let limb = limb_at(slot)?;
+        let inp = parse_input(view(in_ptr, input::LEN).ok_or(SolveError::BadArguments)?)?;
+        let out = view_mut(out_ptr, output::LEN).ok_or(SolveError::BadArguments)?;
+        let st = if state_ptr.is_null() { None } else { Some(state_array(view_mut(state_ptr, state::LEN).ok_or(SolveError::BadArguments)?)) };
+        let pose = limb.solve(&inp, st);
+        write_pose(out, &pose);
+        Ok(pose.flags as i32)
+    })())
+}
+
+/// Swivel angle of a limb pose for the spec in `slot` (see `SWIVEL_INPUT_LEN`); writes
+/// [swivel, flags] to `out_ptr`.
+#[no_mangle]
+pub unsafe extern "C" fn ik_swivel_from_pose(slot: u32, in_ptr: *const f64, out_ptr: *mut f64) -> i32 {
+    code((|| {
+        let limb = limb_at(slot)?;
+        let s = view(in_ptr, SWIVEL_INPUT_LEN).ok_or(SolveError::BadArguments)?;
+        let out = view_mut(out_ptr, 2).ok_or(SolveError::BadArguments)?;
+        let parent = unit_quat(s[0], s[1], s[2], s[3]).ok_or(SolveError::ParentRotationInvalid)?;
+        let base = finite3(s, 4).ok_or(SolveError::BasePositionInvalid)?;
+        let mid = finite3(s, 7).ok_or(SolveError::MidPositionInvalid)?;
+        let end = finite3(s, 10).ok_or(SolveError::TargetPositionInvalid)?;
+        let base_rot = if s[17] != 0.0 { Some(unit_quat(s[13], s[14], s[15], s[16]).ok_or(SolveError::BaseRotationInvalid)?) } else { None };
+        let (phi, flags) = limb.swivel_from_pose(parent, base, mid, end, base_rot);
+        out[0] = phi;
+        out[1] = flags as f64;
+        Ok(flags as i32)
+    })())
+}
+
+/// Solve `frames` x 4 limbs (slots 0-3 in each frame): inputs and outputs frame-major,
+/// `state_ptr` (4 x STATE_LEN, or null) carried through the frames in order. All inputs are
+/// checked before anything is written; on failure `ik_error_index` names the bad item.
+/// Returns the OR of all flags.
+#[no_mangle]
+pub unsafe extern "C" fn ik_solve_batch(frames: u32, in_ptr: *const f64, out_ptr: *mut f64, state_ptr: *mut f64) -> i32 {
+    store().error_index = -1;
+    code((|| {
+        let n = frames as usize * 4;
+        let limbs = [limb_at(0)?, limb_at(1)?, limb_at(2)?, limb_at(3)?];
+        let inp = view(in_ptr, n * input::LEN).ok_or(SolveError::BadArguments)?;
+        let out = view_mut(out_ptr, n * output::LEN).ok_or(SolveError::BadArguments)?;
+        let mut states = if state_ptr.is_null() { None } else { Some(view_mut(state_ptr, 4 * state::LEN).ok_or(SolveError::BadArguments)?) };
+        for (i, chunk) in inp.chunks_exact(input::LEN).enumerate() {
+            if let Err(e) = parse_input(chunk) {
+                store().error_index = i as i32;
+                return Err(e);
+            }
+        }
+        let mut all = 0u32;
+        for (i, (chunk, o)) in inp.chunks_exact(input::LEN).zip(out.chunks_exact_mut(output::LEN)).enumerate() {
+            let limb = i % 4;
+            let li = parse_input(chunk)?;
+            let st = states.as_deref_mut().map(|s| state_array(&mut s[limb * state::LEN..(limb + 1) * state::LEN]));
+            let pose = limbs[limb].solve(&li, st);
+            write_pose(o, &pose);
+            all |= pose.flags;
+        }
+        Ok(all as i32)
+    })())
+}
+
+/// Whole-body solve with the body from `ik_set_body` (see `body_input` / `body_output`);
+/// `state_ptr` is 4 x STATE_LEN or null. Returns the OR of the four limbs' flags.
+#[no_mangle]
+pub unsafe extern "C" fn ik_solve_body(in_ptr: *const f64, out_ptr: *mut f64, state_ptr: *mut f64) -> i32 {
+    code((|| {
+        let rig = store().rig.as_ref().ok_or(SolveError::BadArguments)?;
+        let inp: &[f64; body_input::LEN] = view(in_ptr, body_input::LEN).ok_or(SolveError::BadArguments)?.try_into().map_err(|_| SolveError::BadArguments)?;
+        Rig::validate(inp)?;
+        let out: &mut [f64; body_output::LEN] = view_mut(out_ptr, body_output::LEN).ok_or(SolveError::BadArguments)?.try_into().map_err(|_| SolveError::BadArguments)?;
+        let mut states = [[0.0; state::LEN]; 4];
+        let st = if state_ptr.is_null() {
+            None
+        } else {
+            let s = view_mut(state_ptr, 4 * state::LEN).ok_or(SolveError::BadArguments)?;
+            for (l, chunk) in states.iter_mut().zip(s.chunks_exact(state::LEN)) {
+                l.copy_from_slice(chunk);
+            }
+            Some(&mut states)
+        };
+        let had_state = st.is_some();
+        rig.solve(inp, out, st);
+        if had_state {
+            let s = view_mut(state_ptr, 4 * state::LEN).ok_or(SolveError::BadArguments)?;
+            for (chunk, l) in s.chunks_exact_mut(state::LEN).zip(states.iter()) {
+                chunk.copy_from_slice(l);
+            }
+        }
+        let flags = out[body_output::FLAGS..].iter().fold(0u32, |a, &f| a | f as u32);
+        Ok(flags as i32)
+    })())
+}
+
+/// Degrees of freedom of a limb pose for the spec in `slot`: reads base, mid, end local rotations
+/// (3 x 4) and writes [base twist, hinge flexion, end twist, swing1, swing2] (radians).
+#[no_mangle]
+pub unsafe extern "C" fn ik_joint_angles(slot: u32, rot_ptr: *const f64, out_ptr: *mut f64) -> i32 {
+    code((|| {
+        let limb = limb_at(slot)?;
+        let s = view(rot_ptr, 12).ok_or(SolveError::BadArguments)?;
+        let q = |at: usize| unit_quat(s[at], s[at + 1], s[at + 2], s[at + 3]).ok_or(SolveError::ParentRotationInvalid);
+        let a = limb.joint_angles(q(0)?, q(4)?, q(8)?);
+        view_mut(out_ptr, 5).ok_or(SolveError::BadArguments)?.copy_from_slice(&a);
+        Ok(0)
+    })())
+}

@@ -1,0 +1,195 @@
+//! Property tests of the limb solver over random bodies, poses and targets.
+
+use glam::{DQuat, DVec3};
+use proptest::prelude::*;
+use wasm_ik::body::{Body, SegmentOverrides};
+use wasm_ik::ffi;
+use wasm_ik::limb::{flags, input, output, spec, Limb, LimbInput};
+use wasm_ik::skeleton::limb_spec;
+
+fn unit3() -> impl Strategy<Value = DVec3> {
+    (-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0).prop_filter_map("non-zero", |(x, y, z)| {
+        let v = DVec3::new(x, y, z);
+        (v.length() > 0.1).then(|| v.normalize())
+    })
+}
+fn rotation() -> impl Strategy<Value = DQuat> {
+    (-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0).prop_filter_map("non-zero", |(x, y, z, w)| {
+        let q = DQuat::from_xyzw(x, y, z, w);
+        (q.length() > 0.1).then(|| q.normalize())
+    })
+}
+/// A random person: height plus independent segment lengths, optionally a hinge axis tilted off
+/// the anatomical one (a carrying angle), for one of the four limbs.
+fn limb() -> impl Strategy<Value = (Limb, usize)> {
+    (1.2f64..2.1, 0.15f64..0.5, 0.15f64..0.5, 0.2f64..0.6, 0.2f64..0.6, 0usize..4, prop::option::of((unit3(), 0.0f64..0.17)))
+        .prop_map(|(h, ua, fa, th, sh, which, tilt)| {
+            let o = SegmentOverrides { upper_arm: Some(ua), forearm: Some(fa), thigh: Some(th), shank: Some(sh), torso: None };
+            let body = Body::from_height(h, o).unwrap();
+            let mut s = limb_spec(&body.offsets, which);
+            if let Some((dir, angle)) = tilt {
+                let a = DVec3::new(s[spec::HINGE_AXIS], s[spec::HINGE_AXIS + 1], s[spec::HINGE_AXIS + 2]);
+                let axis = dir.cross(a);
+                if axis.length() > 1e-3 {
+                    let t = DQuat::from_axis_angle(axis.normalize(), angle) * a;
+                    s[spec::HINGE_AXIS..spec::HINGE_AXIS + 3].copy_from_slice(&t.to_array());
+                }
+            }
+            (Limb::new(&s).unwrap(), which)
+        })
+}
+
+fn within(a: [f64; 5], r: [[f64; 2]; 5], tol: f64) -> Result<(), String> {
+    for i in 0..5 {
+        if a[i] < r[i][0] - tol || a[i] > r[i][1] + tol {
+            return Err(format!("dof {i} = {} outside [{}, {}]", a[i], r[i][0], r[i][1]));
+        }
+    }
+    Ok(())
+}
+
+fn qclose(a: DQuat, b: DQuat, tol: f64) -> bool {
+    a.dot(b).abs() > 1.0 - tol
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 3000, ..ProptestConfig::default() })]
+
+    #[test]
+    fn every_reachable_target_is_hit((limb, _) in limb(), parent in rotation(), base in unit3(), dir in unit3(), t in 0.0f64..=1.0,
+                                     phi in -10.0f64..10.0, target_rot in rotation(), aim in prop::option::of(unit3())) {
+        let (d0, d1) = limb.reach();
+        let target = base + dir * (d0 + t * (d1 - d0));
+        let inp = LimbInput { parent_rotation: parent, base_position: base, target_position: target, target_rotation: target_rot, swivel: phi, aim: aim.unwrap_or(DVec3::ZERO) };
+        let pose = limb.solve(&inp, None);
+        let err = (pose.end_position - target).length();
+        prop_assert!(err < 1e-9, "end error {err}");
+        prop_assert!(pose.flags & (flags::TARGET_FAR | flags::TARGET_NEAR) == 0 || t == 0.0 || t == 1.0);
+    }
+
+    #[test]
+    fn pose_to_swivel_to_pose_is_identity((limb, _) in limb(), parent in rotation(), base in unit3(), dir in unit3(),
+                                          swing_angle in 0.0f64..2.6, u in prop::array::uniform5(0.0f64..1.0)) {
+        let r = limb.ranges();
+        let pick = |i: usize| { let (lo, hi) = (r[i][0], r[i][1]); let m = 1e-6 * (hi - lo); lo + m + u[i] * (hi - lo - 2.0 * m) };
+        let raw = limb.raw();
+        let o1 = DVec3::new(raw[0], raw[1], raw[2]);
+        let o2 = DVec3::new(raw[3], raw[4], raw[5]);
+        let (o1n, o2n) = (o1.normalize(), o2.normalize());
+        let axis = dir.cross(o1n);
+        prop_assume!(axis.length() > 1e-3);
+        let swing = DQuat::from_axis_angle(axis.normalize(), swing_angle);
+        let base_q = swing * DQuat::from_axis_angle(o1n, pick(0));
+        let hinge = DVec3::new(raw[6], raw[7], raw[8]).normalize();
+        let hinge_q = DQuat::from_axis_angle(hinge, pick(1));
+        let twist_q = DQuat::from_axis_angle(o2n, pick(2));
+        let sa = DVec3::new(raw[spec::SWING_AXIS], raw[spec::SWING_AXIS + 1], raw[spec::SWING_AXIS + 2]);
+        let f = (sa - o2n * sa.dot(o2n)).normalize();
+        let g = o2n.cross(f);
+        let rv = f * pick(3) + g * pick(4);
+        let swing_q = if rv.length() > 0.0 { DQuat::from_axis_angle(rv.normalize(), rv.length()) } else { DQuat::IDENTITY };
+        let at_mid = raw[spec::TWIST_AT_MID] != 0.0;
+        let (mid_q, end_q) = if at_mid { (hinge_q * twist_q, swing_q) } else { (hinge_q, twist_q * swing_q) };
+        let mid = base + parent * (base_q * o1);
+        let end = mid + parent * (base_q * (mid_q * o2));
+        let end_world = parent * base_q * mid_q * end_q;
+        let (phi, fl) = limb.swivel_from_pose(parent, base, mid, end, Some(parent * base_q));
+        prop_assert_eq!(fl, 0);
+        let pose = limb.solve(&LimbInput { parent_rotation: parent, base_position: base, target_position: end, target_rotation: end_world, swivel: phi, aim: DVec3::ZERO }, None);
+        prop_assert!(qclose(pose.base_rotation, base_q, 1e-9), "base {:?} vs {:?}", pose.base_rotation, base_q);
+        prop_assert!(qclose(pose.mid_rotation, mid_q, 1e-9), "mid {:?} vs {:?}", pose.mid_rotation, mid_q);
+        prop_assert!(qclose(pose.end_rotation, end_q, 1e-9), "end {:?} vs {:?}", pose.end_rotation, end_q);
+        prop_assert!((pose.mid_position - mid).length() < 1e-9, "mid {:?} vs {:?}, phi {}, flags {}, u {:?} swing {}", pose.mid_position, mid, phi, pose.flags, u, swing_angle);
+        prop_assert!(pose.flags & !(flags::TARGET_FAR | flags::TARGET_NEAR) == 0, "flags {}", pose.flags);
+    }
+
+    #[test]
+    fn outputs_stay_inside_the_ranges((limb, _) in limb(), parent in rotation(), base in unit3(), dir in unit3(), d in 0.0f64..1.5,
+                                      phi in -10.0f64..10.0, target_rot in rotation(), aim in prop::option::of(unit3()), steps in 1usize..4) {
+        let mut state = [0.0; 4];
+        for s in 0..steps {
+            let inp = LimbInput { parent_rotation: parent, base_position: base, target_position: base + dir * (d * (1.0 + 0.01 * s as f64)),
+                                  target_rotation: target_rot, swivel: phi + s as f64, aim: aim.unwrap_or(DVec3::ZERO) };
+            let pose = limb.solve(&inp, Some(&mut state));
+            let a = limb.joint_angles(pose.base_rotation, pose.mid_rotation, pose.end_rotation);
+            within(a, limb.ranges(), 1e-9).map_err(TestCaseError::fail)?;
+        }
+    }
+
+    #[test]
+    fn finite_input_gives_finite_output((limb, _) in limb(), parent in rotation(), scale in prop::sample::select(vec![0.0, 1e-12, 1e-3, 1.0, 1e3, 1e6]),
+                                        dir in unit3(), phi in prop::sample::select(vec![0.0, -1e6, 1e6, 3.14159]), target_rot in rotation(), aim in unit3()) {
+        let inp = LimbInput { parent_rotation: parent, base_position: DVec3::ZERO, target_position: dir * scale, target_rotation: target_rot, swivel: phi, aim };
+        let pose = limb.solve(&inp, None);
+        prop_assert!(pose.base_rotation.is_finite() && pose.mid_rotation.is_finite() && pose.end_rotation.is_finite());
+        prop_assert!(pose.mid_position.is_finite() && pose.end_position.is_finite() && pose.swivel.is_finite());
+    }
+}
+
+#[test]
+fn non_finite_input_is_an_error_and_leaves_output_untouched() {
+    let body = Body::default_adult();
+    let s = limb_spec(&body.offsets, 0);
+    assert_eq!(unsafe { ffi::ik_set_limb(5, s.as_ptr()) }, 0);
+    let mut good = [0.0; input::LEN];
+    good[input::PARENT_ROTATION + 3] = 1.0;
+    good[input::TARGET_POSITION] = 0.3;
+    good[input::TARGET_ROTATION + 3] = 1.0;
+    let expect = [(0, -10), (4, -11), (7, -12), (10, -13), (14, -14), (15, -15)];
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        for (at, code) in expect {
+            let mut inp = good;
+            inp[at] = bad;
+            let mut out = [7.0; output::LEN];
+            let r = unsafe { ffi::ik_solve_limb(5, inp.as_ptr(), out.as_mut_ptr(), std::ptr::null_mut()) };
+            assert_eq!(r, code, "field {at} = {bad}");
+            assert!(out.iter().all(|&x| x == 7.0));
+        }
+    }
+    let mut out = [7.0; output::LEN];
+    assert!(unsafe { ffi::ik_solve_limb(5, good.as_ptr(), out.as_mut_ptr(), std::ptr::null_mut()) } >= 0);
+    let mut bad_spec = s;
+    bad_spec[spec::HINGE_AXIS..spec::HINGE_AXIS + 3].copy_from_slice(&[0.0; 3]);
+    assert_eq!(unsafe { ffi::ik_set_limb(6, bad_spec.as_ptr()) }, -4);
+    bad_spec = s;
+    bad_spec[spec::MID_OFFSET] = f64::NAN;
+    assert_eq!(unsafe { ffi::ik_set_limb(6, bad_spec.as_ptr()) }, -1);
+}
+
+#[test]
+fn out_of_reach_points_at_target_fully_extended() {
+    let body = Body::default_adult();
+    let limb = Limb::new(&limb_spec(&body.offsets, 0)).unwrap();
+    let target = DVec3::new(0.3, 2.0, 1.0);
+    let pose = limb.solve(&LimbInput { parent_rotation: DQuat::IDENTITY, base_position: DVec3::ZERO, target_position: target, target_rotation: DQuat::IDENTITY, swivel: 0.0, aim: DVec3::ZERO }, None);
+    assert!(pose.flags & flags::TARGET_FAR != 0);
+    assert!((pose.end_position.normalize() - target.normalize()).length() < 1e-12);
+    assert!((pose.end_position.length() - limb.reach().1).abs() < 1e-12);
+    let near = limb.solve(&LimbInput { parent_rotation: DQuat::IDENTITY, base_position: DVec3::ZERO, target_position: DVec3::new(0.0, 0.0, 0.01), target_rotation: DQuat::IDENTITY, swivel: 0.0, aim: DVec3::ZERO }, None);
+    assert!(near.flags & flags::TARGET_NEAR != 0);
+    assert!((near.end_position.normalize() - DVec3::Z).length() < 1e-12);
+}
+
+#[test]
+fn near_straight_twist_stays_continuous_with_state() {
+    // A straight arm whose swivel input is pure noise: with state, the upper-arm twist follows
+    // the previous frame instead of jumping with the noise.
+    let body = Body::default_adult();
+    let limb = Limb::new(&limb_spec(&body.offsets, 0)).unwrap();
+    let (_, reach) = limb.reach();
+    let mut state = [0.0; 4];
+    let mut prev: Option<DQuat> = None;
+    let mut worst: f64 = 0.0;
+    for i in 0..200 {
+        let a = i as f64 * 0.01;
+        let dir = DVec3::new(a.cos(), -0.3, a.sin()).normalize();
+        let noise = ((i * 7919) % 13) as f64 - 6.0;
+        let inp = LimbInput { parent_rotation: DQuat::IDENTITY, base_position: DVec3::ZERO, target_position: dir * reach * 0.9995, target_rotation: DQuat::IDENTITY, swivel: noise, aim: DVec3::ZERO };
+        let pose = limb.solve(&inp, Some(&mut state));
+        if let Some(p) = prev {
+            worst = worst.max(p.angle_between(pose.base_rotation));
+        }
+        prev = Some(pose.base_rotation);
+    }
+    assert!(worst < 0.05, "largest frame-to-frame base rotation {worst} rad");
+}
