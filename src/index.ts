@@ -4,5 +4,5 @@ export * from './body/range-of-motion.js';
 export * from './body/body-model.js';
 export { SPEC, INPUT, OUTPUT, STATE, BODY_INPUT, BODY_OUTPUT, SolveFlags } from './ik/abi.js';
 export { SolverError, SolverLoadError } from './ik/solver-error.js';
-export { LimbSolver, LimbInput, LimbResult, LimbState, BodyInput, BodyResult } from './ik/limb-solver.js';
+export { LimbSolver, LimbBatch, LimbInput, LimbResult, LimbState, BodyInput, BodyResult } from './ik/limb-solver.js';
 export type { SolverSource, LimbReach, LimbPoseInput } from './ik/limb-solver.js';

@@ -144,6 +144,31 @@ describe('LimbSolver API', () => {
       }
   });
 
+  it('solves a batch in module memory exactly like solveBatch', () => {
+    solver.setBody(defaultBody());
+    const frames = 5;
+    const batch = solver.createBatch(frames);
+    const input = new Float64Array(frames * 4 * INPUT.LEN);
+    for (let i = 0; i < frames * 4; i++) {
+      const at = i * INPUT.LEN;
+      input.set([0, 0, 0, 1], at + INPUT.PARENT_ROTATION);
+      input.set([0.3, -0.2 - 0.02 * i, 0.1], at + INPUT.TARGET_POSITION);
+      input.set([0, 0, 0, 1], at + INPUT.TARGET_ROTATION);
+      input[at + INPUT.SWIVEL] = 0.2 * i;
+    }
+    batch.input.set(input);
+    batch.solve({ stateful: true });
+    const output = new Float64Array(frames * 4 * OUTPUT.LEN);
+    const state = new Float64Array(4 * STATE.LEN);
+    solver.solveBatch(frames, input, output, state);
+    expect(Array.from(batch.output)).toEqual(Array.from(output));
+    expect(Array.from(batch.state)).toEqual(Array.from(state));
+    batch.input[3 * INPUT.LEN + INPUT.SWIVEL] = Number.POSITIVE_INFINITY;
+    expect(() => batch.solve()).toThrow('LimbSolver.solveBatch: frame 0, right_leg: input.swivel is not finite');
+    batch.dispose();
+    expect(() => batch.solve()).toThrow(/disposed/);
+  });
+
   it('names the frame and limb of a bad batch item and writes nothing', () => {
     solver.setBody(defaultBody());
     const input = new Float64Array(3 * 4 * INPUT.LEN);

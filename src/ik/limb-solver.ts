@@ -198,6 +198,7 @@ export class LimbSolver {
   private readonly _offsets: number;
   private readonly _small: number;
   private _batch = { ptr: 0, count: 0 };
+  private readonly _batches = new Set<LimbBatch>();
   private _disposed = false;
 
   private constructor(exports: Exports) {
@@ -397,6 +398,17 @@ export class LimbSolver {
     return r;
   }
 
+  /**
+   * A batch of `frames` x 4 limb solves whose input, output and state live in module memory, for
+   * offline work without copies: fill `batch.input`, call `batch.solve()`, read `batch.output`.
+   */
+  createBatch(frames: number): LimbBatch {
+    this._live('createBatch');
+    const batch = new LimbBatch(this._x, frames, () => this._live('LimbBatch.solve'));
+    this._batches.add(batch);
+    return batch;
+  }
+
   /** Degrees of freedom [base twist, flexion, end twist, swing1, swing2] (radians) of local limb rotations. */
   jointAngles(slot: number, base: ArrayLike<number>, mid: ArrayLike<number>, end: ArrayLike<number>, out = new Float64Array(5)): Float64Array {
     this._live('jointAngles');
@@ -422,6 +434,88 @@ export class LimbSolver {
     ];
     for (const [p, n] of bufs) x.ik_free(p, n);
     if (this._batch.ptr) x.ik_free(this._batch.ptr, this._batch.count);
+    for (const b of this._batches) b.dispose();
+    this._disposed = true;
+  }
+}
+
+/**
+ * Input, output and state of `frames` x 4 limb solves held in the solver's module memory (see
+ * `LimbSolver.createBatch`). The views are renewed when module memory grows, so read
+ * `batch.input` / `batch.output` again after creating other batches rather than keeping them.
+ */
+export class LimbBatch {
+  readonly frames: number;
+  private readonly _x: Exports;
+  private readonly _ptr: number;
+  private readonly _count: number;
+  private readonly _check: () => void;
+  private _buffer: ArrayBuffer | null = null;
+  private _views: { input: Float64Array; output: Float64Array; state: Float64Array } | null = null;
+  private _disposed = false;
+
+  /** @internal Made by LimbSolver.createBatch. */
+  constructor(exports: Exports, frames: number, check: () => void) {
+    if (!Number.isInteger(frames) || frames <= 0) throw new RangeError(`LimbSolver.createBatch: frames must be a positive integer, got ${frames}`);
+    this.frames = frames;
+    this._x = exports;
+    this._check = check;
+    this._count = frames * 4 * (INPUT.LEN + OUTPUT.LEN) + 4 * STATE.LEN;
+    this._ptr = exports.ik_alloc(this._count);
+    if (this._ptr === 0) throw new RangeError(`LimbSolver.createBatch: the module cannot allocate ${frames} frames`);
+    // Identity rotations, so an untouched item is a valid input.
+    const input = this.input;
+    for (let i = 0; i < frames * 4; i++) {
+      input[i * INPUT.LEN + INPUT.PARENT_ROTATION + 3] = 1;
+      input[i * INPUT.LEN + INPUT.TARGET_ROTATION + 3] = 1;
+    }
+  }
+
+  private _v() {
+    if (this._disposed) throw new Error('LimbBatch: the batch has been disposed');
+    const buf = this._x.memory.buffer;
+    if (this._views === null || this._buffer !== buf) {
+      const at = this._ptr / 8;
+      const nIn = this.frames * 4 * INPUT.LEN;
+      const nOut = this.frames * 4 * OUTPUT.LEN;
+      this._views = {
+        input: new Float64Array(buf, this._ptr, nIn),
+        output: new Float64Array(buf, 8 * (at + nIn), nOut),
+        state: new Float64Array(buf, 8 * (at + nIn + nOut), 4 * STATE.LEN),
+      };
+      this._buffer = buf;
+    }
+    return this._views;
+  }
+
+  /** frames x 4 x INPUT.LEN, frame-major, limbs in slot order 0-3. */
+  get input(): Float64Array {
+    return this._v().input;
+  }
+  /** frames x 4 x OUTPUT.LEN. */
+  get output(): Float64Array {
+    return this._v().output;
+  }
+  /** 4 x STATE.LEN, carried through the frames by `solve({stateful: true})`. */
+  get state(): Float64Array {
+    return this._v().state;
+  }
+
+  /** Solve every frame with the specs in slots 0-3; returns the OR of all flags. */
+  solve(options: { stateful?: boolean } = {}): number {
+    this._check();
+    const v = this._v();
+    const r = this._x.ik_solve_batch(this.frames, v.input.byteOffset, v.output.byteOffset, options.stateful ? v.state.byteOffset : 0);
+    if (r < 0) {
+      const i = this._x.ik_error_index();
+      throw new SolverError('solveBatch', r, i >= 0 ? `frame ${Math.floor(i / 4)}, ${LIMB_NAMES[i % 4]}` : undefined);
+    }
+    return r;
+  }
+
+  dispose(): void {
+    if (this._disposed) return;
+    this._x.ik_free(this._ptr, this._count);
     this._disposed = true;
   }
 }

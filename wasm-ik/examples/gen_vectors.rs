@@ -29,8 +29,23 @@ pub fn body_vectors() -> Value {
     let cases: Vec<(f64, SegmentOverrides)> = vec![
         (1.6715, SegmentOverrides::default()),
         (1.85, SegmentOverrides::default()),
-        (1.5, SegmentOverrides { upper_arm: Some(0.3), forearm: Some(0.25), ..Default::default() }),
-        (1.75, SegmentOverrides { thigh: Some(0.45), shank: Some(0.43), torso: Some(0.6), ..Default::default() }),
+        (
+            1.5,
+            SegmentOverrides {
+                upper_arm: Some(0.3),
+                forearm: Some(0.25),
+                ..Default::default()
+            },
+        ),
+        (
+            1.75,
+            SegmentOverrides {
+                thigh: Some(0.45),
+                shank: Some(0.43),
+                torso: Some(0.6),
+                ..Default::default()
+            },
+        ),
     ];
     let ov = |o: &SegmentOverrides| json!({"upperArm": o.upper_arm, "forearm": o.forearm, "thigh": o.thigh, "shank": o.shank, "torso": o.torso});
     let bodies: Vec<Value> = cases
@@ -77,7 +92,11 @@ impl Rng {
     }
     fn dir(&mut self) -> DVec3 {
         loop {
-            let v = DVec3::new(self.range(-1.0, 1.0), self.range(-1.0, 1.0), self.range(-1.0, 1.0));
+            let v = DVec3::new(
+                self.range(-1.0, 1.0),
+                self.range(-1.0, 1.0),
+                self.range(-1.0, 1.0),
+            );
             if v.length() > 0.2 && v.length() < 1.0 {
                 return v.normalize();
             }
@@ -115,7 +134,8 @@ fn in_range_pose(l: &Limb, rng: &mut Rng) -> LimbInput {
     let o2 = DVec3::new(raw[3], raw[4], raw[5]);
     let (o1n, o2n) = (o1.normalize(), o2.normalize());
     let swing_axis = rng.dir().cross(o1n).normalize();
-    let base_q = DQuat::from_axis_angle(swing_axis, rng.range(0.0, 2.0)) * DQuat::from_axis_angle(o1n, a0);
+    let base_q =
+        DQuat::from_axis_angle(swing_axis, rng.range(0.0, 2.0)) * DQuat::from_axis_angle(o1n, a0);
     let hinge = DVec3::new(raw[6], raw[7], raw[8]).normalize();
     let sa = DVec3::new(raw[15], raw[16], raw[17]);
     let f = (sa - o2n * sa.dot(o2n)).normalize();
@@ -123,27 +143,62 @@ fn in_range_pose(l: &Limb, rng: &mut Rng) -> LimbInput {
     let rv = f * a3 + g * a4;
     let swing = DQuat::from_axis_angle(rv.normalize(), rv.length());
     let twist = DQuat::from_axis_angle(o2n, a2);
-    let (mid_q, end_q) = if raw[29] != 0.0 { (DQuat::from_axis_angle(hinge, a1) * twist, swing) } else { (DQuat::from_axis_angle(hinge, a1), twist * swing) };
+    let (mid_q, end_q) = if raw[29] != 0.0 {
+        (DQuat::from_axis_angle(hinge, a1) * twist, swing)
+    } else {
+        (DQuat::from_axis_angle(hinge, a1), twist * swing)
+    };
     let parent = rng.quat();
-    let base = DVec3::new(rng.range(-1.0, 1.0), rng.range(0.0, 1.8), rng.range(-1.0, 1.0));
+    let base = DVec3::new(
+        rng.range(-1.0, 1.0),
+        rng.range(0.0, 1.8),
+        rng.range(-1.0, 1.0),
+    );
     let mid = base + parent * (base_q * o1);
     let end = mid + parent * (base_q * (mid_q * o2));
     let (swivel, _) = l.swivel_from_pose(parent, base, mid, end, Some(parent * base_q));
-    LimbInput { parent_rotation: parent, base_position: base, target_position: end, target_rotation: parent * base_q * mid_q * end_q, swivel, aim: DVec3::ZERO }
+    LimbInput {
+        parent_rotation: parent,
+        base_position: base,
+        target_position: end,
+        target_rotation: parent * base_q * mid_q * end_q,
+        swivel,
+        aim: DVec3::ZERO,
+    }
 }
 
 pub fn limb_vectors() -> Value {
     let mut rng = Rng(20261213);
-    let bodies = [Body::default_adult(), Body::from_height(1.9, SegmentOverrides { forearm: Some(0.29), thigh: Some(0.47), ..Default::default() }).unwrap()];
+    let bodies = [
+        Body::default_adult(),
+        Body::from_height(
+            1.9,
+            SegmentOverrides {
+                forearm: Some(0.29),
+                thigh: Some(0.47),
+                ..Default::default()
+            },
+        )
+        .unwrap(),
+    ];
     let mut cases = Vec::new();
-    let mut add = |name: String, limb: usize, body: &Body, inp: LimbInput, steps: usize, rng: &mut Rng| {
+    let mut add = |name: String,
+                   limb: usize,
+                   body: &Body,
+                   inp: LimbInput,
+                   steps: usize,
+                   rng: &mut Rng| {
         let spec = limb_spec(&body.offsets, limb);
         let l = Limb::new(&spec).unwrap();
         let mut state = [0.0; 4];
         let mut frames = Vec::new();
         let mut frame = inp;
         for s in 0..steps {
-            let pose = if steps > 1 { l.solve(&frame, Some(&mut state)) } else { l.solve(&frame, None) };
+            let pose = if steps > 1 {
+                l.solve(&frame, Some(&mut state))
+            } else {
+                l.solve(&frame, None)
+            };
             frames.push(json!({"input": input_array(&frame), "output": pose_json(&pose)}));
             frame.swivel = rng.range(-3.0, 3.0) + s as f64;
         }
@@ -155,32 +210,92 @@ pub fn limb_vectors() -> Value {
             let (d0, d1) = l.reach();
             let mk = |rng: &mut Rng, d: f64, swivel: f64| {
                 let parent = rng.quat();
-                let base = DVec3::new(rng.range(-1.0, 1.0), rng.range(0.0, 1.8), rng.range(-1.0, 1.0));
+                let base = DVec3::new(
+                    rng.range(-1.0, 1.0),
+                    rng.range(0.0, 1.8),
+                    rng.range(-1.0, 1.0),
+                );
                 let aim = if limb >= 2 { rng.dir() } else { DVec3::ZERO };
-                LimbInput { parent_rotation: parent, base_position: base, target_position: base + rng.dir() * d, target_rotation: rng.quat(), swivel, aim }
+                LimbInput {
+                    parent_rotation: parent,
+                    base_position: base,
+                    target_position: base + rng.dir() * d,
+                    target_rotation: rng.quat(),
+                    swivel,
+                    aim,
+                }
             };
             for k in 0..3 {
                 let i = in_range_pose(&l, &mut rng);
-                add(format!("body{bi} {} pose inside the ranges {k}", LIMB_NAMES[limb]), limb, body, i, 1, &mut rng);
+                add(
+                    format!("body{bi} {} pose inside the ranges {k}", LIMB_NAMES[limb]),
+                    limb,
+                    body,
+                    i,
+                    1,
+                    &mut rng,
+                );
             }
             for k in 0..4 {
                 let d = rng.range(d0, d1);
                 let s = rng.range(-3.0, 3.0);
                 let i = mk(&mut rng, d, s);
-                add(format!("body{bi} {} normal {k}", LIMB_NAMES[limb]), limb, body, i, 1, &mut rng);
+                add(
+                    format!("body{bi} {} normal {k}", LIMB_NAMES[limb]),
+                    limb,
+                    body,
+                    i,
+                    1,
+                    &mut rng,
+                );
             }
             let i = mk(&mut rng, d1 * 1.5, 0.3);
-            add(format!("body{bi} {} out of reach", LIMB_NAMES[limb]), limb, body, i, 1, &mut rng);
+            add(
+                format!("body{bi} {} out of reach", LIMB_NAMES[limb]),
+                limb,
+                body,
+                i,
+                1,
+                &mut rng,
+            );
             let i = mk(&mut rng, d0 * 0.5, -0.7);
-            add(format!("body{bi} {} too close", LIMB_NAMES[limb]), limb, body, i, 1, &mut rng);
+            add(
+                format!("body{bi} {} too close", LIMB_NAMES[limb]),
+                limb,
+                body,
+                i,
+                1,
+                &mut rng,
+            );
             let mut i = mk(&mut rng, 0.0, 1.0);
             i.target_position = i.base_position;
-            add(format!("body{bi} {} target on base", LIMB_NAMES[limb]), limb, body, i, 1, &mut rng);
+            add(
+                format!("body{bi} {} target on base", LIMB_NAMES[limb]),
+                limb,
+                body,
+                i,
+                1,
+                &mut rng,
+            );
             let i = mk(&mut rng, d1 * 0.9999, 2.0);
-            add(format!("body{bi} {} near straight stateful", LIMB_NAMES[limb]), limb, body, i, 4, &mut rng);
+            add(
+                format!("body{bi} {} near straight stateful", LIMB_NAMES[limb]),
+                limb,
+                body,
+                i,
+                4,
+                &mut rng,
+            );
             let d = rng.range(d0, d1);
             let i = mk(&mut rng, d, 12.0);
-            add(format!("body{bi} {} swivel beyond twist limit", LIMB_NAMES[limb]), limb, body, i, 1, &mut rng);
+            add(
+                format!("body{bi} {} swivel beyond twist limit", LIMB_NAMES[limb]),
+                limb,
+                body,
+                i,
+                1,
+                &mut rng,
+            );
         }
     }
     let spec = limb_spec(&Body::default_adult().offsets, 0);
@@ -188,7 +303,8 @@ pub fn limb_vectors() -> Value {
     good[input::PARENT_ROTATION + 3] = 1.0;
     good[input::TARGET_POSITION] = 0.3;
     good[input::TARGET_ROTATION + 3] = 1.0;
-    let bad_input = |at: usize, v: &str, code: i32| json!({"kind": "input", "set": [[at, v]], "code": code});
+    let bad_input =
+        |at: usize, v: &str, code: i32| json!({"kind": "input", "set": [[at, v]], "code": code});
     let bad_spec = |set: Value, code: i32| json!({"kind": "spec", "set": set, "code": code});
     let errors = vec![
         bad_input(0, "NaN", -10),
@@ -214,8 +330,15 @@ pub fn limb_vectors() -> Value {
 fn main() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/vectors");
     std::fs::create_dir_all(&dir).unwrap();
-    for (name, v) in [("body.json", body_vectors()), ("limb-solver.json", limb_vectors())] {
-        std::fs::write(dir.join(name), serde_json::to_string_pretty(&v).unwrap() + "\n").unwrap();
+    for (name, v) in [
+        ("body.json", body_vectors()),
+        ("limb-solver.json", limb_vectors()),
+    ] {
+        std::fs::write(
+            dir.join(name),
+            serde_json::to_string_pretty(&v).unwrap() + "\n",
+        )
+        .unwrap();
         println!("wrote tests/vectors/{name}");
     }
 }

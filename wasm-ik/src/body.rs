@@ -70,7 +70,11 @@ pub mod joint {
 pub const LIMB_NAMES: [&str; 4] = ["left_arm", "right_arm", "left_leg", "right_leg"];
 pub const LIMB_JOINTS: [[usize; 3]; 4] = [
     [joint::LEFT_SHOULDER, joint::LEFT_ELBOW, joint::LEFT_WRIST],
-    [joint::RIGHT_SHOULDER, joint::RIGHT_ELBOW, joint::RIGHT_WRIST],
+    [
+        joint::RIGHT_SHOULDER,
+        joint::RIGHT_ELBOW,
+        joint::RIGHT_WRIST,
+    ],
     [joint::LEFT_HIP, joint::LEFT_KNEE, joint::LEFT_ANKLE],
     [joint::RIGHT_HIP, joint::RIGHT_KNEE, joint::RIGHT_ANKLE],
 ];
@@ -146,19 +150,76 @@ const NY: [f64; 3] = [0.0, -1.0, 0.0];
 const Z: [f64; 3] = [0.0, 0.0, 1.0];
 const NZ: [f64; 3] = [0.0, 0.0, -1.0];
 
-const fn ball(twist_axis: [f64; 3], twist: [f64; 2], swing_axis: [f64; 3], swing1: [f64; 2], swing2: [f64; 2], enforced: bool) -> JointRom {
-    JointRom { kind: JointKind::Ball, twist_axis, twist, swing_axis, swing1, swing2, hinge_axis: Z3, hinge: Z2, enforced }
+const fn ball(
+    twist_axis: [f64; 3],
+    twist: [f64; 2],
+    swing_axis: [f64; 3],
+    swing1: [f64; 2],
+    swing2: [f64; 2],
+    enforced: bool,
+) -> JointRom {
+    JointRom {
+        kind: JointKind::Ball,
+        twist_axis,
+        twist,
+        swing_axis,
+        swing1,
+        swing2,
+        hinge_axis: Z3,
+        hinge: Z2,
+        enforced,
+    }
 }
-const fn hinge(twist_axis: [f64; 3], twist: [f64; 2], hinge_axis: [f64; 3], range: [f64; 2]) -> JointRom {
-    JointRom { kind: JointKind::Hinge, twist_axis, twist, swing_axis: Z3, swing1: Z2, swing2: Z2, hinge_axis, hinge: range, enforced: true }
+const fn hinge(
+    twist_axis: [f64; 3],
+    twist: [f64; 2],
+    hinge_axis: [f64; 3],
+    range: [f64; 2],
+) -> JointRom {
+    JointRom {
+        kind: JointKind::Hinge,
+        twist_axis,
+        twist,
+        swing_axis: Z3,
+        swing1: Z2,
+        swing2: Z2,
+        hinge_axis,
+        hinge: range,
+        enforced: true,
+    }
 }
-const fn swing(twist_axis: [f64; 3], swing_axis: [f64; 3], swing1: [f64; 2], swing2: [f64; 2]) -> JointRom {
-    JointRom { kind: JointKind::Swing, twist_axis, twist: Z2, swing_axis, swing1, swing2, hinge_axis: Z3, hinge: Z2, enforced: true }
+const fn swing(
+    twist_axis: [f64; 3],
+    swing_axis: [f64; 3],
+    swing1: [f64; 2],
+    swing2: [f64; 2],
+) -> JointRom {
+    JointRom {
+        kind: JointKind::Swing,
+        twist_axis,
+        twist: Z2,
+        swing_axis,
+        swing1,
+        swing2,
+        hinge_axis: Z3,
+        hinge: Z2,
+        enforced: true,
+    }
 }
 
 /// Range of motion of every joint, SMPL order (degrees; sources in docs/body-model.md).
 pub const ROM: [JointRom; JOINT_COUNT] = [
-    JointRom { kind: JointKind::Free, twist_axis: Y, twist: Z2, swing_axis: Z3, swing1: Z2, swing2: Z2, hinge_axis: Z3, hinge: Z2, enforced: false },
+    JointRom {
+        kind: JointKind::Free,
+        twist_axis: Y,
+        twist: Z2,
+        swing_axis: Z3,
+        swing1: Z2,
+        swing2: Z2,
+        hinge_axis: Z3,
+        hinge: Z2,
+        enforced: false,
+    },
     ball(NY, [-40.0, 40.0], X, [-120.0, 30.0], [-30.0, 50.0], false),
     ball(NY, [-40.0, 40.0], X, [-120.0, 30.0], [-50.0, 30.0], false),
     ball(Y, [-15.0, 15.0], X, [-10.0, 30.0], [-15.0, 15.0], false),
@@ -168,8 +229,28 @@ pub const ROM: [JointRom; JOINT_COUNT] = [
     ball(NY, [-30.0, 30.0], X, [-30.0, 40.0], [-20.0, 20.0], true),
     ball(NY, [-30.0, 30.0], X, [-30.0, 40.0], [-20.0, 20.0], true),
     ball(Y, [-15.0, 15.0], X, [-10.0, 30.0], [-15.0, 15.0], false),
-    JointRom { kind: JointKind::Hinge, twist_axis: Z, twist: Z2, swing_axis: Z3, swing1: Z2, swing2: Z2, hinge_axis: X, hinge: [-30.0, 30.0], enforced: false },
-    JointRom { kind: JointKind::Hinge, twist_axis: Z, twist: Z2, swing_axis: Z3, swing1: Z2, swing2: Z2, hinge_axis: X, hinge: [-30.0, 30.0], enforced: false },
+    JointRom {
+        kind: JointKind::Hinge,
+        twist_axis: Z,
+        twist: Z2,
+        swing_axis: Z3,
+        swing1: Z2,
+        swing2: Z2,
+        hinge_axis: X,
+        hinge: [-30.0, 30.0],
+        enforced: false,
+    },
+    JointRom {
+        kind: JointKind::Hinge,
+        twist_axis: Z,
+        twist: Z2,
+        swing_axis: Z3,
+        swing1: Z2,
+        swing2: Z2,
+        hinge_axis: X,
+        hinge: [-30.0, 30.0],
+        enforced: false,
+    },
     ball(Y, [-40.0, 40.0], X, [-30.0, 30.0], [-25.0, 25.0], false),
     ball(X, [-30.0, 30.0], Z, [-5.0, 45.0], [-15.0, 15.0], false),
     ball(NX, [-30.0, 30.0], Z, [-45.0, 5.0], [-15.0, 15.0], false),
@@ -194,10 +275,26 @@ pub struct SwivelReference {
 }
 
 pub const SWIVEL_REFERENCES: [SwivelReference; 4] = [
-    SwivelReference { n0: [0.5, 0.0, 0.85], t0: [0.0, -1.0, 0.0], sign: 1.0 },
-    SwivelReference { n0: [-0.5, 0.0, 0.85], t0: [0.0, -1.0, 0.0], sign: -1.0 },
-    SwivelReference { n0: [0.0, -1.0, 0.0], t0: [0.0, 0.0, 1.0], sign: -1.0 },
-    SwivelReference { n0: [0.0, -1.0, 0.0], t0: [0.0, 0.0, 1.0], sign: 1.0 },
+    SwivelReference {
+        n0: [0.5, 0.0, 0.85],
+        t0: [0.0, -1.0, 0.0],
+        sign: 1.0,
+    },
+    SwivelReference {
+        n0: [-0.5, 0.0, 0.85],
+        t0: [0.0, -1.0, 0.0],
+        sign: -1.0,
+    },
+    SwivelReference {
+        n0: [0.0, -1.0, 0.0],
+        t0: [0.0, 0.0, 1.0],
+        sign: -1.0,
+    },
+    SwivelReference {
+        n0: [0.0, -1.0, 0.0],
+        t0: [0.0, 0.0, 1.0],
+        sign: 1.0,
+    },
 ];
 
 /// Segment lengths a caller may override when building a body.
@@ -245,7 +342,14 @@ pub struct Body {
 
 const TORSO_CHAIN: [usize; 4] = [joint::SPINE1, joint::SPINE2, joint::SPINE3, joint::NECK];
 /// Joints whose offsets follow the torso length (the collars hang off spine3 at its top).
-const TORSO_SCALED: [usize; 6] = [joint::SPINE1, joint::SPINE2, joint::SPINE3, joint::NECK, joint::LEFT_COLLAR, joint::RIGHT_COLLAR];
+const TORSO_SCALED: [usize; 6] = [
+    joint::SPINE1,
+    joint::SPINE2,
+    joint::SPINE3,
+    joint::NECK,
+    joint::LEFT_COLLAR,
+    joint::RIGHT_COLLAR,
+];
 
 fn valid_length(v: f64) -> bool {
     v.is_finite() && v > 0.0
@@ -257,7 +361,11 @@ impl Body {
         for (o, d) in offsets.iter_mut().zip(DEFAULT_OFFSETS.iter()) {
             *o = DVec3::from_array(*d);
         }
-        Body { offsets, ankle_height: DEFAULT_ANKLE_HEIGHT, head_top: DEFAULT_HEAD_TOP }
+        Body {
+            offsets,
+            ankle_height: DEFAULT_ANKLE_HEIGHT,
+            head_top: DEFAULT_HEAD_TOP,
+        }
     }
 
     /// Standing height: sole to the top of the head in the rest pose.
@@ -347,8 +455,14 @@ mod tests {
 
     #[test]
     fn bad_lengths_are_rejected_by_name() {
-        assert_eq!(Body::from_height(f64::NAN, SegmentOverrides::default()).unwrap_err(), BodyError::Height);
-        let o = SegmentOverrides { forearm: Some(0.0), ..Default::default() };
+        assert_eq!(
+            Body::from_height(f64::NAN, SegmentOverrides::default()).unwrap_err(),
+            BodyError::Height
+        );
+        let o = SegmentOverrides {
+            forearm: Some(0.0),
+            ..Default::default()
+        };
         assert_eq!(Body::from_height(1.7, o).unwrap_err(), BodyError::Forearm);
     }
 }

@@ -5,7 +5,10 @@
 //! bad input; the solve paths allocate nothing.
 
 use crate::body::JOINT_COUNT;
-use crate::limb::{input, output, spec, state, unit_quat, Limb, LimbInput, SolveError};
+use crate::limb::{
+    input, is_unit_quat, normalized_quat, output, spec, state, unit_quat, Limb, LimbInput,
+    SolveError,
+};
 use crate::skeleton::{body_input, body_output, Rig};
 use glam::DVec3;
 use std::cell::UnsafeCell;
@@ -24,7 +27,11 @@ struct Store {
 struct Shared(UnsafeCell<Store>);
 // wasm32-unknown-unknown without threads: one caller at a time.
 unsafe impl Sync for Shared {}
-static STORE: Shared = Shared(UnsafeCell::new(Store { limbs: [None; SLOTS], rig: None, error_index: -1 }));
+static STORE: Shared = Shared(UnsafeCell::new(Store {
+    limbs: [None; SLOTS],
+    rig: None,
+    error_index: -1,
+}));
 
 fn store() -> &'static mut Store {
     // SAFETY: single-threaded module; no reference outlives one exported call.
@@ -50,21 +57,59 @@ fn finite3(s: &[f64], at: usize) -> Option<DVec3> {
     v.is_finite().then_some(v)
 }
 
-/// Parse and check one limb input.
-pub fn parse_input(s: &[f64]) -> Result<LimbInput, SolveError> {
-    let q = |at: usize| unit_quat(s[at], s[at + 1], s[at + 2], s[at + 3]);
-    let parent_rotation = q(input::PARENT_ROTATION).ok_or(SolveError::ParentRotationInvalid)?;
-    let base_position = finite3(s, input::BASE_POSITION).ok_or(SolveError::BasePositionInvalid)?;
-    let target_position = finite3(s, input::TARGET_POSITION).ok_or(SolveError::TargetPositionInvalid)?;
-    let target_rotation = q(input::TARGET_ROTATION).ok_or(SolveError::TargetRotationInvalid)?;
-    let swivel = s[input::SWIVEL];
-    if !swivel.is_finite() {
+/// Check one limb input (no square roots: the batch checks everything before solving anything).
+#[inline]
+pub fn check_input(s: &[f64]) -> Result<(), SolveError> {
+    let q = |at: usize| is_unit_quat(s[at], s[at + 1], s[at + 2], s[at + 3]);
+    let f3 = |at: usize| {
+        (s[at] + s[at + 1] + s[at + 2]).is_finite()
+            && s[at].is_finite()
+            && s[at + 1].is_finite()
+            && s[at + 2].is_finite()
+    };
+    if !q(input::PARENT_ROTATION) {
+        return Err(SolveError::ParentRotationInvalid);
+    }
+    if !f3(input::BASE_POSITION) {
+        return Err(SolveError::BasePositionInvalid);
+    }
+    if !f3(input::TARGET_POSITION) {
+        return Err(SolveError::TargetPositionInvalid);
+    }
+    if !q(input::TARGET_ROTATION) {
+        return Err(SolveError::TargetRotationInvalid);
+    }
+    if !s[input::SWIVEL].is_finite() {
         return Err(SolveError::SwivelInvalid);
     }
-    let aim = finite3(s, input::AIM).ok_or(SolveError::AimInvalid)?;
-    Ok(LimbInput { parent_rotation, base_position, target_position, target_rotation, swivel, aim })
+    if !f3(input::AIM) {
+        return Err(SolveError::AimInvalid);
+    }
+    Ok(())
 }
 
+/// Read one limb input that passed `check_input`.
+#[inline]
+pub fn read_input(s: &[f64]) -> LimbInput {
+    let q = |at: usize| normalized_quat(s[at], s[at + 1], s[at + 2], s[at + 3]);
+    let v = |at: usize| DVec3::new(s[at], s[at + 1], s[at + 2]);
+    LimbInput {
+        parent_rotation: q(input::PARENT_ROTATION),
+        base_position: v(input::BASE_POSITION),
+        target_position: v(input::TARGET_POSITION),
+        target_rotation: q(input::TARGET_ROTATION),
+        swivel: s[input::SWIVEL],
+        aim: v(input::AIM),
+    }
+}
+
+/// Parse and check one limb input.
+pub fn parse_input(s: &[f64]) -> Result<LimbInput, SolveError> {
+    check_input(s)?;
+    Ok(read_input(s))
+}
+
+#[inline]
 fn write_pose(out: &mut [f64], p: &crate::limb::LimbPose) {
     out[output::BASE_ROTATION..][..4].copy_from_slice(&p.base_rotation.to_array());
     out[output::MID_ROTATION..][..4].copy_from_slice(&p.mid_rotation.to_array());
@@ -80,7 +125,11 @@ fn state_array(s: &mut [f64]) -> &mut [f64; state::LEN] {
 }
 
 fn limb_at(slot: u32) -> Result<&'static Limb, SolveError> {
-    store().limbs.get(slot as usize).and_then(|l| l.as_ref()).ok_or(SolveError::BadArguments)
+    store()
+        .limbs
+        .get(slot as usize)
+        .and_then(|l| l.as_ref())
+        .ok_or(SolveError::BadArguments)
 }
 
 fn code(r: Result<i32, SolveError>) -> i32 {
@@ -117,7 +166,10 @@ pub extern "C" fn ik_alloc(count: u32) -> *mut f64 {
 /// Free memory from `ik_alloc` (same count).
 #[no_mangle]
 pub unsafe extern "C" fn ik_free(ptr: *mut f64, count: u32) {
-    if let (false, Ok(layout)) = (ptr.is_null(), std::alloc::Layout::array::<f64>(count.max(1) as usize)) {
+    if let (false, Ok(layout)) = (
+        ptr.is_null(),
+        std::alloc::Layout::array::<f64>(count.max(1) as usize),
+    ) {
         std::alloc::dealloc(ptr as *mut u8, layout);
     }
 }
@@ -133,8 +185,13 @@ pub extern "C" fn ik_error_index() -> i32 {
 pub unsafe extern "C" fn ik_set_limb(slot: u32, spec_ptr: *const f64) -> i32 {
     code((|| {
         let s = view(spec_ptr, spec::LEN).ok_or(SolveError::BadArguments)?;
-        let slot = store().limbs.get_mut(slot as usize).ok_or(SolveError::BadArguments)?;
-        *slot = Some(Limb::new(s.try_into().map_err(|_| SolveError::BadArguments)?)?);
+        let slot = store()
+            .limbs
+            .get_mut(slot as usize)
+            .ok_or(SolveError::BadArguments)?;
+        *slot = Some(Limb::new(
+            s.try_into().map_err(|_| SolveError::BadArguments)?,
+        )?);
         Ok(0)
     })())
 }
@@ -144,7 +201,9 @@ pub unsafe extern "C" fn ik_set_limb(slot: u32, spec_ptr: *const f64) -> i32 {
 pub unsafe extern "C" fn ik_get_limb(slot: u32, out_ptr: *mut f64) -> i32 {
     code((|| {
         let limb = limb_at(slot)?;
-        view_mut(out_ptr, spec::LEN).ok_or(SolveError::BadArguments)?.copy_from_slice(limb.raw());
+        view_mut(out_ptr, spec::LEN)
+            .ok_or(SolveError::BadArguments)?
+            .copy_from_slice(limb.raw());
         Ok(0)
     })())
 }
@@ -185,12 +244,23 @@ pub unsafe extern "C" fn ik_set_body(offsets_ptr: *const f64) -> i32 {
 /// Solve one limb with the spec in `slot`. `state_ptr` (STATE_LEN f64, or null) selects the
 /// stateful variant. Returns the flag bits.
 #[no_mangle]
-pub unsafe extern "C" fn ik_solve_limb(slot: u32, in_ptr: *const f64, out_ptr: *mut f64, state_ptr: *mut f64) -> i32 {
+pub unsafe extern "C" fn ik_solve_limb(
+    slot: u32,
+    in_ptr: *const f64,
+    out_ptr: *mut f64,
+    state_ptr: *mut f64,
+) -> i32 {
     code((|| {
         let limb = limb_at(slot)?;
         let inp = parse_input(view(in_ptr, input::LEN).ok_or(SolveError::BadArguments)?)?;
         let out = view_mut(out_ptr, output::LEN).ok_or(SolveError::BadArguments)?;
-        let st = if state_ptr.is_null() { None } else { Some(state_array(view_mut(state_ptr, state::LEN).ok_or(SolveError::BadArguments)?)) };
+        let st = if state_ptr.is_null() {
+            None
+        } else {
+            Some(state_array(
+                view_mut(state_ptr, state::LEN).ok_or(SolveError::BadArguments)?,
+            ))
+        };
         let pose = limb.solve(&inp, st);
         write_pose(out, &pose);
         Ok(pose.flags as i32)
@@ -200,7 +270,11 @@ pub unsafe extern "C" fn ik_solve_limb(slot: u32, in_ptr: *const f64, out_ptr: *
 /// Swivel angle of a limb pose for the spec in `slot` (see `SWIVEL_INPUT_LEN`); writes
 /// [swivel, flags] to `out_ptr`.
 #[no_mangle]
-pub unsafe extern "C" fn ik_swivel_from_pose(slot: u32, in_ptr: *const f64, out_ptr: *mut f64) -> i32 {
+pub unsafe extern "C" fn ik_swivel_from_pose(
+    slot: u32,
+    in_ptr: *const f64,
+    out_ptr: *mut f64,
+) -> i32 {
     code((|| {
         let limb = limb_at(slot)?;
         let s = view(in_ptr, SWIVEL_INPUT_LEN).ok_or(SolveError::BadArguments)?;
@@ -209,7 +283,11 @@ pub unsafe extern "C" fn ik_swivel_from_pose(slot: u32, in_ptr: *const f64, out_
         let base = finite3(s, 4).ok_or(SolveError::BasePositionInvalid)?;
         let mid = finite3(s, 7).ok_or(SolveError::MidPositionInvalid)?;
         let end = finite3(s, 10).ok_or(SolveError::TargetPositionInvalid)?;
-        let base_rot = if s[17] != 0.0 { Some(unit_quat(s[13], s[14], s[15], s[16]).ok_or(SolveError::BaseRotationInvalid)?) } else { None };
+        let base_rot = if s[17] != 0.0 {
+            Some(unit_quat(s[13], s[14], s[15], s[16]).ok_or(SolveError::BaseRotationInvalid)?)
+        } else {
+            None
+        };
         let (phi, flags) = limb.swivel_from_pose(parent, base, mid, end, base_rot);
         out[0] = phi;
         out[1] = flags as f64;
@@ -222,25 +300,40 @@ pub unsafe extern "C" fn ik_swivel_from_pose(slot: u32, in_ptr: *const f64, out_
 /// checked before anything is written; on failure `ik_error_index` names the bad item.
 /// Returns the OR of all flags.
 #[no_mangle]
-pub unsafe extern "C" fn ik_solve_batch(frames: u32, in_ptr: *const f64, out_ptr: *mut f64, state_ptr: *mut f64) -> i32 {
+pub unsafe extern "C" fn ik_solve_batch(
+    frames: u32,
+    in_ptr: *const f64,
+    out_ptr: *mut f64,
+    state_ptr: *mut f64,
+) -> i32 {
     store().error_index = -1;
     code((|| {
         let n = frames as usize * 4;
         let limbs = [limb_at(0)?, limb_at(1)?, limb_at(2)?, limb_at(3)?];
         let inp = view(in_ptr, n * input::LEN).ok_or(SolveError::BadArguments)?;
         let out = view_mut(out_ptr, n * output::LEN).ok_or(SolveError::BadArguments)?;
-        let mut states = if state_ptr.is_null() { None } else { Some(view_mut(state_ptr, 4 * state::LEN).ok_or(SolveError::BadArguments)?) };
+        let mut states = if state_ptr.is_null() {
+            None
+        } else {
+            Some(view_mut(state_ptr, 4 * state::LEN).ok_or(SolveError::BadArguments)?)
+        };
         for (i, chunk) in inp.chunks_exact(input::LEN).enumerate() {
-            if let Err(e) = parse_input(chunk) {
+            if let Err(e) = check_input(chunk) {
                 store().error_index = i as i32;
                 return Err(e);
             }
         }
         let mut all = 0u32;
-        for (i, (chunk, o)) in inp.chunks_exact(input::LEN).zip(out.chunks_exact_mut(output::LEN)).enumerate() {
+        for (i, (chunk, o)) in inp
+            .chunks_exact(input::LEN)
+            .zip(out.chunks_exact_mut(output::LEN))
+            .enumerate()
+        {
             let limb = i % 4;
-            let li = parse_input(chunk)?;
-            let st = states.as_deref_mut().map(|s| state_array(&mut s[limb * state::LEN..(limb + 1) * state::LEN]));
+            let li = read_input(chunk);
+            let st = states
+                .as_deref_mut()
+                .map(|s| state_array(&mut s[limb * state::LEN..(limb + 1) * state::LEN]));
             let pose = limbs[limb].solve(&li, st);
             write_pose(o, &pose);
             all |= pose.flags;
@@ -252,12 +345,22 @@ pub unsafe extern "C" fn ik_solve_batch(frames: u32, in_ptr: *const f64, out_ptr
 /// Whole-body solve with the body from `ik_set_body` (see `body_input` / `body_output`);
 /// `state_ptr` is 4 x STATE_LEN or null. Returns the OR of the four limbs' flags.
 #[no_mangle]
-pub unsafe extern "C" fn ik_solve_body(in_ptr: *const f64, out_ptr: *mut f64, state_ptr: *mut f64) -> i32 {
+pub unsafe extern "C" fn ik_solve_body(
+    in_ptr: *const f64,
+    out_ptr: *mut f64,
+    state_ptr: *mut f64,
+) -> i32 {
     code((|| {
         let rig = store().rig.as_ref().ok_or(SolveError::BadArguments)?;
-        let inp: &[f64; body_input::LEN] = view(in_ptr, body_input::LEN).ok_or(SolveError::BadArguments)?.try_into().map_err(|_| SolveError::BadArguments)?;
+        let inp: &[f64; body_input::LEN] = view(in_ptr, body_input::LEN)
+            .ok_or(SolveError::BadArguments)?
+            .try_into()
+            .map_err(|_| SolveError::BadArguments)?;
         Rig::validate(inp)?;
-        let out: &mut [f64; body_output::LEN] = view_mut(out_ptr, body_output::LEN).ok_or(SolveError::BadArguments)?.try_into().map_err(|_| SolveError::BadArguments)?;
+        let out: &mut [f64; body_output::LEN] = view_mut(out_ptr, body_output::LEN)
+            .ok_or(SolveError::BadArguments)?
+            .try_into()
+            .map_err(|_| SolveError::BadArguments)?;
         let mut states = [[0.0; state::LEN]; 4];
         let st = if state_ptr.is_null() {
             None
@@ -276,7 +379,9 @@ pub unsafe extern "C" fn ik_solve_body(in_ptr: *const f64, out_ptr: *mut f64, st
                 chunk.copy_from_slice(l);
             }
         }
-        let flags = out[body_output::FLAGS..].iter().fold(0u32, |a, &f| a | f as u32);
+        let flags = out[body_output::FLAGS..]
+            .iter()
+            .fold(0u32, |a, &f| a | f as u32);
         Ok(flags as i32)
     })())
 }
@@ -288,9 +393,14 @@ pub unsafe extern "C" fn ik_joint_angles(slot: u32, rot_ptr: *const f64, out_ptr
     code((|| {
         let limb = limb_at(slot)?;
         let s = view(rot_ptr, 12).ok_or(SolveError::BadArguments)?;
-        let q = |at: usize| unit_quat(s[at], s[at + 1], s[at + 2], s[at + 3]).ok_or(SolveError::ParentRotationInvalid);
+        let q = |at: usize| {
+            unit_quat(s[at], s[at + 1], s[at + 2], s[at + 3])
+                .ok_or(SolveError::ParentRotationInvalid)
+        };
         let a = limb.joint_angles(q(0)?, q(4)?, q(8)?);
-        view_mut(out_ptr, 5).ok_or(SolveError::BadArguments)?.copy_from_slice(&a);
+        view_mut(out_ptr, 5)
+            .ok_or(SolveError::BadArguments)?
+            .copy_from_slice(&a);
         Ok(0)
     })())
 }

@@ -5,7 +5,7 @@
 //! base's parent frame is given as a world rotation. Conventions are documented in
 //! `docs/swivel.md`. Nothing in this module allocates.
 
-use crate::math::{canonical, clamp_circular, falloff, frame_to_frame, from_rotation_vector, perpendicular, rotation_vector, twist_angle, wrap_angle};
+use crate::math::{canonical, falloff, frame_to_frame, perpendicular, twist_angle, wrap_angle};
 use glam::{DQuat, DVec3};
 
 /// Flat layout of a limb specification (`f64` each), as passed over the wasm boundary.
@@ -120,9 +120,11 @@ pub struct Limb {
     o2n: DVec3,
     hinge: DVec3,
     l1: f64,
+    l2: f64,
     // |o1 + R(hinge, theta) o2|^2 = a + r cos(theta - theta0)
     a: f64,
     r: f64,
+    r_inv: f64,
     theta0: f64,
     half0: (f64, f64), // (cos, sin) of theta0 / 2
     theta_lo: f64,
@@ -139,13 +141,29 @@ pub struct Limb {
     swing_g: DVec3,
     swing1: [f64; 2],
     swing2: [f64; 2],
+    // sin(bound / 2): the swing is limited through its quaternion components (see `joint_angles`)
+    swing1_sin: [f64; 2],
+    swing2_sin: [f64; 2],
     n0: DVec3,
     t0: DVec3,
     sign: f64,
     twist_at_mid: bool,
-    aim: DVec3, // unit, or zero
+    aim: DVec3,           // unit, or zero
     straight_side: DVec3, // rest-frame side of the mid joint as the limb leaves its least-flexed pose
+    planar: Option<Planar>,
     raw: [f64; spec::LEN],
+}
+
+/// Constants of the fast path for a hinge perpendicular to both segments (every anatomical
+/// limb of the body model): the limb triangle stays in the plane normal to the hinge, so the rest
+/// frame of the limb is a rotation of a fixed frame about the hinge by the base angle alpha, and
+/// the base rotation is a product of quaternions with no matrix and no frame to orthonormalise.
+#[derive(Clone, Copy, Debug)]
+struct Planar {
+    /// Rotation taking (x, y, z) to the swivel frame (n0, t0, n0 x t0).
+    swivel_frame: DQuat,
+    /// Inverse of the rotation taking (x, y, z) to the rest limb frame (o1, side, o1 x side) at alpha = 0.
+    rest_frame_inv: DQuat,
 }
 
 /// What one limb solve produces.
@@ -184,17 +202,42 @@ fn ordered(r: [f64; 2]) -> bool {
     r[0] <= r[1] && r[0] >= -std::f64::consts::PI && r[1] <= std::f64::consts::PI
 }
 
+/// `x` limited to [r[0], r[1]] (r ordered, checked when the spec was set): no panic path, unlike
+/// `f64::clamp`.
+#[inline]
+fn clamp_to(x: f64, r: [f64; 2]) -> f64 {
+    if x < r[0] {
+        r[0]
+    } else if x > r[1] {
+        r[1]
+    } else {
+        x
+    }
+}
+
+/// Whether four numbers are a finite quaternion of unit length (within 1e-3).
+#[inline]
+pub fn is_unit_quat(x: f64, y: f64, z: f64, w: f64) -> bool {
+    let n2 = x * x + y * y + z * z + w * w;
+    // n2.is_finite() also rejects any NaN or infinite component.
+    n2.is_finite() && n2 >= 0.999 * 0.999 && n2 <= 1.001 * 1.001
+}
+
+/// A checked quaternion (see `is_unit_quat`) scaled to unit length.
+#[inline]
+pub fn normalized_quat(x: f64, y: f64, z: f64, w: f64) -> DQuat {
+    let q = DQuat::from_xyzw(x, y, z, w);
+    let n2 = q.length_squared();
+    if (n2 - 1.0).abs() > 1e-15 {
+        q * n2.sqrt().recip()
+    } else {
+        q
+    }
+}
+
 /// A unit quaternion from input, or None when it is not finite or not of unit length.
 pub fn unit_quat(x: f64, y: f64, z: f64, w: f64) -> Option<DQuat> {
-    let q = DQuat::from_xyzw(x, y, z, w);
-    if !q.is_finite() {
-        return None;
-    }
-    let n = q.length();
-    if (n - 1.0).abs() > 1e-3 {
-        return None;
-    }
-    Some(q / n)
+    is_unit_quat(x, y, z, w).then(|| normalized_quat(x, y, z, w))
 }
 
 /// Twist of `q` (canonical, w >= 0) about `axis` lies in the range whose half-angle cos/sin are
@@ -207,21 +250,25 @@ fn twist_in_range(q: DQuat, axis: DVec3, h: &[(f64, f64); 2]) -> bool {
     y * h[0].0 - w * h[0].1 >= -1e-12 && y * h[1].0 - w * h[1].1 <= 1e-12
 }
 
-/// Rotation `delta` about the unit `n` (pre-multiplied) that gives `q` the twist `target` about
-/// `axis`. Closed form: twist/2 = atan2(Y, X) with X, Y linear in (cos, sin) of delta/2.
-fn delta_for_twist(q: DQuat, n: DVec3, axis: DVec3, target: f64) -> Option<f64> {
+/// Rotation about the unit `n` (pre-multiplied) that gives `q` the twist whose half-angle cos and
+/// sin are `h` about `axis`, as (cos, sin) of half its angle with cos >= 0. Closed form:
+/// twist/2 = atan2(Y, X) with X, Y linear in (cos, sin) of the rotation's half angle.
+fn rotation_for_twist(q: DQuat, n: DVec3, axis: DVec3, h: (f64, f64)) -> Option<(f64, f64)> {
     let qv = DVec3::new(q.x, q.y, q.z);
     let y0 = qv.dot(axis);
     let y1 = q.w * n.dot(axis) + n.cross(qv).dot(axis);
     let x0 = q.w;
     let x1 = -n.dot(qv);
-    let (sh, ch) = (0.5 * target).sin_cos();
+    let (ch, sh) = h;
     let alpha = sh * x0 - ch * y0;
     let beta = sh * x1 - ch * y1;
-    if alpha.abs() < 1e-14 && beta.abs() < 1e-14 {
+    let len = alpha.hypot(beta);
+    if len < 1e-14 {
         return None;
     }
-    Some(wrap_angle(2.0 * (-alpha).atan2(beta)))
+    // c * alpha + s * beta = 0
+    let (c, s) = (beta / len, -alpha / len);
+    Some(if c < 0.0 { (-c, -s) } else { (c, s) })
 }
 
 impl Limb {
@@ -245,9 +292,18 @@ impl Limb {
         }
         let hinge = hinge.normalize();
         let range = |i: usize| [raw[i], raw[i + 1]];
-        let (hinge_range, base_twist, end_twist, swing1, swing2) =
-            (range(spec::HINGE_RANGE), range(spec::BASE_TWIST), range(spec::END_TWIST), range(spec::SWING1), range(spec::SWING2));
-        if !(hinge_range[0] <= hinge_range[1]) || ![base_twist, end_twist, swing1, swing2].iter().all(|r| ordered(*r)) {
+        let (hinge_range, base_twist, end_twist, swing1, swing2) = (
+            range(spec::HINGE_RANGE),
+            range(spec::BASE_TWIST),
+            range(spec::END_TWIST),
+            range(spec::SWING1),
+            range(spec::SWING2),
+        );
+        if !(hinge_range[0] <= hinge_range[1])
+            || ![base_twist, end_twist, swing1, swing2]
+                .iter()
+                .all(|r| ordered(*r))
+        {
             return Err(SolveError::RangeInverted);
         }
         let p = hinge * o2.dot(hinge);
@@ -290,7 +346,11 @@ impl Limb {
             return Err(SolveError::SwivelReferenceInvalid);
         }
         let aim = v3(raw, spec::AIM_OFFSET);
-        let aim = if aim.length() > 1e-9 { aim.normalize() } else { DVec3::ZERO };
+        let aim = if aim.length() > 1e-9 {
+            aim.normalize()
+        } else {
+            DVec3::ZERO
+        };
         let (s0, c0) = (0.5 * theta0).sin_cos();
         let bent = o1 + DQuat::from_axis_angle(hinge, theta_lo + 1e-4) * o2;
         let straight_side = perpendicular(o1, bent.normalize());
@@ -298,15 +358,35 @@ impl Limb {
             return Err(SolveError::HingeDegenerate);
         }
         let straight_side = straight_side.normalize();
+        let o1n = o1 / l1;
+        let planar = if hinge.dot(o1n).abs() < 1e-12 && hinge.dot(o2n).abs() < 1e-12 {
+            // The sense of the rotation about the hinge that takes the upper segment toward the
+            // limb axis as the limb flexes.
+            let sign = if o1n.cross(bent).dot(hinge) >= 0.0 {
+                1.0
+            } else {
+                -1.0
+            };
+            let side0 = -sign * hinge.cross(o1n);
+            let t0u = t0.normalize();
+            Some(Planar {
+                swivel_frame: frame_to_frame(DVec3::X, DVec3::Y, n0, t0u),
+                rest_frame_inv: frame_to_frame(DVec3::X, DVec3::Y, o1n, side0).conjugate(),
+            })
+        } else {
+            None
+        };
         Ok(Limb {
             o1,
             o2,
-            o1n: o1 / l1,
+            o1n,
             o2n,
             hinge,
             l1,
+            l2,
             a,
             r,
+            r_inv: 1.0 / r,
             theta0,
             half0: (c0, s0),
             theta_lo,
@@ -323,12 +403,15 @@ impl Limb {
             swing_g,
             swing1,
             swing2,
+            swing1_sin: [(0.5 * swing1[0]).sin(), (0.5 * swing1[1]).sin()],
+            swing2_sin: [(0.5 * swing2[0]).sin(), (0.5 * swing2[1]).sin()],
             n0,
             t0: t0.normalize(),
             sign,
             twist_at_mid: raw[spec::TWIST_AT_MID] != 0.0,
             aim,
             straight_side,
+            planar,
             raw: *raw,
         })
     }
@@ -363,8 +446,9 @@ impl Limb {
     /// Hinge flexion for cos(theta - theta0) = k (k already clamped), as a quaternion, plus theta.
     #[inline]
     fn hinge_rotation(&self, k: f64) -> DQuat {
-        let cx = (0.5 * (1.0 + k)).max(0.0).sqrt();
-        let sx = (0.5 * (1.0 - k)).max(0.0).sqrt();
+        // k is clamped to [k_min, k_max], inside [-1, 1].
+        let cx = (0.5 * (1.0 + k)).sqrt();
+        let sx = (0.5 * (1.0 - k)).sqrt();
         let (c0, s0) = self.half0;
         let c = c0 * cx - s0 * sx;
         let s = s0 * cx + c0 * sx;
@@ -379,33 +463,62 @@ impl Limb {
         perpendicular(self.o1 + self.straight_side * (1e-9 * self.l1), wn).normalize()
     }
 
+    /// Base rotation mapping the rest limb frame (limb direction, mid-joint side) onto the world one
+    /// (n, u cos(phi) + v sin(phi)): any hinge axis.
+    fn base_rotation_general(&self, n: DVec3, hinge_q: DQuat, phi: f64) -> DQuat {
+        let wn = (self.o1 + hinge_q * self.o2).normalize();
+        let side = self.rest_side(wn);
+        let (u, v) = self.reference(n);
+        let (sp, cp) = libm::sincos(phi);
+        frame_to_frame(wn, side, n, u * cp + v * sp)
+    }
+
+    /// The same for a planar limb, as a product of quaternions: the swivel frame carried to n
+    /// (shortest arc from n0), turned by the swivel about n, times the inverse rest frame turned by
+    /// the base angle alpha about the hinge. Same result as the general path to rounding.
+    #[inline]
+    fn base_rotation_planar(&self, p: &Planar, n: DVec3, d: f64, phi: f64) -> DQuat {
+        let cos_alpha = ((self.l1 * self.l1 - self.l2 * self.l2 + d * d) / (2.0 * self.l1 * d))
+            .clamp(-1.0, 1.0);
+        let cz = (0.5 * (1.0 + cos_alpha)).sqrt();
+        let sz = (0.5 * (1.0 - cos_alpha)).sqrt();
+        // Shortest arc n0 -> n: (n0 x n, 1 + n0.n) has length sqrt(2 (1 + n0.n)).
+        let c = self.n0.cross(n);
+        let w = 1.0 + self.n0.dot(n);
+        let arc = DQuat::from_xyzw(c.x, c.y, c.z, w) * (0.5 / w).sqrt();
+        let (sx, cx) = libm::sincos(0.5 * self.sign * phi);
+        // spin about x by the swivel, then about z by alpha (the rest frame's hinge axis is -sign z).
+        let spin_turn = DQuat::from_xyzw(sx * cz, -sx * sz, cx * sz, cx * cz);
+        arc * (p.swivel_frame * spin_turn) * p.rest_frame_inv
+    }
+
     /// Solve the limb. `state` (stateful variant) keeps the twist of a near-straight limb
     /// continuous with the previous frame and is updated with this frame's result.
     pub fn solve(&self, inp: &LimbInput, state: Option<&mut [f64; state::LEN]>) -> LimbPose {
         let rp = inp.parent_rotation;
         let rp_inv = rp.conjugate();
         let local = rp_inv * (inp.target_position - inp.base_position);
-        let dist = local.length();
+        let dist2 = local.length_squared();
+        let dist = dist2.sqrt();
         let mut flags = 0u32;
         let n = if dist > 1e-9 * self.l1 {
-            local / dist
+            local * dist.recip()
         } else {
             flags |= flags::AXIS_FALLBACK;
             self.n0
         };
-        let mut k = (dist * dist - self.a) / self.r;
+        let mut k = (dist2 - self.a) * self.r_inv;
+        let mut d = dist;
         if k > self.k_max {
             k = self.k_max;
+            d = self.d_max;
             flags |= flags::TARGET_FAR;
         } else if k < self.k_min {
             k = self.k_min;
+            d = self.d_min;
             flags |= flags::TARGET_NEAR;
         }
         let hinge_q = self.hinge_rotation(k);
-        let w = self.o1 + hinge_q * self.o2;
-        let wn = w.normalize();
-        let side = self.rest_side(wn);
-        let (u, v) = self.reference(n);
 
         let mut phi = inp.swivel;
         let mut state = state;
@@ -416,6 +529,7 @@ impl Limb {
                     let bend = k.clamp(-1.0, 1.0).acos() + self.theta0 - self.theta_lo;
                     let wgt = falloff(bend.to_degrees(), CONTINUITY_FULL_DEG, CONTINUITY_NONE_DEG);
                     if wgt > 0.0 {
+                        let (u, v) = self.reference(n);
                         let phi_prev = prev.dot(v).atan2(prev.dot(u));
                         phi += wgt * wrap_angle(phi_prev - phi);
                         flags |= flags::CONTINUITY_BLEND;
@@ -423,27 +537,32 @@ impl Limb {
                 }
             }
         }
-        let (sp, cp) = phi.sin_cos();
-        let kdir = u * cp + v * sp;
-        let mut base_q = frame_to_frame(wn, side, n, kdir);
+        let mut base_q = match self.planar {
+            Some(p) if d > 1e-9 * self.l1 && 1.0 + self.n0.dot(n) > 1e-6 => {
+                self.base_rotation_planar(&p, n, d, phi)
+            }
+            _ => self.base_rotation_general(n, hinge_q, phi),
+        };
 
         if !twist_in_range(base_q, self.o1n, &self.base_twist_half) {
-            let d_lo = delta_for_twist(base_q, n, self.o1n, self.base_twist[0]);
-            let d_hi = delta_for_twist(base_q, n, self.o1n, self.base_twist[1]);
-            let delta = match (d_lo, d_hi) {
-                (Some(a), Some(b)) => Some(if a.abs() <= b.abs() { a } else { b }),
+            let lo = rotation_for_twist(base_q, n, self.o1n, self.base_twist_half[0]);
+            let hi = rotation_for_twist(base_q, n, self.o1n, self.base_twist_half[1]);
+            // The smaller rotation has the larger cos(half angle).
+            let r = match (lo, hi) {
+                (Some(a), Some(b)) => Some(if a.0 >= b.0 { a } else { b }),
                 (a, b) => a.or(b),
             };
-            if let Some(delta) = delta {
-                base_q = (DQuat::from_axis_angle(n, delta) * base_q).normalize();
-                phi += self.sign * delta;
+            if let Some((c, s)) = r {
+                base_q = (DQuat::from_xyzw(n.x * s, n.y * s, n.z * s, c) * base_q).normalize();
+                phi += self.sign * 2.0 * s.atan2(c);
                 flags |= flags::BASE_TWIST_LIMIT;
             }
         }
 
         // The end joint: wanted rotation relative to the hinge frame, split into the twist about
         // the end bone and the swing (perpendicular to it).
-        let hinge_world = rp * base_q * hinge_q;
+        let base_world = rp * base_q;
+        let hinge_world = base_world * hinge_q;
         let q_rel = if self.aim != DVec3::ZERO && inp.aim != DVec3::ZERO {
             DQuat::from_rotation_arc(self.aim, (hinge_world.conjugate() * inp.aim).normalize())
         } else {
@@ -460,26 +579,36 @@ impl Limb {
         let twist_q = if twist_in_range(twist_q, self.o2n, &self.end_twist_half) {
             twist_q
         } else {
-            let (t, _) = clamp_circular(twist_angle(twist_q, self.o2n), self.end_twist[0], self.end_twist[1]);
+            // Out of range: the bound nearer along the circle.
+            let t = twist_angle(twist_q, self.o2n);
+            let near_lo =
+                wrap_angle(t - self.end_twist[0]).abs() < wrap_angle(t - self.end_twist[1]).abs();
+            let (c, s) = self.end_twist_half[if near_lo { 0 } else { 1 }];
             flags |= flags::END_TWIST_LIMIT;
-            DQuat::from_axis_angle(self.o2n, t)
+            DQuat::from_xyzw(self.o2n.x * s, self.o2n.y * s, self.o2n.z * s, c)
         };
-        let rv = rotation_vector(swing_q);
-        let (sf, sg) = (rv.dot(self.swing_f), rv.dot(self.swing_g));
-        let (cf, cg) = (sf.clamp(self.swing1[0], self.swing1[1]), sg.clamp(self.swing2[0], self.swing2[1]));
+        // Swing limits act on the swing quaternion's components along the two swing axes.
+        let sv = DVec3::new(swing_q.x, swing_q.y, swing_q.z);
+        let (sf, sg) = (sv.dot(self.swing_f), sv.dot(self.swing_g));
+        let (cf, cg) = (clamp_to(sf, self.swing1_sin), clamp_to(sg, self.swing2_sin));
         let swing_q = if cf != sf || cg != sg {
             flags |= flags::END_SWING_LIMIT;
-            from_rotation_vector(self.swing_f * cf + self.swing_g * cg)
+            let v = self.swing_f * cf + self.swing_g * cg;
+            let w2 = 1.0 - cf * cf - cg * cg;
+            DQuat::from_xyzw(v.x, v.y, v.z, if w2 > 0.0 { w2.sqrt() } else { 0.0 })
         } else {
             swing_q
         };
-        let (mid_q, end_q) = if self.twist_at_mid { (hinge_q * twist_q, swing_q) } else { (hinge_q, twist_q * swing_q) };
+        let (mid_q, end_q) = if self.twist_at_mid {
+            (hinge_q * twist_q, swing_q)
+        } else {
+            (hinge_q, twist_q * swing_q)
+        };
 
-        let base_world = rp * base_q;
         let mid_position = inp.base_position + base_world * self.o1;
-        let end_position = mid_position + base_world * (hinge_q * self.o2);
+        let end_position = mid_position + hinge_world * self.o2;
         if let Some(st) = state {
-            let s = base_world * side;
+            let s = base_world * self.rest_side((self.o1 + hinge_q * self.o2).normalize());
             st[0] = s.x;
             st[1] = s.y;
             st[2] = s.z;
@@ -499,7 +628,14 @@ impl Limb {
     /// The swivel angle of a limb pose (the inverse of `solve`): from world base, mid and end
     /// positions and, when given, the base joint's world rotation (used near a straight limb,
     /// where the positions alone do not define the swivel). Returns (swivel, flags).
-    pub fn swivel_from_pose(&self, parent_rotation: DQuat, base: DVec3, mid: DVec3, end: DVec3, base_rotation: Option<DQuat>) -> (f64, u32) {
+    pub fn swivel_from_pose(
+        &self,
+        parent_rotation: DQuat,
+        base: DVec3,
+        mid: DVec3,
+        end: DVec3,
+        base_rotation: Option<DQuat>,
+    ) -> (f64, u32) {
         let rp_inv = parent_rotation.conjugate();
         let local = rp_inv * (end - base);
         let dist = local.length();
@@ -520,10 +656,22 @@ impl Limb {
                 let wn = (self.o1 + self.hinge_rotation(k) * self.o2).normalize();
                 let kr = perpendicular((rp_inv * qb) * self.rest_side(wn), n);
                 let (l1, l2) = (upper.length(), lower.length());
-                let bend = if l1 > 0.0 && l2 > 0.0 { (upper.dot(lower) / (l1 * l2)).clamp(-1.0, 1.0).acos() } else { 0.0 };
+                let bend = if l1 > 0.0 && l2 > 0.0 {
+                    (upper.dot(lower) / (l1 * l2)).clamp(-1.0, 1.0).acos()
+                } else {
+                    0.0
+                };
                 let wgt = falloff(bend.to_degrees(), CONTINUITY_FULL_DEG, CONTINUITY_NONE_DEG);
-                let kp_n = if kp.length_squared() > 1e-24 { kp.normalize() } else { DVec3::ZERO };
-                let kr_n = if kr.length_squared() > 1e-24 { kr.normalize() } else { DVec3::ZERO };
+                let kp_n = if kp.length_squared() > 1e-24 {
+                    kp.normalize()
+                } else {
+                    DVec3::ZERO
+                };
+                let kr_n = if kr.length_squared() > 1e-24 {
+                    kr.normalize()
+                } else {
+                    DVec3::ZERO
+                };
                 kp_n * (1.0 - wgt) + kr_n * wgt
             }
             None => kp,
@@ -535,7 +683,9 @@ impl Limb {
     }
 
     /// Decompose local rotations into the limb's degrees of freedom (radians):
-    /// [base twist, hinge flexion, end twist, swing1, swing2]. Used by tests and the converter.
+    /// [base twist, hinge flexion, end twist, swing1, swing2]. Twists are swing-twist angles about
+    /// the bones; swing1 and swing2 are 2 asin of the swing quaternion's components along the two
+    /// swing axes (the exact angle for a swing about one axis). Used by tests and the converter.
     pub fn joint_angles(&self, base: DQuat, mid: DQuat, end: DQuat) -> [f64; 5] {
         let base_twist = twist_angle(base, self.o1n);
         // mid = hinge(theta) * twist(tau): the hinge alone moves the end bone, so theta is the angle
@@ -550,12 +700,28 @@ impl Limb {
             let t = twist_angle(end, self.o2n);
             (t, DQuat::from_axis_angle(self.o2n, -t) * end)
         };
-        let rv = rotation_vector(swing);
-        [base_twist, flex, end_twist, rv.dot(self.swing_f), rv.dot(self.swing_g)]
+        let sv = {
+            let q = canonical(swing);
+            DVec3::new(q.x, q.y, q.z)
+        };
+        let swing_angle = |axis: DVec3| 2.0 * sv.dot(axis).clamp(-1.0, 1.0).asin();
+        [
+            base_twist,
+            flex,
+            end_twist,
+            swing_angle(self.swing_f),
+            swing_angle(self.swing_g),
+        ]
     }
 
     /// Ranges matching `joint_angles`: [base twist, hinge, end twist, swing1, swing2].
     pub fn ranges(&self) -> [[f64; 2]; 5] {
-        [self.base_twist, [self.theta_lo, self.theta_hi], self.end_twist, self.swing1, self.swing2]
+        [
+            self.base_twist,
+            [self.theta_lo, self.theta_hi],
+            self.end_twist,
+            self.swing1,
+            self.swing2,
+        ]
     }
 }

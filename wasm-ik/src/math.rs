@@ -1,5 +1,5 @@
 //! Small rotation helpers on top of glam that the limb solver needs and glam does not offer:
-//! swing-twist decomposition, rotation vectors restricted to a plane, and a circular clamp.
+//! swing-twist decomposition, angle wrapping, frame-to-frame rotations.
 
 use glam::{DMat3, DQuat, DVec3};
 
@@ -25,52 +25,21 @@ pub fn twist_angle(q: DQuat, axis: DVec3) -> f64 {
     wrap_angle(2.0 * y.atan2(q.w))
 }
 
-/// Wrap an angle into (-pi, pi].
+/// Wrap an angle into (-pi, pi] (no fmod: it is slow in wasm).
 #[inline]
 pub fn wrap_angle(a: f64) -> f64 {
-    let two_pi = std::f64::consts::TAU;
-    let mut r = a % two_pi;
-    if r > std::f64::consts::PI {
-        r -= two_pi;
-    } else if r <= -std::f64::consts::PI {
-        r += two_pi;
+    use std::f64::consts::{PI, TAU};
+    if a > -PI && a <= PI {
+        return a;
     }
-    r
-}
-
-/// Clamp an angle to [lo, hi] on the circle: an angle outside goes to the bound nearer along
-/// the circle. Returns the clamped angle and whether it moved.
-#[inline]
-pub fn clamp_circular(a: f64, lo: f64, hi: f64) -> (f64, bool) {
-    if a >= lo && a <= hi {
-        return (a, false);
+    let r = a - TAU * (a / TAU).round_ties_even();
+    if r <= -PI {
+        r + TAU
+    } else if r > PI {
+        r - TAU
+    } else {
+        r
     }
-    let dlo = wrap_angle(a - lo).abs();
-    let dhi = wrap_angle(a - hi).abs();
-    (if dlo < dhi { lo } else { hi }, true)
-}
-
-/// Rotation vector (axis * angle, angle in [0, pi]) of a unit quaternion.
-#[inline]
-pub fn rotation_vector(q: DQuat) -> DVec3 {
-    let q = canonical(q);
-    let v = DVec3::new(q.x, q.y, q.z);
-    let s = v.length();
-    if s < 1e-300 {
-        return DVec3::ZERO;
-    }
-    let angle = 2.0 * s.atan2(q.w);
-    v * (angle / s)
-}
-
-/// Unit quaternion from a rotation vector.
-#[inline]
-pub fn from_rotation_vector(r: DVec3) -> DQuat {
-    let angle = r.length();
-    if angle < 1e-300 {
-        return DQuat::IDENTITY;
-    }
-    DQuat::from_axis_angle(r / angle, angle)
 }
 
 /// Rotation that maps the orthonormal frame (a, b, a x b) onto (c, d, c x d).
@@ -106,26 +75,23 @@ mod tests {
     use super::*;
 
     #[test]
+    fn wrap_angle_keeps_the_angle_mod_tau() {
+        for &a in &[0.0, 3.0, -3.0, std::f64::consts::PI, 7.0, -7.0, 1e6, -1e6] {
+            let w = wrap_angle(a);
+            assert!(w > -std::f64::consts::PI && w <= std::f64::consts::PI);
+            assert!(
+                ((a - w) / std::f64::consts::TAU - ((a - w) / std::f64::consts::TAU).round()).abs()
+                    < 1e-9
+            );
+        }
+    }
+
+    #[test]
     fn twist_of_pure_twist_is_its_angle() {
         let axis = DVec3::new(1.0, 2.0, -0.5).normalize();
         for &a in &[-3.0, -1.0, 0.0, 0.4, 2.9] {
             let q = DQuat::from_axis_angle(axis, a);
             assert!((twist_angle(q, axis) - a).abs() < 1e-12);
         }
-    }
-
-    #[test]
-    fn circular_clamp_goes_to_nearer_bound_across_pi() {
-        let (a, moved) = clamp_circular(3.1, -3.0, 0.0);
-        assert!(moved);
-        assert_eq!(a, -3.0);
-        let (b, _) = clamp_circular(0.5, -3.0, 0.0);
-        assert_eq!(b, 0.0);
-    }
-
-    #[test]
-    fn rotation_vector_round_trip() {
-        let r = DVec3::new(0.3, -1.2, 0.7);
-        assert!((rotation_vector(from_rotation_vector(r)) - r).length() < 1e-12);
     }
 }

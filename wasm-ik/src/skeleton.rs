@@ -1,7 +1,9 @@
 //! A whole body for the solver: rest offsets, the four limbs built from the body model, torso
 //! forward kinematics and one call that solves all four limbs on top of it.
 
-use crate::body::{joint, Body, JointKind, JOINT_COUNT, LIMB_JOINTS, PARENTS, ROM, SWIVEL_REFERENCES};
+use crate::body::{
+    joint, Body, JointKind, JOINT_COUNT, LIMB_JOINTS, PARENTS, ROM, SWIVEL_REFERENCES,
+};
 use crate::limb::{spec, unit_quat, Limb, LimbInput, SolveError};
 use glam::{DQuat, DVec3};
 
@@ -53,7 +55,11 @@ pub fn limb_spec(offsets: &[DVec3; JOINT_COUNT], limb: usize) -> [f64; spec::LEN
     put(spec::SWIVEL_SIGN, &[r.sign]);
     put(spec::TWIST_AT_MID, &[if is_arm { 1.0 } else { 0.0 }]);
     if !is_arm {
-        let toe = if limb == 2 { joint::LEFT_FOOT } else { joint::RIGHT_FOOT };
+        let toe = if limb == 2 {
+            joint::LEFT_FOOT
+        } else {
+            joint::RIGHT_FOOT
+        };
         put(spec::AIM_OFFSET, &offsets[toe].to_array());
     }
     s
@@ -76,7 +82,10 @@ impl Rig {
             return Err(SolveError::BodyInvalid);
         }
         let limb = |i| Limb::new(&limb_spec(offsets, i)).map_err(|_| SolveError::BodyInvalid);
-        Ok(Rig { offsets: *offsets, limbs: [limb(0)?, limb(1)?, limb(2)?, limb(3)?] })
+        Ok(Rig {
+            offsets: *offsets,
+            limbs: [limb(0)?, limb(1)?, limb(2)?, limb(3)?],
+        })
     }
 
     /// Check a flat whole-body input without solving.
@@ -94,7 +103,10 @@ impl Rig {
         for l in 0..4 {
             let b = LIMBS + l * LIMB_LEN;
             let l = &input[b..b + LIMB_LEN];
-            if l[LIMB_TARGET_POSITION..LIMB_TARGET_POSITION + 3].iter().any(|x| !x.is_finite()) {
+            if l[LIMB_TARGET_POSITION..LIMB_TARGET_POSITION + 3]
+                .iter()
+                .any(|x| !x.is_finite())
+            {
                 return Err(SolveError::TargetPositionInvalid);
             }
             let q = &l[LIMB_TARGET_ROTATION..LIMB_TARGET_ROTATION + 4];
@@ -112,7 +124,12 @@ impl Rig {
     }
 
     /// Torso forward kinematics plus the four limb solves. `input` must have passed `validate`.
-    pub fn solve(&self, input: &[f64; body_input::LEN], out: &mut [f64; body_output::LEN], mut states: Option<&mut [[f64; crate::limb::state::LEN]; 4]>) {
+    pub fn solve(
+        &self,
+        input: &[f64; body_input::LEN],
+        out: &mut [f64; body_output::LEN],
+        mut states: Option<&mut [[f64; crate::limb::state::LEN]; 4]>,
+    ) {
         use body_input::*;
         let mut local = [DQuat::IDENTITY; JOINT_COUNT];
         for (j, q) in local.iter_mut().enumerate() {
@@ -150,7 +167,8 @@ impl Rig {
         }
         for j in 0..JOINT_COUNT {
             out[body_output::LOCAL_ROTATIONS + 4 * j..][..4].copy_from_slice(&local[j].to_array());
-            out[body_output::WORLD_POSITIONS + 3 * j..][..3].copy_from_slice(&world_pos[j].to_array());
+            out[body_output::WORLD_POSITIONS + 3 * j..][..3]
+                .copy_from_slice(&world_pos[j].to_array());
         }
     }
 }

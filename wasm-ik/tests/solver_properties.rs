@@ -14,21 +14,42 @@ fn unit3() -> impl Strategy<Value = DVec3> {
     })
 }
 fn rotation() -> impl Strategy<Value = DQuat> {
-    (-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0).prop_filter_map("non-zero", |(x, y, z, w)| {
-        let q = DQuat::from_xyzw(x, y, z, w);
-        (q.length() > 0.1).then(|| q.normalize())
-    })
+    (-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0).prop_filter_map(
+        "non-zero",
+        |(x, y, z, w)| {
+            let q = DQuat::from_xyzw(x, y, z, w);
+            (q.length() > 0.1).then(|| q.normalize())
+        },
+    )
 }
 /// A random person: height plus independent segment lengths, optionally a hinge axis tilted off
 /// the anatomical one (a carrying angle), for one of the four limbs.
 fn limb() -> impl Strategy<Value = (Limb, usize)> {
-    (1.2f64..2.1, 0.15f64..0.5, 0.15f64..0.5, 0.2f64..0.6, 0.2f64..0.6, 0usize..4, prop::option::of((unit3(), 0.0f64..0.17)))
+    (
+        1.2f64..2.1,
+        0.15f64..0.5,
+        0.15f64..0.5,
+        0.2f64..0.6,
+        0.2f64..0.6,
+        0usize..4,
+        prop::option::of((unit3(), 0.0f64..0.17)),
+    )
         .prop_map(|(h, ua, fa, th, sh, which, tilt)| {
-            let o = SegmentOverrides { upper_arm: Some(ua), forearm: Some(fa), thigh: Some(th), shank: Some(sh), torso: None };
+            let o = SegmentOverrides {
+                upper_arm: Some(ua),
+                forearm: Some(fa),
+                thigh: Some(th),
+                shank: Some(sh),
+                torso: None,
+            };
             let body = Body::from_height(h, o).unwrap();
             let mut s = limb_spec(&body.offsets, which);
             if let Some((dir, angle)) = tilt {
-                let a = DVec3::new(s[spec::HINGE_AXIS], s[spec::HINGE_AXIS + 1], s[spec::HINGE_AXIS + 2]);
+                let a = DVec3::new(
+                    s[spec::HINGE_AXIS],
+                    s[spec::HINGE_AXIS + 1],
+                    s[spec::HINGE_AXIS + 2],
+                );
                 let axis = dir.cross(a);
                 if axis.length() > 1e-3 {
                     let t = DQuat::from_axis_angle(axis.normalize(), angle) * a;
@@ -42,7 +63,10 @@ fn limb() -> impl Strategy<Value = (Limb, usize)> {
 fn within(a: [f64; 5], r: [[f64; 2]; 5], tol: f64) -> Result<(), String> {
     for i in 0..5 {
         if a[i] < r[i][0] - tol || a[i] > r[i][1] + tol {
-            return Err(format!("dof {i} = {} outside [{}, {}]", a[i], r[i][0], r[i][1]));
+            return Err(format!(
+                "dof {i} = {} outside [{}, {}]",
+                a[i], r[i][0], r[i][1]
+            ));
         }
     }
     Ok(())
@@ -135,19 +159,31 @@ fn non_finite_input_is_an_error_and_leaves_output_untouched() {
     good[input::PARENT_ROTATION + 3] = 1.0;
     good[input::TARGET_POSITION] = 0.3;
     good[input::TARGET_ROTATION + 3] = 1.0;
-    let expect = [(0, -10), (4, -11), (7, -12), (10, -13), (14, -14), (15, -15)];
+    let expect = [
+        (0, -10),
+        (4, -11),
+        (7, -12),
+        (10, -13),
+        (14, -14),
+        (15, -15),
+    ];
     for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
         for (at, code) in expect {
             let mut inp = good;
             inp[at] = bad;
             let mut out = [7.0; output::LEN];
-            let r = unsafe { ffi::ik_solve_limb(5, inp.as_ptr(), out.as_mut_ptr(), std::ptr::null_mut()) };
+            let r = unsafe {
+                ffi::ik_solve_limb(5, inp.as_ptr(), out.as_mut_ptr(), std::ptr::null_mut())
+            };
             assert_eq!(r, code, "field {at} = {bad}");
             assert!(out.iter().all(|&x| x == 7.0));
         }
     }
     let mut out = [7.0; output::LEN];
-    assert!(unsafe { ffi::ik_solve_limb(5, good.as_ptr(), out.as_mut_ptr(), std::ptr::null_mut()) } >= 0);
+    assert!(
+        unsafe { ffi::ik_solve_limb(5, good.as_ptr(), out.as_mut_ptr(), std::ptr::null_mut()) }
+            >= 0
+    );
     let mut bad_spec = s;
     bad_spec[spec::HINGE_AXIS..spec::HINGE_AXIS + 3].copy_from_slice(&[0.0; 3]);
     assert_eq!(unsafe { ffi::ik_set_limb(6, bad_spec.as_ptr()) }, -4);
@@ -161,11 +197,31 @@ fn out_of_reach_points_at_target_fully_extended() {
     let body = Body::default_adult();
     let limb = Limb::new(&limb_spec(&body.offsets, 0)).unwrap();
     let target = DVec3::new(0.3, 2.0, 1.0);
-    let pose = limb.solve(&LimbInput { parent_rotation: DQuat::IDENTITY, base_position: DVec3::ZERO, target_position: target, target_rotation: DQuat::IDENTITY, swivel: 0.0, aim: DVec3::ZERO }, None);
+    let pose = limb.solve(
+        &LimbInput {
+            parent_rotation: DQuat::IDENTITY,
+            base_position: DVec3::ZERO,
+            target_position: target,
+            target_rotation: DQuat::IDENTITY,
+            swivel: 0.0,
+            aim: DVec3::ZERO,
+        },
+        None,
+    );
     assert!(pose.flags & flags::TARGET_FAR != 0);
     assert!((pose.end_position.normalize() - target.normalize()).length() < 1e-12);
     assert!((pose.end_position.length() - limb.reach().1).abs() < 1e-12);
-    let near = limb.solve(&LimbInput { parent_rotation: DQuat::IDENTITY, base_position: DVec3::ZERO, target_position: DVec3::new(0.0, 0.0, 0.01), target_rotation: DQuat::IDENTITY, swivel: 0.0, aim: DVec3::ZERO }, None);
+    let near = limb.solve(
+        &LimbInput {
+            parent_rotation: DQuat::IDENTITY,
+            base_position: DVec3::ZERO,
+            target_position: DVec3::new(0.0, 0.0, 0.01),
+            target_rotation: DQuat::IDENTITY,
+            swivel: 0.0,
+            aim: DVec3::ZERO,
+        },
+        None,
+    );
     assert!(near.flags & flags::TARGET_NEAR != 0);
     assert!((near.end_position.normalize() - DVec3::Z).length() < 1e-12);
 }
@@ -184,12 +240,22 @@ fn near_straight_twist_stays_continuous_with_state() {
         let a = i as f64 * 0.01;
         let dir = DVec3::new(a.cos(), -0.3, a.sin()).normalize();
         let noise = ((i * 7919) % 13) as f64 - 6.0;
-        let inp = LimbInput { parent_rotation: DQuat::IDENTITY, base_position: DVec3::ZERO, target_position: dir * reach * 0.9995, target_rotation: DQuat::IDENTITY, swivel: noise, aim: DVec3::ZERO };
+        let inp = LimbInput {
+            parent_rotation: DQuat::IDENTITY,
+            base_position: DVec3::ZERO,
+            target_position: dir * reach * 0.9995,
+            target_rotation: DQuat::IDENTITY,
+            swivel: noise,
+            aim: DVec3::ZERO,
+        };
         let pose = limb.solve(&inp, Some(&mut state));
         if let Some(p) = prev {
             worst = worst.max(p.angle_between(pose.base_rotation));
         }
         prev = Some(pose.base_rotation);
     }
-    assert!(worst < 0.05, "largest frame-to-frame base rotation {worst} rad");
+    assert!(
+        worst < 0.05,
+        "largest frame-to-frame base rotation {worst} rad"
+    );
 }

@@ -7,8 +7,13 @@ use wasm_ik::ffi;
 use wasm_ik::limb::{input, output, spec};
 
 fn read(name: &str) -> Value {
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/vectors").join(name);
-    serde_json::from_str(&std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/vectors")
+        .join(name);
+    serde_json::from_str(
+        &std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display())),
+    )
+    .unwrap()
 }
 
 fn num(v: &Value) -> f64 {
@@ -23,7 +28,11 @@ fn num(v: &Value) -> f64 {
     }
 }
 fn nums(v: &Value) -> Vec<f64> {
-    v.as_array().unwrap().iter().flat_map(|x| if x.is_array() { nums(x) } else { vec![num(x)] }).collect()
+    v.as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|x| if x.is_array() { nums(x) } else { vec![num(x)] })
+        .collect()
 }
 fn close(a: &[f64], b: &[f64], tol: f64, what: &str) {
     assert_eq!(a.len(), b.len(), "{what}: length");
@@ -41,27 +50,65 @@ fn body_vectors_match() {
         assert_eq!(e["parent"].as_i64().unwrap() as i32, PARENTS[j]);
     }
     let d = Body::default_adult();
-    close(&nums(&v["default"]["offsets"]), &d.offsets.iter().flat_map(|o| o.to_array()).collect::<Vec<_>>(), 0.0, "default offsets");
+    close(
+        &nums(&v["default"]["offsets"]),
+        &d.offsets
+            .iter()
+            .flat_map(|o| o.to_array())
+            .collect::<Vec<_>>(),
+        0.0,
+        "default offsets",
+    );
     for (j, r) in v["rom"].as_array().unwrap().iter().enumerate() {
         close(&nums(&r["twist"]), &ROM[j].twist, 0.0, "twist");
         close(&nums(&r["hinge"]), &ROM[j].hinge, 0.0, "hinge");
         close(&nums(&r["swing1"]), &ROM[j].swing1, 0.0, "swing1");
         close(&nums(&r["swing2"]), &ROM[j].swing2, 0.0, "swing2");
-        close(&nums(&r["hingeAxis"]), &ROM[j].hinge_axis, 0.0, "hinge axis");
+        close(
+            &nums(&r["hingeAxis"]),
+            &ROM[j].hinge_axis,
+            0.0,
+            "hinge axis",
+        );
     }
     for c in v["bodies"].as_array().unwrap() {
         let o = &c["overrides"];
         let get = |k: &str| o.get(k).filter(|x| !x.is_null()).map(num);
-        let ov = SegmentOverrides { upper_arm: get("upperArm"), forearm: get("forearm"), thigh: get("thigh"), shank: get("shank"), torso: get("torso") };
+        let ov = SegmentOverrides {
+            upper_arm: get("upperArm"),
+            forearm: get("forearm"),
+            thigh: get("thigh"),
+            shank: get("shank"),
+            torso: get("torso"),
+        };
         let b = Body::from_height(num(&c["height"]), ov).unwrap();
-        close(&nums(&c["offsets"]), &b.offsets.iter().flat_map(|o| o.to_array()).collect::<Vec<_>>(), 1e-15, "body offsets");
+        close(
+            &nums(&c["offsets"]),
+            &b.offsets
+                .iter()
+                .flat_map(|o| o.to_array())
+                .collect::<Vec<_>>(),
+            1e-15,
+            "body offsets",
+        );
         assert!((b.height() - num(&c["standingHeight"])).abs() < 1e-15);
     }
     for e in v["errors"].as_array().unwrap() {
         let o = &e["overrides"];
         let get = |k: &str| o.get(k).map(num);
-        let ov = SegmentOverrides { upper_arm: get("upperArm"), forearm: get("forearm"), thigh: get("thigh"), shank: get("shank"), torso: get("torso") };
-        assert_eq!(Body::from_height(num(&e["height"]), ov).unwrap_err().field(), e["field"].as_str().unwrap());
+        let ov = SegmentOverrides {
+            upper_arm: get("upperArm"),
+            forearm: get("forearm"),
+            thigh: get("thigh"),
+            shank: get("shank"),
+            torso: get("torso"),
+        };
+        assert_eq!(
+            Body::from_height(num(&e["height"]), ov)
+                .unwrap_err()
+                .field(),
+            e["field"].as_str().unwrap()
+        );
     }
 }
 
@@ -76,7 +123,11 @@ fn limb_vectors_match() {
             let inp = nums(&f["input"]);
             assert_eq!(inp.len(), input::LEN);
             let mut out = [0.0; output::LEN];
-            let sp = if c["stateful"].as_bool().unwrap() { state.as_mut_ptr() } else { std::ptr::null_mut() };
+            let sp = if c["stateful"].as_bool().unwrap() {
+                state.as_mut_ptr()
+            } else {
+                std::ptr::null_mut()
+            };
             let r = unsafe { ffi::ik_solve_limb(7, inp.as_ptr(), out.as_mut_ptr(), sp) };
             let o = &f["output"];
             assert_eq!(r as f64, num(&o["flags"]), "{}", c["name"]);
@@ -95,7 +146,11 @@ fn limb_vectors_match() {
         let mut inp: [f64; input::LEN] = nums(&e["input"]).try_into().unwrap();
         for kv in c["set"].as_array().unwrap() {
             let (i, x) = (kv[0].as_u64().unwrap() as usize, num(&kv[1]));
-            if c["kind"] == "spec" { s[i] = x } else { inp[i] = x }
+            if c["kind"] == "spec" {
+                s[i] = x
+            } else {
+                inp[i] = x
+            }
         }
         let set = unsafe { ffi::ik_set_limb(7, s.as_ptr()) };
         let code = if c["kind"] == "spec" {

@@ -1,0 +1,86 @@
+/**
+ * The benchmarks by name, env-agnostic (no node: imports): bench/run.ts runs them in Node, and
+ * bench/browser-entry.ts runs the same entries in Chromium. Add a benchmark (for example
+ * `pipeline`) as one more entry of BENCHES.
+ */
+import { runIkBench, type BenchEnv } from './ik.js';
+
+export type { BenchEnv } from './ik.js';
+
+export interface BenchOptions {
+  env: BenchEnv;
+  /** Workload size (each benchmark says what it counts). */
+  samples?: number | undefined;
+  seed?: number | undefined;
+  /** ik: CCDIKSolver `iteration` setting. */
+  ccdikIterations?: number | undefined;
+  log: (line: string) => void;
+}
+
+export interface BenchOutput {
+  /** The object printed under the benchmark's name with --json. */
+  json: Record<string, unknown>;
+  /** Label / value rows of the readable table. */
+  rows: [string, string][];
+}
+
+export interface Bench {
+  description: string;
+  run(options: BenchOptions): Promise<BenchOutput>;
+}
+
+function rate(perS: number): string {
+  const ns = 1e9 / perS;
+  const r = perS >= 1e6 ? `${(perS / 1e6).toFixed(2)} M/s` : `${(perS / 1e3).toFixed(1)} k/s`;
+  return `${r}  (${ns < 100 ? ns.toFixed(1) : ns.toFixed(0)} ns each)`;
+}
+
+const metres = (m: number) => `${m.toExponential(2)} m`;
+
+export const BENCHES: Readonly<Record<string, Bench>> = Object.freeze({
+  ik: {
+    description: 'analytic wasm limb solver vs three.js CCDIKSolver on random arm targets',
+    async run(o: BenchOptions): Promise<BenchOutput> {
+      const { figures: f, details: d } = await runIkBench({
+        env: o.env, samples: o.samples, seed: o.seed, ccdikIterations: o.ccdikIterations, log: o.log,
+      });
+      const rows: [string, string][] = [
+        ['solveLimb (one arm per call)', rate(f.limb_solves_per_s)],
+        [`solveBatch (${d.batchFrames} frames x 4 limbs)`, rate(f.batch_limb_solves_per_s)],
+        [`CCDIKSolver.update (iteration ${f.ccdik_iterations_setting})`, rate(f.ccdik_limb_solves_per_s)],
+        ['speedup vs CCDIK, single', `${f.speedup_vs_ccdik_single.toFixed(1)} x`],
+        ['speedup vs CCDIK, batch', `${f.speedup_vs_ccdik_batch.toFixed(1)} x`],
+        ['max end error, solveLimb', metres(f.max_end_error_m)],
+        ['max end error, solveBatch (all 4 limbs)', `${metres(d.batchMaxEndError)}; arms ${d.batchMatchesSingle ? 'identical to' : 'DIFFER from'} solveLimb`],
+        ['CCDIK end error, mean / max', `${metres(f.ccdik_mean_end_error_m)} / ${metres(d.ccdikMaxEndError)}`],
+        ['CCDIK iterations, mean (setting)', `${f.ccdik_mean_iterations} (${f.ccdik_iterations_setting})`],
+        ['targets out of reach', String(d.outOfReach)],
+        ['  wrapper copy-in/out alone (no wasm)', rate(d.copyInOutOnlyPerS)],
+        ['  batch copy-in/out alone, per limb', rate(d.batchCopyOnlyPerS)],
+        ['  CCDIK reset + update', rate(d.ccdikWithResetPerS)],
+        ['  CCDIK reset alone (subtracted)', rate(d.ccdikResetOnlyPerS)],
+        ['env / samples', `${f.env} / ${f.samples} arm solves`],
+      ];
+      return { json: { ...f }, rows };
+    },
+  },
+});
+
+export const BENCH_NAMES: readonly string[] = Object.keys(BENCHES);
+
+/** Names not in BENCHES, for a clear error. */
+export function unknownBenches(names: readonly string[]): string[] {
+  return names.filter((n) => !Object.hasOwn(BENCHES, n));
+}
+
+/** Run `names` in order; the result maps each name to its output. */
+export async function runBenches(names: readonly string[], options: BenchOptions): Promise<Record<string, BenchOutput>> {
+  const bad = unknownBenches(names);
+  if (bad.length > 0) throw new Error(`unknown benchmark ${bad.join(', ')} (known: ${BENCH_NAMES.join(', ')})`);
+  const out: Record<string, BenchOutput> = {};
+  for (const name of names) {
+    options.log(`bench: ${name} (${options.env})`);
+    out[name] = await BENCHES[name]!.run(options);
+  }
+  return out;
+}

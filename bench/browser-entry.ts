@@ -1,0 +1,41 @@
+/**
+ * Browser side of `npm run bench -- --env chromium`: bench/run.ts serves bench/bench.html with
+ * Vite and opens it in headless Chromium. The query string names the benchmarks and options;
+ * the outputs land on `window.__benchResult` (or the failure on `window.__benchError`).
+ * LimbSolver.load() finds the wasm module through Vite (`new URL('./wasm-ik.wasm', import.meta.url)`).
+ */
+import { runBenches, type BenchOptions, type BenchOutput } from './benches.js';
+
+declare global {
+  interface Window {
+    __benchStarted?: boolean;
+    __benchResult?: Record<string, BenchOutput>;
+    __benchError?: string;
+  }
+}
+
+function numberParam(params: URLSearchParams, key: string): number | undefined {
+  const v = params.get(key);
+  return v === null || v === '' ? undefined : Number(v);
+}
+
+async function main(): Promise<void> {
+  window.__benchStarted = true;
+  const params = new URLSearchParams(location.search);
+  const names = (params.get('only') ?? '').split(',').filter((s) => s !== '');
+  const options: BenchOptions = {
+    env: 'chromium',
+    samples: numberParam(params, 'samples'),
+    seed: numberParam(params, 'seed'),
+    ccdikIterations: numberParam(params, 'ccdikIterations'),
+    log: (line) => console.log(line),
+  };
+  const status = document.getElementById('status');
+  if (status) status.textContent = `running ${names.join(', ')}`;
+  window.__benchResult = await runBenches(names, options);
+  if (status) status.textContent = 'done';
+}
+
+main().catch((err: unknown) => {
+  window.__benchError = err instanceof Error ? `${err.name}: ${err.message}\n${err.stack ?? ''}` : String(err);
+});
