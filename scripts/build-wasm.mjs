@@ -23,7 +23,8 @@ try {
   process.exit(1);
 }
 
-run('cargo', ['build', '--release', '--lib', '--target', target, '--manifest-path', 'wasm-ik/Cargo.toml'], { stdio: 'inherit' });
+// From inside the crate, so that wasm-ik/.cargo/config.toml (the SIMD flag) applies.
+run('cargo', ['build', '--release', '--lib', '--target', target], { cwd: `${root}wasm-ik`, stdio: 'inherit' });
 const built = `${root}wasm-ik/target/${target}/release/wasm_ik.wasm`;
 const out = `${root}src/ik/wasm-ik.wasm`;
 copyFileSync(built, out);

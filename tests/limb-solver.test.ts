@@ -1,4 +1,5 @@
 import { readFileSync } from 'node:fs';
+import { quat, vec3 } from 'gl-matrix';
 import { beforeAll, describe, expect, it } from 'vitest';
 import {
   BodyInput, BodyResult, INPUT, Joint, LIMB_JOINTS, PARENTS, LimbInput, LimbResult, LimbSolver, LimbState, OUTPUT, STATE, SolveFlags,
@@ -19,6 +20,25 @@ interface LimbVectors {
 }
 
 const v = readVectors<LimbVectors>('limb-solver.json');
+
+/**
+ * Independent check of a solve: forward kinematics of the returned local rotations (gl-matrix,
+ * not the module) must land on the returned elbow/knee and wrist/ankle positions.
+ */
+function expectForwardKinematics(spec: number[], input: number[], out: LimbResult) {
+  const q = (a: ArrayLike<number>) => quat.fromValues(a[0]!, a[1]!, a[2]!, a[3]!);
+  const parent = q(input.slice(INPUT.PARENT_ROTATION, INPUT.PARENT_ROTATION + 4));
+  const base = quat.multiply(quat.create(), parent, q(out.baseRotation));
+  const mid = quat.multiply(quat.create(), base, q(out.midRotation));
+  const b = vec3.fromValues(input[INPUT.BASE_POSITION]!, input[INPUT.BASE_POSITION + 1]!, input[INPUT.BASE_POSITION + 2]!);
+  const m = vec3.add(vec3.create(), b, vec3.transformQuat(vec3.create(), vec3.fromValues(spec[0]!, spec[1]!, spec[2]!), base));
+  const e = vec3.add(vec3.create(), m, vec3.transformQuat(vec3.create(), vec3.fromValues(spec[3]!, spec[4]!, spec[5]!), mid));
+  expectClose(out.midPosition, m, 1e-6, 'FK midPosition');
+  expectClose(out.endPosition, e, 1e-6, 'FK endPosition');
+  if ((out.flags & (SolveFlags.TARGET_FAR | SolveFlags.TARGET_NEAR)) === 0) {
+    expectClose(e, input.slice(INPUT.TARGET_POSITION, INPUT.TARGET_POSITION + 3), 1e-6, 'FK end on target');
+  }
+}
 const wasmUrl = new URL('../src/ik/wasm-ik.wasm', import.meta.url);
 let solver: LimbSolver;
 
@@ -46,6 +66,7 @@ describe('LimbSolver runs the shared vectors through the wasm module', () => {
       expectClose(out.endPosition, o.endPosition as number[], 1e-12, 'endPosition');
       expect(out.swivel).toBeCloseTo(o.swivel as number, 12);
       expect(out.flags).toBe(o.flags);
+      expectForwardKinematics(c.spec, f.input, out);
     }
   });
 
@@ -132,6 +153,13 @@ describe('LimbSolver API', () => {
         input[at + INPUT.SWIVEL] = 0.3 * f - l;
       }
     const output = new Float64Array(frames * 4 * OUTPUT.LEN);
+    // Without state the batch solves arms and legs two at a time (SIMD lanes): same numbers.
+    solver.solveBatch(frames, input, output);
+    const one0 = new LimbResult();
+    for (let i = 0; i < frames * 4; i++) {
+      solver.solveLimb(i % 4, input.subarray(i * INPUT.LEN, (i + 1) * INPUT.LEN), one0);
+      expect(Array.from(output.subarray(i * OUTPUT.LEN, (i + 1) * OUTPUT.LEN))).toEqual(Array.from(one0.data));
+    }
     const state = new Float64Array(4 * STATE.LEN);
     solver.solveBatch(frames, input, output, state);
     const states = [0, 1, 2, 3].map(() => new LimbState());

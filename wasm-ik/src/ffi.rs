@@ -324,19 +324,46 @@ pub unsafe extern "C" fn ik_solve_batch(
             }
         }
         let mut all = 0u32;
-        for (i, (chunk, o)) in inp
-            .chunks_exact(input::LEN)
-            .zip(out.chunks_exact_mut(output::LEN))
-            .enumerate()
-        {
-            let limb = i % 4;
-            let li = read_input(chunk);
-            let st = states
-                .as_deref_mut()
-                .map(|s| state_array(&mut s[limb * state::LEN..(limb + 1) * state::LEN]));
-            let pose = limbs[limb].solve(&li, st);
-            write_pose(o, &pose);
-            all |= pose.flags;
+        match states.as_deref_mut() {
+            Some(states) => {
+                for (i, (chunk, o)) in inp
+                    .chunks_exact(input::LEN)
+                    .zip(out.chunks_exact_mut(output::LEN))
+                    .enumerate()
+                {
+                    let limb = i % 4;
+                    let st = state_array(&mut states[limb * state::LEN..(limb + 1) * state::LEN]);
+                    let pose = limbs[limb].solve(&read_input(chunk), Some(st));
+                    write_pose(o, &pose);
+                    all |= pose.flags;
+                }
+            }
+            None => {
+                // Limbs in pairs (the arms, then the legs of each frame), two lanes at a time
+                // where the pose allows (crate::pair), else interleaved scalar solves.
+                let pairs = [
+                    crate::pair::Pair::new(limbs[0], limbs[1]),
+                    crate::pair::Pair::new(limbs[2], limbs[3]),
+                ];
+                for (pair, (chunk, o)) in inp
+                    .chunks_exact(2 * input::LEN)
+                    .zip(out.chunks_exact_mut(2 * output::LEN))
+                    .enumerate()
+                {
+                    let l = (2 * pair) % 4;
+                    let (ia, ib) = (
+                        read_input(&chunk[..input::LEN]),
+                        read_input(&chunk[input::LEN..]),
+                    );
+                    let fast = pairs[l / 2].as_ref().and_then(|p| p.solve(&ia, &ib));
+                    let (pa, pb) = fast
+                        .unwrap_or_else(|| Limb::solve_pair((limbs[l], &ia), (limbs[l + 1], &ib)));
+                    let (oa, ob) = o.split_at_mut(output::LEN);
+                    write_pose(oa, &pa);
+                    write_pose(ob, &pb);
+                    all |= pa.flags | pb.flags;
+                }
+            }
         }
         Ok(all as i32)
     })())

@@ -8,6 +8,7 @@ pub mod body;
 pub mod ffi;
 pub mod limb;
 mod math;
+pub mod pair;
 pub mod skeleton;
 
 pub use math::{twist_angle, wrap_angle};

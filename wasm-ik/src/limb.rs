@@ -114,44 +114,44 @@ pub const CONTINUITY_NONE_DEG: f64 = 25.0;
 /// A limb spec, validated, with everything the solve needs precomputed.
 #[derive(Clone, Copy, Debug)]
 pub struct Limb {
-    o1: DVec3,
-    o2: DVec3,
-    o1n: DVec3,
-    o2n: DVec3,
-    hinge: DVec3,
-    l1: f64,
-    l2: f64,
+    pub(crate) o1: DVec3,
+    pub(crate) o2: DVec3,
+    pub(crate) o1n: DVec3,
+    pub(crate) o2n: DVec3,
+    pub(crate) hinge: DVec3,
+    pub(crate) l1: f64,
+    pub(crate) l2: f64,
     // |o1 + R(hinge, theta) o2|^2 = a + r cos(theta - theta0)
-    a: f64,
-    r: f64,
-    r_inv: f64,
-    theta0: f64,
-    half0: (f64, f64), // (cos, sin) of theta0 / 2
-    theta_lo: f64,
-    theta_hi: f64,
-    k_min: f64, // cos(theta_hi - theta0)
-    k_max: f64, // cos(theta_lo - theta0)
-    d_min: f64,
-    d_max: f64,
-    base_twist: [f64; 2],
-    base_twist_half: [(f64, f64); 2],
-    end_twist: [f64; 2],
-    end_twist_half: [(f64, f64); 2],
-    swing_f: DVec3,
-    swing_g: DVec3,
-    swing1: [f64; 2],
-    swing2: [f64; 2],
+    pub(crate) a: f64,
+    pub(crate) r: f64,
+    pub(crate) r_inv: f64,
+    pub(crate) theta0: f64,
+    pub(crate) half0: (f64, f64), // (cos, sin) of theta0 / 2
+    pub(crate) theta_lo: f64,
+    pub(crate) theta_hi: f64,
+    pub(crate) k_min: f64, // cos(theta_hi - theta0)
+    pub(crate) k_max: f64, // cos(theta_lo - theta0)
+    pub(crate) d_min: f64,
+    pub(crate) d_max: f64,
+    pub(crate) base_twist: [f64; 2],
+    pub(crate) base_twist_half: [(f64, f64); 2],
+    pub(crate) end_twist: [f64; 2],
+    pub(crate) end_twist_half: [(f64, f64); 2],
+    pub(crate) swing_f: DVec3,
+    pub(crate) swing_g: DVec3,
+    pub(crate) swing1: [f64; 2],
+    pub(crate) swing2: [f64; 2],
     // sin(bound / 2): the swing is limited through its quaternion components (see `joint_angles`)
-    swing1_sin: [f64; 2],
-    swing2_sin: [f64; 2],
-    n0: DVec3,
-    t0: DVec3,
-    sign: f64,
-    twist_at_mid: bool,
-    aim: DVec3,           // unit, or zero
-    straight_side: DVec3, // rest-frame side of the mid joint as the limb leaves its least-flexed pose
-    planar: Option<Planar>,
-    raw: [f64; spec::LEN],
+    pub(crate) swing1_sin: [f64; 2],
+    pub(crate) swing2_sin: [f64; 2],
+    pub(crate) n0: DVec3,
+    pub(crate) t0: DVec3,
+    pub(crate) sign: f64,
+    pub(crate) twist_at_mid: bool,
+    pub(crate) aim: DVec3,           // unit, or zero
+    pub(crate) straight_side: DVec3, // rest-frame side of the mid joint as the limb leaves its least-flexed pose
+    pub(crate) planar: Option<Planar>,
+    pub(crate) raw: [f64; spec::LEN],
 }
 
 /// Constants of the fast path for a hinge perpendicular to both segments (every anatomical
@@ -159,11 +159,22 @@ pub struct Limb {
 /// frame of the limb is a rotation of a fixed frame about the hinge by the base angle alpha, and
 /// the base rotation is a product of quaternions with no matrix and no frame to orthonormalise.
 #[derive(Clone, Copy, Debug)]
-struct Planar {
+pub(crate) struct Planar {
     /// Rotation taking (x, y, z) to the swivel frame (n0, t0, n0 x t0).
-    swivel_frame: DQuat,
+    pub(crate) swivel_frame: DQuat,
     /// Inverse of the rotation taking (x, y, z) to the rest limb frame (o1, side, o1 x side) at alpha = 0.
-    rest_frame_inv: DQuat,
+    pub(crate) rest_frame_inv: DQuat,
+}
+
+/// The first stage of a solve (see `Limb::place`).
+#[derive(Clone, Copy)]
+struct Placement {
+    base_q: DQuat,
+    hinge_q: DQuat,
+    base_world: DQuat,
+    hinge_world: DQuat,
+    phi: f64,
+    flags: u32,
 }
 
 /// What one limb solve produces.
@@ -201,6 +212,11 @@ fn half_angles(r: [f64; 2]) -> [(f64, f64); 2] {
 fn ordered(r: [f64; 2]) -> bool {
     r[0] <= r[1] && r[0] >= -std::f64::consts::PI && r[1] <= std::f64::consts::PI
 }
+
+/// How far (in sine-of-half-angle units, about 2e-12 rad) a twist or swing may pass a range bound
+/// before it counts as outside: a pose the solver itself clamped to a bound must solve again
+/// without a limit flag, whatever the rounding.
+pub(crate) const LIMIT_TOLERANCE: f64 = 1e-12;
 
 /// `x` limited to [r[0], r[1]] (r ordered, checked when the spec was set): no panic path, unlike
 /// `f64::clamp`.
@@ -247,7 +263,7 @@ fn twist_in_range(q: DQuat, axis: DVec3, h: &[(f64, f64); 2]) -> bool {
     let q = canonical(q);
     let y = q.x * axis.x + q.y * axis.y + q.z * axis.z;
     let w = q.w;
-    y * h[0].0 - w * h[0].1 >= -1e-12 && y * h[1].0 - w * h[1].1 <= 1e-12
+    y * h[0].0 - w * h[0].1 >= -LIMIT_TOLERANCE && y * h[1].0 - w * h[1].1 <= LIMIT_TOLERANCE
 }
 
 /// Rotation about the unit `n` (pre-multiplied) that gives `q` the twist whose half-angle cos and
@@ -494,7 +510,24 @@ impl Limb {
 
     /// Solve the limb. `state` (stateful variant) keeps the twist of a near-straight limb
     /// continuous with the previous frame and is updated with this frame's result.
-    pub fn solve(&self, inp: &LimbInput, state: Option<&mut [f64; state::LEN]>) -> LimbPose {
+    pub fn solve(&self, inp: &LimbInput, mut state: Option<&mut [f64; state::LEN]>) -> LimbPose {
+        let g = self.place(inp, state.as_deref_mut());
+        self.finish(&g, inp, state)
+    }
+
+    /// Two independent stateless solves, interleaved stage by stage so that the processor can
+    /// overlap their long chains of dependent operations (square roots, divisions). Same results
+    /// as two `solve` calls, bit for bit.
+    #[inline]
+    pub fn solve_pair(a: (&Limb, &LimbInput), b: (&Limb, &LimbInput)) -> (LimbPose, LimbPose) {
+        let ga = a.0.place(a.1, None);
+        let gb = b.0.place(b.1, None);
+        (a.0.finish(&ga, a.1, None), b.0.finish(&gb, b.1, None))
+    }
+
+    /// First stage: the limb's placement (hinge flexion and base rotation, all limits on them).
+    #[inline(always)]
+    fn place(&self, inp: &LimbInput, state: Option<&mut [f64; state::LEN]>) -> Placement {
         let rp = inp.parent_rotation;
         let rp_inv = rp.conjugate();
         let local = rp_inv * (inp.target_position - inp.base_position);
@@ -521,8 +554,7 @@ impl Limb {
         let hinge_q = self.hinge_rotation(k);
 
         let mut phi = inp.swivel;
-        let mut state = state;
-        if let Some(st) = state.as_deref_mut() {
+        if let Some(st) = state {
             if st[state::VALID] != 0.0 {
                 let prev = perpendicular(rp_inv * v3(st, state::SIDE), n);
                 if prev.length_squared() > 1e-12 {
@@ -559,10 +591,35 @@ impl Limb {
             }
         }
 
+        let base_world = rp * base_q;
+        Placement {
+            base_q,
+            hinge_q,
+            base_world,
+            hinge_world: base_world * hinge_q,
+            phi,
+            flags,
+        }
+    }
+
+    /// Second stage: the end joint and the positions.
+    #[inline(always)]
+    fn finish(
+        &self,
+        g: &Placement,
+        inp: &LimbInput,
+        state: Option<&mut [f64; state::LEN]>,
+    ) -> LimbPose {
+        let Placement {
+            base_q,
+            hinge_q,
+            base_world,
+            hinge_world,
+            phi,
+            mut flags,
+        } = *g;
         // The end joint: wanted rotation relative to the hinge frame, split into the twist about
         // the end bone and the swing (perpendicular to it).
-        let base_world = rp * base_q;
-        let hinge_world = base_world * hinge_q;
         let q_rel = if self.aim != DVec3::ZERO && inp.aim != DVec3::ZERO {
             DQuat::from_rotation_arc(self.aim, (hinge_world.conjugate() * inp.aim).normalize())
         } else {
@@ -590,8 +647,10 @@ impl Limb {
         // Swing limits act on the swing quaternion's components along the two swing axes.
         let sv = DVec3::new(swing_q.x, swing_q.y, swing_q.z);
         let (sf, sg) = (sv.dot(self.swing_f), sv.dot(self.swing_g));
-        let (cf, cg) = (clamp_to(sf, self.swing1_sin), clamp_to(sg, self.swing2_sin));
-        let swing_q = if cf != sf || cg != sg {
+        let inside =
+            |x: f64, r: [f64; 2]| x >= r[0] - LIMIT_TOLERANCE && x <= r[1] + LIMIT_TOLERANCE;
+        let swing_q = if !(inside(sf, self.swing1_sin) && inside(sg, self.swing2_sin)) {
+            let (cf, cg) = (clamp_to(sf, self.swing1_sin), clamp_to(sg, self.swing2_sin));
             flags |= flags::END_SWING_LIMIT;
             let v = self.swing_f * cf + self.swing_g * cg;
             let w2 = 1.0 - cf * cf - cg * cg;

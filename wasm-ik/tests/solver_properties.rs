@@ -5,6 +5,7 @@ use proptest::prelude::*;
 use wasm_ik::body::{Body, SegmentOverrides};
 use wasm_ik::ffi;
 use wasm_ik::limb::{flags, input, output, spec, Limb, LimbInput};
+use wasm_ik::pair;
 use wasm_ik::skeleton::limb_spec;
 
 fn unit3() -> impl Strategy<Value = DVec3> {
@@ -258,4 +259,49 @@ fn near_straight_twist_stays_continuous_with_state() {
         worst < 0.05,
         "largest frame-to-frame base rotation {worst} rad"
     );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 3000, ..ProptestConfig::default() })]
+
+    /// The two-lane batch path gives exactly what `Limb::solve` gives, lane by lane, whenever it
+    /// takes the case (and it must take in-range poses of the default bodies).
+    #[test]
+    fn pair_path_equals_solve(h in 1.3f64..2.0, arms in any::<bool>(), parents in (rotation(), rotation()), bases in (unit3(), unit3()),
+                              dirs in (unit3(), unit3()), ts in (0.0f64..=1.0, 0.0f64..=1.0), phis in (-7.0f64..7.0, -7.0f64..7.0),
+                              rots in (rotation(), rotation()), settle in any::<bool>()) {
+        let body = Body::from_height(h, SegmentOverrides::default()).unwrap();
+        let first = if arms { 0 } else { 2 };
+        let la = Limb::new(&limb_spec(&body.offsets, first)).unwrap();
+        let lb = Limb::new(&limb_spec(&body.offsets, first + 1)).unwrap();
+        let mk = |l: &Limb, p: DQuat, b: DVec3, d: DVec3, t: f64, phi: f64, r: DQuat| {
+            let (d0, d1) = l.reach();
+            let mut i = LimbInput { parent_rotation: p, base_position: b, target_position: b + d * (0.9 * d0 + t * (1.1 * d1 - 0.9 * d0)), target_rotation: r, swivel: phi, aim: DVec3::ZERO };
+            if settle {
+                let s = l.solve(&i, None);
+                i.target_rotation = p * s.base_rotation * s.mid_rotation * s.end_rotation;
+            }
+            i
+        };
+        let ia = mk(&la, parents.0, bases.0, dirs.0, ts.0, phis.0, rots.0);
+        let ib = mk(&lb, parents.1, bases.1, dirs.1, ts.1, phis.1, rots.1);
+        let (sa, sb) = (la.solve(&ia, None), lb.solve(&ib, None));
+        match pair::Pair::new(&la, &lb).unwrap().solve(&ia, &ib) {
+            Some((pa, pb)) => {
+                for (p, s) in [(pa, sa), (pb, sb)] {
+                    prop_assert_eq!(p.base_rotation.to_array(), s.base_rotation.to_array());
+                    prop_assert_eq!(p.mid_rotation.to_array(), s.mid_rotation.to_array());
+                    prop_assert_eq!(p.end_rotation.to_array(), s.end_rotation.to_array());
+                    prop_assert_eq!(p.mid_position.to_array(), s.mid_position.to_array());
+                    prop_assert_eq!(p.end_position.to_array(), s.end_position.to_array());
+                    prop_assert_eq!(p.swivel, s.swivel);
+                    prop_assert_eq!(p.flags, s.flags);
+                }
+            }
+            None => {
+                let limits = flags::BASE_TWIST_LIMIT | flags::END_TWIST_LIMIT | flags::END_SWING_LIMIT | flags::AXIS_FALLBACK;
+                prop_assert!((sa.flags | sb.flags) & limits != 0 || !settle, "pair path declined an in-range pair: {} {}", sa.flags, sb.flags);
+            }
+        }
+    }
 }
