@@ -197,6 +197,40 @@ describe('LimbSolver API', () => {
     expect(() => batch.solve()).toThrow(/disposed/);
   });
 
+  it('takes the two-lane SIMD path on poses inside the ranges and matches solveLimb bit for bit', () => {
+    // The vectors' in-range poses of the default body: each solves with no flag, so the batch
+    // solves each frame's arms and legs as f64x2 pairs (wasm-ik/src/pair.rs).
+    solver.setBody(defaultBody());
+    const inRange = (limb: number) => v.cases.filter((c) => c.limb === limb && c.name.startsWith('body0') && c.name.includes('inside the ranges'));
+    const perLimb = [0, 1, 2, 3].map(inRange);
+    const frames = Math.min(...perLimb.map((c) => c.length));
+    expect(frames).toBeGreaterThanOrEqual(3);
+    const batch = solver.createBatch(frames);
+    for (let f = 0; f < frames; f++)
+      for (let l = 0; l < 4; l++) batch.input.set(perLimb[l]![f]!.frames[0]!.input, (f * 4 + l) * INPUT.LEN);
+    expect(batch.solve()).toBe(0);
+    const one = new LimbResult();
+    for (let f = 0; f < frames; f++)
+      for (let l = 0; l < 4; l++) {
+        const i = f * 4 + l;
+        solver.solveLimb(l, batch.input.subarray(i * INPUT.LEN, (i + 1) * INPUT.LEN), one);
+        expect(Array.from(batch.output.subarray(i * OUTPUT.LEN, (i + 1) * OUTPUT.LEN))).toEqual(Array.from(one.data));
+      }
+    batch.dispose();
+  });
+
+  it('names the joint or limb of a bad whole-body input', () => {
+    solver.setBody(defaultBody());
+    const inp = new BodyInput();
+    inp.localRotations[4 * Joint.neck + 3] = 3;
+    expect(() => solver.solveBody(inp, new BodyResult())).toThrow('LimbSolver.solveBody: localRotations of neck: a local rotation is not a finite unit quaternion');
+    inp.localRotations[4 * Joint.neck + 3] = 1;
+    inp.limbs[3]!.targetPosition[0] = Number.NaN;
+    expect(() => solver.solveBody(inp, new BodyResult())).toThrow('LimbSolver.solveBody: right_leg: input.targetPosition is not finite or beyond 1e6 m');
+    expect(() => solver.jointAngles(0, [0, 0, 0, 1], [0, 0, 0, 2], [0, 0, 0, 1])).toThrow('LimbSolver.jointAngles: mid rotation: a local rotation is not');
+    expect(() => solver.jointAngles(0, [0, 0, 0, 1], [0, 0, 1], [0, 0, 0, 1])).toThrow(RangeError);
+  });
+
   it('names the frame and limb of a bad batch item and writes nothing', () => {
     solver.setBody(defaultBody());
     const input = new Float64Array(3 * 4 * INPUT.LEN);
@@ -206,7 +240,7 @@ describe('LimbSolver API', () => {
     }
     input[(2 * 4 + 1) * INPUT.LEN + INPUT.TARGET_POSITION + 1] = Number.NaN;
     const output = new Float64Array(3 * 4 * OUTPUT.LEN).fill(5);
-    expect(() => solver.solveBatch(3, input, output)).toThrow('LimbSolver.solveBatch: frame 2, right_arm: input.targetPosition is not finite');
+    expect(() => solver.solveBatch(3, input, output)).toThrow('LimbSolver.solveBatch: frame 2, right_arm: input.targetPosition is not finite or beyond 1e6 m');
     expect(output.every((x) => x === 5)).toBe(true);
   });
 

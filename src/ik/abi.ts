@@ -94,7 +94,7 @@ export const LAYOUT_CHECK = [SPEC.LEN, INPUT.LEN, OUTPUT.LEN, STATE.LEN, BODY_IN
 
 /** What each negative return code means, naming the input it refers to. */
 export const ERROR_MESSAGES: Readonly<Record<number, string>> = Object.freeze({
-  [-1]: 'spec has a non-finite number (NaN or infinity)',
+  [-1]: 'spec has a number that is not finite or beyond 1e6',
   [-2]: 'spec.midOffset has zero length',
   [-3]: 'spec.endOffset has zero length',
   [-4]: 'spec.hingeAxis has zero length',
@@ -103,13 +103,15 @@ export const ERROR_MESSAGES: Readonly<Record<number, string>> = Object.freeze({
   [-7]: 'spec swivel reference is invalid (zero n0, t0 parallel to n0, or sign not +1/-1)',
   [-8]: 'spec.swingAxis is zero or parallel to the end segment',
   [-10]: 'input.parentRotation is not a finite unit quaternion',
-  [-11]: 'input.basePosition is not finite (NaN or infinity)',
-  [-12]: 'input.targetPosition is not finite (NaN or infinity)',
+  [-11]: 'input.basePosition is not finite or beyond 1e6 m',
+  [-12]: 'input.targetPosition is not finite or beyond 1e6 m',
   [-13]: 'input.targetRotation is not a finite unit quaternion',
-  [-14]: 'input.swivel is not finite (NaN or infinity)',
-  [-15]: 'input.aim is not finite (NaN or infinity)',
-  [-16]: 'input.midPosition is not finite (NaN or infinity)',
+  [-14]: 'input.swivel is not finite or beyond 1e6 rad',
+  [-15]: 'input.aim is not finite or beyond 1e6',
+  [-16]: 'input.midPosition is not finite or beyond 1e6 m',
   [-17]: 'input.baseRotation is not a finite unit quaternion',
+  [-18]: 'input.rootPosition is not finite or beyond 1e6 m',
+  [-19]: 'a local rotation is not a finite unit quaternion',
   [-20]: 'body offsets are not finite or give a degenerate limb',
-  [-30]: 'bad arguments (unknown slot, no body set, or a buffer outside the module memory)',
+  [-30]: 'bad arguments (unknown slot, no body set, a buffer outside the module memory, or output overlapping input)',
 });

@@ -7,7 +7,7 @@
 import { BODY_INPUT, BODY_OUTPUT, INPUT, LAYOUT_CHECK, OUTPUT, SLOTS, SPEC, STATE, SWIVEL_INPUT_LEN } from './abi.js';
 import { SolverError, SolverLoadError } from './solver-error.js';
 import type { Body } from '../body/body-model.js';
-import { JOINT_COUNT, LIMB_NAMES } from '../body/skeleton.js';
+import { JOINT_COUNT, JOINT_NAMES, LIMB_NAMES } from '../body/skeleton.js';
 
 interface Exports {
   memory: WebAssembly.Memory;
@@ -33,6 +33,12 @@ const REQUIRED_EXPORTS = [
 
 /** Where to load the module from: a URL (http(s), file or relative), its bytes, or a compiled module. */
 export type SolverSource = URL | string | ArrayBuffer | ArrayBufferView | WebAssembly.Module;
+
+/** The batch item (frame, limb) named by the module's error index, if any. */
+function batchItem(x: Exports): string | undefined {
+  const i = x.ik_error_index();
+  return i >= 0 ? `frame ${Math.floor(i / 4)}, ${LIMB_NAMES[i % 4]}` : undefined;
+}
 
 /** One limb's input in the flat layout, with named views onto it. */
 export class LimbInput {
@@ -353,7 +359,13 @@ export class LimbSolver {
     const m = this._mem();
     m.set(input.data, this._body / 8);
     if (states) states.forEach((s, i) => m.set(s.data, this._bodyState / 8 + i * STATE.LEN));
-    this._check('solveBody', this._x.ik_solve_body(this._body, this._bodyOut, states ? this._bodyState : 0));
+    const r = this._x.ik_solve_body(this._body, this._bodyOut, states ? this._bodyState : 0);
+    if (r < 0) {
+      const at = this._x.ik_error_index();
+      // -19 concerns a joint's local rotation; the limb target codes name the limb.
+      const item = r === -19 ? `localRotations of ${JOINT_NAMES[at]}` : r === -18 || at < 0 ? undefined : LIMB_NAMES[at];
+      throw new SolverError('solveBody', r, item);
+    }
     const m2 = this._mem();
     out.data.set(m2.subarray(this._bodyOut / 8, this._bodyOut / 8 + BODY_OUTPUT.LEN));
     if (states) states.forEach((s, i) => s.data.set(m2.subarray(this._bodyState / 8 + i * STATE.LEN, this._bodyState / 8 + (i + 1) * STATE.LEN)));
@@ -388,10 +400,7 @@ export class LimbSolver {
     m.set(input.subarray(0, nIn), pIn / 8);
     if (state) m.set(state, pState / 8);
     const r = this._x.ik_solve_batch(frames, pIn, pOut, state ? pState : 0);
-    if (r < 0) {
-      const i = this._x.ik_error_index();
-      throw new SolverError('solveBatch', r, i >= 0 ? `frame ${Math.floor(i / 4)}, ${LIMB_NAMES[i % 4]}` : undefined);
-    }
+    if (r < 0) throw new SolverError('solveBatch', r, batchItem(this._x));
     const m2 = this._mem();
     output.set(m2.subarray(pOut / 8, pOut / 8 + nOut));
     if (state) state.set(m2.subarray(pState / 8, pState / 8 + 4 * STATE.LEN));
@@ -413,12 +422,17 @@ export class LimbSolver {
   jointAngles(slot: number, base: ArrayLike<number>, mid: ArrayLike<number>, end: ArrayLike<number>, out = new Float64Array(5)): Float64Array {
     this._live('jointAngles');
     this._slot('jointAngles', slot);
+    const parts = { base, mid, end };
+    for (const [name, q] of Object.entries(parts)) {
+      if (q.length !== 4) throw new RangeError(`LimbSolver.jointAngles: ${name} must have 4 numbers, got ${q.length}`);
+    }
     const m = this._mem();
     const o = this._small / 8;
     m.set(base, o);
     m.set(mid, o + 4);
     m.set(end, o + 8);
-    this._check('jointAngles', this._x.ik_joint_angles(slot, this._small, this._small + 8 * 12));
+    const r = this._x.ik_joint_angles(slot, this._small, this._small + 8 * 12);
+    if (r < 0) throw new SolverError('jointAngles', r, r === -19 ? `${Object.keys(parts)[this._x.ik_error_index()]} rotation` : undefined);
     out.set(this._mem().subarray(o + 12, o + 17));
     return out;
   }
@@ -506,10 +520,7 @@ export class LimbBatch {
     this._check();
     const v = this._v();
     const r = this._x.ik_solve_batch(this.frames, v.input.byteOffset, v.output.byteOffset, options.stateful ? v.state.byteOffset : 0);
-    if (r < 0) {
-      const i = this._x.ik_error_index();
-      throw new SolverError('solveBatch', r, i >= 0 ? `frame ${Math.floor(i / 4)}, ${LIMB_NAMES[i % 4]}` : undefined);
-    }
+    if (r < 0) throw new SolverError('solveBatch', r, batchItem(this._x));
     return r;
   }
 

@@ -126,34 +126,21 @@ fn pose_json(p: &wasm_ik::limb::LimbPose) -> Value {
 /// A limb input made from a pose inside every range (forward kinematics of random local angles),
 /// with its true swivel: the solver must reproduce the pose and raise no limit flag.
 fn in_range_pose(l: &Limb, rng: &mut Rng) -> LimbInput {
-    let raw = l.raw();
     let r = l.ranges();
     let mut pick = |i: usize| r[i][0] + (r[i][1] - r[i][0]) * rng.range(0.05, 0.95);
-    let (a0, a1, a2, a3, a4) = (pick(0), pick(1), pick(2), pick(3), pick(4));
-    let o1 = DVec3::new(raw[0], raw[1], raw[2]);
-    let o2 = DVec3::new(raw[3], raw[4], raw[5]);
-    let (o1n, o2n) = (o1.normalize(), o2.normalize());
-    let swing_axis = rng.dir().cross(o1n).normalize();
-    let base_q =
-        DQuat::from_axis_angle(swing_axis, rng.range(0.0, 2.0)) * DQuat::from_axis_angle(o1n, a0);
-    let hinge = DVec3::new(raw[6], raw[7], raw[8]).normalize();
-    let sa = DVec3::new(raw[15], raw[16], raw[17]);
-    let f = (sa - o2n * sa.dot(o2n)).normalize();
-    let g = o2n.cross(f);
-    let rv = f * a3 + g * a4;
-    let swing = DQuat::from_axis_angle(rv.normalize(), rv.length());
-    let twist = DQuat::from_axis_angle(o2n, a2);
-    let (mid_q, end_q) = if raw[29] != 0.0 {
-        (DQuat::from_axis_angle(hinge, a1) * twist, swing)
-    } else {
-        (DQuat::from_axis_angle(hinge, a1), twist * swing)
-    };
+    let angles = [pick(0), pick(1), pick(2), pick(3), pick(4)];
+    let raw = l.raw();
+    let o1n = DVec3::new(raw[0], raw[1], raw[2]).normalize();
+    let swing = DQuat::from_axis_angle(rng.dir().cross(o1n).normalize(), rng.range(0.0, 2.0));
+    let (base_q, mid_q, end_q) = l.rotations_from_angles(swing, angles);
     let parent = rng.quat();
     let base = DVec3::new(
         rng.range(-1.0, 1.0),
         rng.range(0.0, 1.8),
         rng.range(-1.0, 1.0),
     );
+    let o1 = DVec3::new(raw[0], raw[1], raw[2]);
+    let o2 = DVec3::new(raw[3], raw[4], raw[5]);
     let mid = base + parent * (base_q * o1);
     let end = mid + parent * (base_q * (mid_q * o2));
     let (swivel, _) = l.swivel_from_pose(parent, base, mid, end, Some(parent * base_q));

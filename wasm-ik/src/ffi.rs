@@ -6,8 +6,8 @@
 
 use crate::body::JOINT_COUNT;
 use crate::limb::{
-    input, is_unit_quat, normalized_quat, output, spec, state, unit_quat, Limb, LimbInput,
-    SolveError,
+    input, is_position, is_swivel, is_unit_quat, normalized_quat, output, spec, state, unit_quat,
+    Limb, LimbInput, SolveError,
 };
 use crate::skeleton::{body_input, body_output, Rig};
 use glam::DVec3;
@@ -39,34 +39,49 @@ fn store() -> &'static mut Store {
 }
 
 /// A slice over caller memory, or None for a null or misaligned pointer.
+/// Whether `len` f64 from `ptr` are a non-null, aligned run inside linear memory.
+fn valid_run(ptr: usize, len: usize) -> bool {
+    let end = len.checked_mul(8).and_then(|b| ptr.checked_add(b));
+    let Some(end) = end else { return false };
+    #[cfg(target_arch = "wasm32")]
+    let inside = end <= core::arch::wasm32::memory_size(0) * 65536;
+    #[cfg(not(target_arch = "wasm32"))]
+    let inside = end > 0;
+    ptr != 0 && ptr % std::mem::align_of::<f64>() == 0 && inside
+}
+
+/// Whether input, output and (when `with_state`) state runs of f64 (pointer, length) do not
+/// overlap: an output written over its own input would be undefined behaviour.
+fn separate(runs: &[(usize, usize); 3], with_state: bool) -> bool {
+    let apart = |a: (usize, usize), b: (usize, usize)| {
+        a.0.saturating_add(8 * a.1) <= b.0 || b.0.saturating_add(8 * b.1) <= a.0
+    };
+    apart(runs[0], runs[1]) && (!with_state || (apart(runs[0], runs[2]) && apart(runs[1], runs[2])))
+}
+
 unsafe fn view<'a>(ptr: *const f64, len: usize) -> Option<&'a [f64]> {
-    if ptr.is_null() || (ptr as usize) % std::mem::align_of::<f64>() != 0 {
+    if !valid_run(ptr as usize, len) {
         return None;
     }
     Some(std::slice::from_raw_parts(ptr, len))
 }
 unsafe fn view_mut<'a>(ptr: *mut f64, len: usize) -> Option<&'a mut [f64]> {
-    if ptr.is_null() || (ptr as usize) % std::mem::align_of::<f64>() != 0 {
+    if !valid_run(ptr as usize, len) {
         return None;
     }
     Some(std::slice::from_raw_parts_mut(ptr, len))
 }
 
-fn finite3(s: &[f64], at: usize) -> Option<DVec3> {
-    let v = DVec3::new(s[at], s[at + 1], s[at + 2]);
-    v.is_finite().then_some(v)
+/// A position from input, or None when it is not finite or beyond MAX_MAGNITUDE.
+fn position3(s: &[f64], at: usize) -> Option<DVec3> {
+    is_position(s[at], s[at + 1], s[at + 2]).then(|| DVec3::new(s[at], s[at + 1], s[at + 2]))
 }
 
 /// Check one limb input (no square roots: the batch checks everything before solving anything).
 #[inline]
 pub fn check_input(s: &[f64]) -> Result<(), SolveError> {
     let q = |at: usize| is_unit_quat(s[at], s[at + 1], s[at + 2], s[at + 3]);
-    let f3 = |at: usize| {
-        (s[at] + s[at + 1] + s[at + 2]).is_finite()
-            && s[at].is_finite()
-            && s[at + 1].is_finite()
-            && s[at + 2].is_finite()
-    };
+    let f3 = |at: usize| is_position(s[at], s[at + 1], s[at + 2]);
     if !q(input::PARENT_ROTATION) {
         return Err(SolveError::ParentRotationInvalid);
     }
@@ -79,7 +94,7 @@ pub fn check_input(s: &[f64]) -> Result<(), SolveError> {
     if !q(input::TARGET_ROTATION) {
         return Err(SolveError::TargetRotationInvalid);
     }
-    if !s[input::SWIVEL].is_finite() {
+    if !is_swivel(s[input::SWIVEL]) {
         return Err(SolveError::SwivelInvalid);
     }
     if !f3(input::AIM) {
@@ -180,18 +195,20 @@ pub extern "C" fn ik_error_index() -> i32 {
     store().error_index
 }
 
-/// Validate a limb spec and keep it in `slot`.
+/// Validate a limb spec and keep it in `slot`. Slots 0-3 are the body's limbs: the whole-body
+/// solve uses the same ones.
 #[no_mangle]
 pub unsafe extern "C" fn ik_set_limb(slot: u32, spec_ptr: *const f64) -> i32 {
     code((|| {
         let s = view(spec_ptr, spec::LEN).ok_or(SolveError::BadArguments)?;
-        let slot = store()
-            .limbs
+        let limb = Limb::new(s.try_into().map_err(|_| SolveError::BadArguments)?)?;
+        let st = store();
+        *st.limbs
             .get_mut(slot as usize)
-            .ok_or(SolveError::BadArguments)?;
-        *slot = Some(Limb::new(
-            s.try_into().map_err(|_| SolveError::BadArguments)?,
-        )?);
+            .ok_or(SolveError::BadArguments)? = Some(limb);
+        if let (Some(rig), true) = (st.rig.as_mut(), (slot as usize) < 4) {
+            rig.limbs[slot as usize] = limb;
+        }
         Ok(0)
     })())
 }
@@ -252,6 +269,14 @@ pub unsafe extern "C" fn ik_solve_limb(
 ) -> i32 {
     code((|| {
         let limb = limb_at(slot)?;
+        let runs = [
+            (in_ptr as usize, input::LEN),
+            (out_ptr as usize, output::LEN),
+            (state_ptr as usize, state::LEN),
+        ];
+        if !separate(&runs, !state_ptr.is_null()) {
+            return Err(SolveError::BadArguments);
+        }
         let inp = parse_input(view(in_ptr, input::LEN).ok_or(SolveError::BadArguments)?)?;
         let out = view_mut(out_ptr, output::LEN).ok_or(SolveError::BadArguments)?;
         let st = if state_ptr.is_null() {
@@ -280,9 +305,9 @@ pub unsafe extern "C" fn ik_swivel_from_pose(
         let s = view(in_ptr, SWIVEL_INPUT_LEN).ok_or(SolveError::BadArguments)?;
         let out = view_mut(out_ptr, 2).ok_or(SolveError::BadArguments)?;
         let parent = unit_quat(s[0], s[1], s[2], s[3]).ok_or(SolveError::ParentRotationInvalid)?;
-        let base = finite3(s, 4).ok_or(SolveError::BasePositionInvalid)?;
-        let mid = finite3(s, 7).ok_or(SolveError::MidPositionInvalid)?;
-        let end = finite3(s, 10).ok_or(SolveError::TargetPositionInvalid)?;
+        let base = position3(s, 4).ok_or(SolveError::BasePositionInvalid)?;
+        let mid = position3(s, 7).ok_or(SolveError::MidPositionInvalid)?;
+        let end = position3(s, 10).ok_or(SolveError::TargetPositionInvalid)?;
         let base_rot = if s[17] != 0.0 {
             Some(unit_quat(s[13], s[14], s[15], s[16]).ok_or(SolveError::BaseRotationInvalid)?)
         } else {
@@ -308,10 +333,24 @@ pub unsafe extern "C" fn ik_solve_batch(
 ) -> i32 {
     store().error_index = -1;
     code((|| {
-        let n = frames as usize * 4;
+        let n = (frames as usize)
+            .checked_mul(4)
+            .ok_or(SolveError::BadArguments)?;
         let limbs = [limb_at(0)?, limb_at(1)?, limb_at(2)?, limb_at(3)?];
-        let inp = view(in_ptr, n * input::LEN).ok_or(SolveError::BadArguments)?;
-        let out = view_mut(out_ptr, n * output::LEN).ok_or(SolveError::BadArguments)?;
+        let (n_in, n_out) = (n.checked_mul(input::LEN), n.checked_mul(output::LEN));
+        let (Some(n_in), Some(n_out)) = (n_in, n_out) else {
+            return Err(SolveError::BadArguments);
+        };
+        let runs = [
+            (in_ptr as usize, n_in),
+            (out_ptr as usize, n_out),
+            (state_ptr as usize, 4 * state::LEN),
+        ];
+        if !separate(&runs, !state_ptr.is_null()) {
+            return Err(SolveError::BadArguments);
+        }
+        let inp = view(in_ptr, n_in).ok_or(SolveError::BadArguments)?;
+        let out = view_mut(out_ptr, n_out).ok_or(SolveError::BadArguments)?;
         let mut states = if state_ptr.is_null() {
             None
         } else {
@@ -370,42 +409,45 @@ pub unsafe extern "C" fn ik_solve_batch(
 }
 
 /// Whole-body solve with the body from `ik_set_body` (see `body_input` / `body_output`);
-/// `state_ptr` is 4 x STATE_LEN or null. Returns the OR of the four limbs' flags.
+/// `state_ptr` is 4 x STATE_LEN or null. Returns the OR of the four limbs' flags. On a bad input,
+/// `ik_error_index` gives the joint (local rotation) or limb (target) it concerns.
 #[no_mangle]
 pub unsafe extern "C" fn ik_solve_body(
     in_ptr: *const f64,
     out_ptr: *mut f64,
     state_ptr: *mut f64,
 ) -> i32 {
+    store().error_index = -1;
     code((|| {
         let rig = store().rig.as_ref().ok_or(SolveError::BadArguments)?;
+        let runs = [
+            (in_ptr as usize, body_input::LEN),
+            (out_ptr as usize, body_output::LEN),
+            (state_ptr as usize, 4 * state::LEN),
+        ];
+        if !separate(&runs, !state_ptr.is_null()) {
+            return Err(SolveError::BadArguments);
+        }
         let inp: &[f64; body_input::LEN] = view(in_ptr, body_input::LEN)
-            .ok_or(SolveError::BadArguments)?
-            .try_into()
-            .map_err(|_| SolveError::BadArguments)?;
-        Rig::validate(inp)?;
+            .and_then(|v| v.try_into().ok())
+            .ok_or(SolveError::BadArguments)?;
         let out: &mut [f64; body_output::LEN] = view_mut(out_ptr, body_output::LEN)
-            .ok_or(SolveError::BadArguments)?
-            .try_into()
-            .map_err(|_| SolveError::BadArguments)?;
-        let mut states = [[0.0; state::LEN]; 4];
-        let st = if state_ptr.is_null() {
+            .and_then(|v| v.try_into().ok())
+            .ok_or(SolveError::BadArguments)?;
+        let states: Option<&mut [f64; 4 * state::LEN]> = if state_ptr.is_null() {
             None
         } else {
-            let s = view_mut(state_ptr, 4 * state::LEN).ok_or(SolveError::BadArguments)?;
-            for (l, chunk) in states.iter_mut().zip(s.chunks_exact(state::LEN)) {
-                l.copy_from_slice(chunk);
-            }
-            Some(&mut states)
+            Some(
+                view_mut(state_ptr, 4 * state::LEN)
+                    .and_then(|v| v.try_into().ok())
+                    .ok_or(SolveError::BadArguments)?,
+            )
         };
-        let had_state = st.is_some();
-        rig.solve(inp, out, st);
-        if had_state {
-            let s = view_mut(state_ptr, 4 * state::LEN).ok_or(SolveError::BadArguments)?;
-            for (chunk, l) in s.chunks_exact_mut(state::LEN).zip(states.iter()) {
-                chunk.copy_from_slice(l);
-            }
+        if let Err((e, at)) = Rig::validate(inp) {
+            store().error_index = at as i32;
+            return Err(e);
         }
+        rig.solve(inp, out, states);
         let flags = out[body_output::FLAGS..]
             .iter()
             .fold(0u32, |a, &f| a | f as u32);
@@ -417,14 +459,18 @@ pub unsafe extern "C" fn ik_solve_body(
 /// (3 x 4) and writes [base twist, hinge flexion, end twist, swing1, swing2] (radians).
 #[no_mangle]
 pub unsafe extern "C" fn ik_joint_angles(slot: u32, rot_ptr: *const f64, out_ptr: *mut f64) -> i32 {
+    store().error_index = -1;
     code((|| {
         let limb = limb_at(slot)?;
         let s = view(rot_ptr, 12).ok_or(SolveError::BadArguments)?;
-        let q = |at: usize| {
-            unit_quat(s[at], s[at + 1], s[at + 2], s[at + 3])
-                .ok_or(SolveError::ParentRotationInvalid)
+        let q = |i: usize| {
+            let at = 4 * i;
+            unit_quat(s[at], s[at + 1], s[at + 2], s[at + 3]).ok_or_else(|| {
+                store().error_index = i as i32;
+                SolveError::LocalRotationInvalid
+            })
         };
-        let a = limb.joint_angles(q(0)?, q(4)?, q(8)?);
+        let a = limb.joint_angles(q(0)?, q(1)?, q(2)?);
         view_mut(out_ptr, 5)
             .ok_or(SolveError::BadArguments)?
             .copy_from_slice(&a);

@@ -96,6 +96,8 @@ pub enum SolveError {
     AimInvalid = 15,
     MidPositionInvalid = 16,
     BaseRotationInvalid = 17,
+    RootPositionInvalid = 18,
+    LocalRotationInvalid = 19,
     BodyInvalid = 20,
     BadArguments = 30,
 }
@@ -231,6 +233,25 @@ fn clamp_to(x: f64, r: [f64; 2]) -> f64 {
     }
 }
 
+/// Largest magnitude accepted for a position coordinate (metres) and a swivel (radians): larger
+/// input is refused as absurd, which also keeps every difference and square in range.
+pub const MAX_MAGNITUDE: f64 = 1e6;
+/// Aim directions shorter than this count as "no aim".
+pub const MIN_AIM: f64 = 1e-9;
+
+/// Whether three numbers are a position the solver accepts (finite, within MAX_MAGNITUDE).
+#[inline]
+pub fn is_position(x: f64, y: f64, z: f64) -> bool {
+    // NaN fails every comparison.
+    x.abs() <= MAX_MAGNITUDE && y.abs() <= MAX_MAGNITUDE && z.abs() <= MAX_MAGNITUDE
+}
+
+/// Whether a swivel angle is accepted (finite, within MAX_MAGNITUDE).
+#[inline]
+pub fn is_swivel(phi: f64) -> bool {
+    phi.abs() <= MAX_MAGNITUDE
+}
+
 /// Whether four numbers are a finite quaternion of unit length (within 1e-3).
 #[inline]
 pub fn is_unit_quat(x: f64, y: f64, z: f64, w: f64) -> bool {
@@ -290,7 +311,7 @@ fn rotation_for_twist(q: DQuat, n: DVec3, axis: DVec3, h: (f64, f64)) -> Option<
 impl Limb {
     /// Validate and prepare a flat spec.
     pub fn new(raw: &[f64; spec::LEN]) -> Result<Limb, SolveError> {
-        if raw.iter().any(|x| !x.is_finite()) {
+        if raw.iter().any(|x| !(x.abs() <= MAX_MAGNITUDE)) {
             return Err(SolveError::SpecNotFinite);
         }
         let o1 = v3(raw, spec::MID_OFFSET);
@@ -482,7 +503,14 @@ impl Limb {
     /// Base rotation mapping the rest limb frame (limb direction, mid-joint side) onto the world one
     /// (n, u cos(phi) + v sin(phi)): any hinge axis.
     fn base_rotation_general(&self, n: DVec3, hinge_q: DQuat, phi: f64) -> DQuat {
-        let wn = (self.o1 + hinge_q * self.o2).normalize();
+        let w = self.o1 + hinge_q * self.o2;
+        // A limb folded onto itself (equal segments, full flexion) has no direction: any one
+        // perpendicular to the upper segment will do.
+        let wn = if w.length_squared() > 1e-24 * self.l1 * self.l1 {
+            w.normalize()
+        } else {
+            self.o1n.any_orthonormal_vector()
+        };
         let side = self.rest_side(wn);
         let (u, v) = self.reference(n);
         let (sp, cp) = libm::sincos(phi);
@@ -584,11 +612,13 @@ impl Limb {
                 (Some(a), Some(b)) => Some(if a.0 >= b.0 { a } else { b }),
                 (a, b) => a.or(b),
             };
+            // No rotation about the limb axis changes the twist (a degenerate pose): the twist
+            // stays, flagged, since moving it would move the end off the target.
             if let Some((c, s)) = r {
                 base_q = (DQuat::from_xyzw(n.x * s, n.y * s, n.z * s, c) * base_q).normalize();
                 phi += self.sign * 2.0 * s.atan2(c);
-                flags |= flags::BASE_TWIST_LIMIT;
             }
+            flags |= flags::BASE_TWIST_LIMIT;
         }
 
         let base_world = rp * base_q;
@@ -620,7 +650,7 @@ impl Limb {
         } = *g;
         // The end joint: wanted rotation relative to the hinge frame, split into the twist about
         // the end bone and the swing (perpendicular to it).
-        let q_rel = if self.aim != DVec3::ZERO && inp.aim != DVec3::ZERO {
+        let q_rel = if self.aim != DVec3::ZERO && inp.aim.length_squared() > MIN_AIM * MIN_AIM {
             DQuat::from_rotation_arc(self.aim, (hinge_world.conjugate() * inp.aim).normalize())
         } else {
             hinge_world.conjugate() * inp.target_rotation
@@ -739,6 +769,28 @@ impl Limb {
             return (0.0, flags | flags::SWIVEL_UNDEFINED);
         }
         (kdir.dot(v).atan2(kdir.dot(u)), flags)
+    }
+
+    /// Local rotations (base, mid, end) from degrees of freedom [base twist, hinge flexion, end
+    /// twist, swing1, swing2] (radians, as `joint_angles` returns them) and the base joint's swing
+    /// (a rotation about an axis perpendicular to the upper segment, which moves the limb about).
+    /// The inverse of `joint_angles` for angles inside the ranges.
+    pub fn rotations_from_angles(
+        &self,
+        base_swing: DQuat,
+        angles: [f64; 5],
+    ) -> (DQuat, DQuat, DQuat) {
+        let [base_twist, flex, end_twist, swing1, swing2] = angles;
+        let base = base_swing * DQuat::from_axis_angle(self.o1n, base_twist);
+        let hinge = DQuat::from_axis_angle(self.hinge, flex);
+        let twist = DQuat::from_axis_angle(self.o2n, end_twist);
+        let v = self.swing_f * (0.5 * swing1).sin() + self.swing_g * (0.5 * swing2).sin();
+        let swing = DQuat::from_xyzw(v.x, v.y, v.z, (1.0 - v.length_squared()).max(0.0).sqrt());
+        if self.twist_at_mid {
+            (base, hinge * twist, swing)
+        } else {
+            (base, hinge, twist * swing)
+        }
     }
 
     /// Decompose local rotations into the limb's degrees of freedom (radians):

@@ -6,9 +6,10 @@
 //! pose needs no range limit on the base twist, the end twist or the end swing, no aim and no
 //! axis fallback. Target clamping (out of reach, too close) is handled lane-wise. When either
 //! lane needs anything else the pair returns `None` and the caller solves both lanes with
-//! `Limb::solve`. Results equal `Limb::solve` to rounding (the property test asks for 1e-12).
+//! `Limb::solve`. Every operation mirrors `Limb::solve` in the same order, so the results are the
+//! same bit for bit (a property test checks it natively, a TypeScript test in wasm).
 
-use crate::limb::{flags, Limb, LimbInput, LimbPose, LIMIT_TOLERANCE};
+use crate::limb::{flags, Limb, LimbInput, LimbPose, LIMIT_TOLERANCE, MIN_AIM};
 use glam::{DQuat, DVec3};
 use std::ops::{Add, Mul, Neg, Sub};
 
@@ -488,7 +489,8 @@ impl Pair {
     /// this path leaves to `Limb::solve`.
     #[inline]
     pub fn solve(&self, ia: &LimbInput, ib: &LimbInput) -> Option<(LimbPose, LimbPose)> {
-        if (self.aims[0] && ia.aim != DVec3::ZERO) || (self.aims[1] && ib.aim != DVec3::ZERO) {
+        let aimed = |i: &LimbInput| i.aim.length_squared() > MIN_AIM * MIN_AIM;
+        if (self.aims[0] && aimed(ia)) || (self.aims[1] && aimed(ib)) {
             return None;
         }
         let one = F2::splat(1.0);

@@ -1,10 +1,8 @@
 //! A whole body for the solver: rest offsets, the four limbs built from the body model, torso
 //! forward kinematics and one call that solves all four limbs on top of it.
 
-use crate::body::{
-    joint, Body, JointKind, JOINT_COUNT, LIMB_JOINTS, PARENTS, ROM, SWIVEL_REFERENCES,
-};
-use crate::limb::{spec, unit_quat, Limb, LimbInput, SolveError};
+use crate::body::{joint, JointKind, JOINT_COUNT, LIMB_JOINTS, PARENTS, ROM, SWIVEL_REFERENCES};
+use crate::limb::{is_position, is_swivel, is_unit_quat, spec, Limb, LimbInput, SolveError};
 use glam::{DQuat, DVec3};
 
 /// Flat layout of a whole-body input.
@@ -73,12 +71,8 @@ pub struct Rig {
 }
 
 impl Rig {
-    pub fn new(body: &Body) -> Result<Rig, SolveError> {
-        Self::from_offsets(&body.offsets)
-    }
-
     pub fn from_offsets(offsets: &[DVec3; JOINT_COUNT]) -> Result<Rig, SolveError> {
-        if offsets.iter().any(|o| !o.is_finite()) {
+        if offsets.iter().any(|o| !is_position(o.x, o.y, o.z)) {
             return Err(SolveError::BodyInvalid);
         }
         let limb = |i| Limb::new(&limb_spec(offsets, i)).map_err(|_| SolveError::BodyInvalid);
@@ -88,36 +82,36 @@ impl Rig {
         })
     }
 
-    /// Check a flat whole-body input without solving.
-    pub fn validate(input: &[f64; body_input::LEN]) -> Result<(), SolveError> {
+    /// Check a flat whole-body input without solving. On failure, the error and the index it
+    /// concerns: the joint for a local rotation, the limb for a target, 0 for the root.
+    pub fn validate(input: &[f64; body_input::LEN]) -> Result<(), (SolveError, usize)> {
         use body_input::*;
-        if input[..3].iter().any(|x| !x.is_finite()) {
-            return Err(SolveError::BasePositionInvalid);
+        if !is_position(input[0], input[1], input[2]) {
+            return Err((SolveError::RootPositionInvalid, 0));
         }
         for j in 0..JOINT_COUNT {
             let q = &input[LOCAL_ROTATIONS + 4 * j..LOCAL_ROTATIONS + 4 * j + 4];
-            if unit_quat(q[0], q[1], q[2], q[3]).is_none() {
-                return Err(SolveError::ParentRotationInvalid);
+            if !is_unit_quat(q[0], q[1], q[2], q[3]) {
+                return Err((SolveError::LocalRotationInvalid, j));
             }
         }
-        for l in 0..4 {
-            let b = LIMBS + l * LIMB_LEN;
+        for limb in 0..4 {
+            let b = LIMBS + limb * LIMB_LEN;
             let l = &input[b..b + LIMB_LEN];
-            if l[LIMB_TARGET_POSITION..LIMB_TARGET_POSITION + 3]
-                .iter()
-                .any(|x| !x.is_finite())
-            {
-                return Err(SolveError::TargetPositionInvalid);
+            let t = LIMB_TARGET_POSITION;
+            if !is_position(l[t], l[t + 1], l[t + 2]) {
+                return Err((SolveError::TargetPositionInvalid, limb));
             }
             let q = &l[LIMB_TARGET_ROTATION..LIMB_TARGET_ROTATION + 4];
-            if unit_quat(q[0], q[1], q[2], q[3]).is_none() {
-                return Err(SolveError::TargetRotationInvalid);
+            if !is_unit_quat(q[0], q[1], q[2], q[3]) {
+                return Err((SolveError::TargetRotationInvalid, limb));
             }
-            if !l[LIMB_SWIVEL].is_finite() {
-                return Err(SolveError::SwivelInvalid);
+            if !is_swivel(l[LIMB_SWIVEL]) {
+                return Err((SolveError::SwivelInvalid, limb));
             }
-            if l[LIMB_AIM..LIMB_AIM + 3].iter().any(|x| !x.is_finite()) {
-                return Err(SolveError::AimInvalid);
+            let a = LIMB_AIM;
+            if !is_position(l[a], l[a + 1], l[a + 2]) {
+                return Err((SolveError::AimInvalid, limb));
             }
         }
         Ok(())
@@ -128,7 +122,7 @@ impl Rig {
         &self,
         input: &[f64; body_input::LEN],
         out: &mut [f64; body_output::LEN],
-        mut states: Option<&mut [[f64; crate::limb::state::LEN]; 4]>,
+        mut states: Option<&mut [f64; 4 * crate::limb::state::LEN]>,
     ) {
         use body_input::*;
         let mut local = [DQuat::IDENTITY; JOINT_COUNT];
@@ -154,7 +148,13 @@ impl Rig {
                     swivel: l[LIMB_SWIVEL],
                     aim: DVec3::new(l[8], l[9], l[10]),
                 };
-                let st = states.as_deref_mut().map(|s| &mut s[limb]);
+                let st = states.as_deref_mut().map(|s| {
+                    let l = crate::limb::state::LEN;
+                    <&mut [f64; crate::limb::state::LEN]>::try_from(
+                        &mut s[limb * l..(limb + 1) * l],
+                    )
+                    .expect("state::LEN slice")
+                });
                 let pose = self.limbs[limb].solve(&li, st);
                 let [base, mid, end] = LIMB_JOINTS[limb];
                 local[base] = pose.base_rotation;

@@ -100,21 +100,15 @@ proptest! {
         let raw = limb.raw();
         let o1 = DVec3::new(raw[0], raw[1], raw[2]);
         let o2 = DVec3::new(raw[3], raw[4], raw[5]);
-        let (o1n, o2n) = (o1.normalize(), o2.normalize());
-        let axis = dir.cross(o1n);
+        let axis = dir.cross(o1.normalize());
         prop_assume!(axis.length() > 1e-3);
         let swing = DQuat::from_axis_angle(axis.normalize(), swing_angle);
-        let base_q = swing * DQuat::from_axis_angle(o1n, pick(0));
-        let hinge = DVec3::new(raw[6], raw[7], raw[8]).normalize();
-        let hinge_q = DQuat::from_axis_angle(hinge, pick(1));
-        let twist_q = DQuat::from_axis_angle(o2n, pick(2));
-        let sa = DVec3::new(raw[spec::SWING_AXIS], raw[spec::SWING_AXIS + 1], raw[spec::SWING_AXIS + 2]);
-        let f = (sa - o2n * sa.dot(o2n)).normalize();
-        let g = o2n.cross(f);
-        let rv = f * pick(3) + g * pick(4);
-        let swing_q = if rv.length() > 0.0 { DQuat::from_axis_angle(rv.normalize(), rv.length()) } else { DQuat::IDENTITY };
-        let at_mid = raw[spec::TWIST_AT_MID] != 0.0;
-        let (mid_q, end_q) = if at_mid { (hinge_q * twist_q, swing_q) } else { (hinge_q, twist_q * swing_q) };
+        let angles = [pick(0), pick(1), pick(2), pick(3), pick(4)];
+        let (base_q, mid_q, end_q) = limb.rotations_from_angles(swing, angles);
+        let back = limb.joint_angles(base_q, mid_q, end_q);
+        for k in 0..5 {
+            prop_assert!((back[k] - angles[k]).abs() < 1e-9, "dof {k}: {} vs {}", back[k], angles[k]);
+        }
         let mid = base + parent * (base_q * o1);
         let end = mid + parent * (base_q * (mid_q * o2));
         let end_world = parent * base_q * mid_q * end_q;
@@ -141,25 +135,55 @@ proptest! {
         }
     }
 
+    /// Every input the solver accepts (finite, positions and swivel within 1e6) gives finite
+    /// output, including extremes: targets on the base or 2e6 m away, tiny and huge aims, the
+    /// stateful variant, and limbs that fold onto themselves.
     #[test]
-    fn finite_input_gives_finite_output((limb, _) in limb(), parent in rotation(), scale in prop::sample::select(vec![0.0, 1e-12, 1e-3, 1.0, 1e3, 1e6]),
-                                        dir in unit3(), phi in prop::sample::select(vec![0.0, -1e6, 1e6, 3.14159]), target_rot in rotation(), aim in unit3()) {
-        let inp = LimbInput { parent_rotation: parent, base_position: DVec3::ZERO, target_position: dir * scale, target_rotation: target_rot, swivel: phi, aim };
-        let pose = limb.solve(&inp, None);
-        prop_assert!(pose.base_rotation.is_finite() && pose.mid_rotation.is_finite() && pose.end_rotation.is_finite());
-        prop_assert!(pose.mid_position.is_finite() && pose.end_position.is_finite() && pose.swivel.is_finite());
+    fn accepted_input_gives_finite_output((limb, _) in limb(), parent in rotation(), base_scale in prop::sample::select(vec![0.0, 1.0, 1e6]),
+                                          base_dir in unit3(), scale in prop::sample::select(vec![0.0, 1e-12, 1e-3, 1.0, 1e3, 1e6]),
+                                          dir in unit3(), phi in prop::sample::select(vec![0.0, -1e6, 1e6, 3.14159]), target_rot in rotation(),
+                                          aim_dir in unit3(), aim_scale in prop::sample::select(vec![0.0, 1e-300, 1e-12, 1.0, 1e5]), stateful in any::<bool>()) {
+        let base = base_dir * base_scale;
+        let target = (base - dir * scale).clamp(DVec3::splat(-1e6), DVec3::splat(1e6));
+        let inp = LimbInput { parent_rotation: parent, base_position: base, target_position: target, target_rotation: target_rot, swivel: phi, aim: aim_dir * aim_scale };
+        let mut state = [0.0; 4];
+        for _ in 0..if stateful { 2 } else { 1 } {
+            let pose = limb.solve(&inp, if stateful { Some(&mut state) } else { None });
+            prop_assert!(pose.base_rotation.is_finite() && pose.mid_rotation.is_finite() && pose.end_rotation.is_finite());
+            prop_assert!(pose.mid_position.is_finite() && pose.end_position.is_finite() && pose.swivel.is_finite());
+            prop_assert!((pose.base_rotation.length() - 1.0).abs() < 1e-9 && (pose.end_rotation.length() - 1.0).abs() < 1e-9);
+        }
+    }
+
+}
+
+/// A limb input with its base at the origin, identity rotations and no aim.
+fn from_origin(target: DVec3, swivel: f64) -> LimbInput {
+    LimbInput {
+        parent_rotation: DQuat::IDENTITY,
+        base_position: DVec3::ZERO,
+        target_position: target,
+        target_rotation: DQuat::IDENTITY,
+        swivel,
+        aim: DVec3::ZERO,
     }
 }
 
-#[test]
-fn non_finite_input_is_an_error_and_leaves_output_untouched() {
-    let body = Body::default_adult();
-    let s = limb_spec(&body.offsets, 0);
-    assert_eq!(unsafe { ffi::ik_set_limb(5, s.as_ptr()) }, 0);
+/// Put the default left arm in `slot` and return its spec and a valid input (identity rotations,
+/// target 0.3 m out).
+fn arm_in_slot(slot: u32) -> ([f64; spec::LEN], [f64; input::LEN]) {
+    let s = limb_spec(&Body::default_adult().offsets, 0);
+    assert_eq!(unsafe { ffi::ik_set_limb(slot, s.as_ptr()) }, 0);
     let mut good = [0.0; input::LEN];
     good[input::PARENT_ROTATION + 3] = 1.0;
     good[input::TARGET_POSITION] = 0.3;
     good[input::TARGET_ROTATION + 3] = 1.0;
+    (s, good)
+}
+
+#[test]
+fn non_finite_input_is_an_error_and_leaves_output_untouched() {
+    let (s, good) = arm_in_slot(5);
     let expect = [
         (0, -10),
         (4, -11),
@@ -194,21 +218,58 @@ fn non_finite_input_is_an_error_and_leaves_output_untouched() {
 }
 
 #[test]
+fn a_limb_folded_onto_itself_stays_finite() {
+    // Equal segments and a hinge that closes fully: the target on the base folds the limb flat.
+    let body = Body::default_adult();
+    let mut s = limb_spec(&body.offsets, 0);
+    let upper = [s[0], s[1], s[2]];
+    s[spec::END_OFFSET..spec::END_OFFSET + 3].copy_from_slice(&upper);
+    s[spec::HINGE_RANGE + 1] = std::f64::consts::PI;
+    let limb = Limb::new(&s).unwrap();
+    assert!(limb.reach().0 < 1e-9);
+    for target in [DVec3::ZERO, DVec3::new(1e-13, 0.0, 0.0)] {
+        let pose = limb.solve(&from_origin(target, 0.3), None);
+        assert!(
+            pose.base_rotation.is_finite() && pose.end_position.is_finite(),
+            "{pose:?}"
+        );
+        assert!(pose.end_position.length() < 1e-9);
+    }
+}
+
+#[test]
+fn absurd_positions_are_refused() {
+    let (_, inp) = arm_in_slot(4);
+    let mut out = [0.0; output::LEN];
+    for (at, code) in [
+        (input::BASE_POSITION, -11),
+        (input::TARGET_POSITION, -12),
+        (input::SWIVEL, -14),
+        (input::AIM, -15),
+    ] {
+        let mut bad = inp;
+        bad[at] = 2e6;
+        assert_eq!(
+            unsafe { ffi::ik_solve_limb(4, bad.as_ptr(), out.as_mut_ptr(), std::ptr::null_mut()) },
+            code
+        );
+    }
+    // Output over its own input is refused, not undefined behaviour.
+    let mut both = [0.0; input::LEN + output::LEN];
+    both[..input::LEN].copy_from_slice(&inp);
+    let p = both.as_mut_ptr();
+    assert_eq!(
+        unsafe { ffi::ik_solve_limb(4, p, p.add(4), std::ptr::null_mut()) },
+        -30
+    );
+}
+
+#[test]
 fn out_of_reach_points_at_target_fully_extended() {
     let body = Body::default_adult();
     let limb = Limb::new(&limb_spec(&body.offsets, 0)).unwrap();
     let target = DVec3::new(0.3, 2.0, 1.0);
-    let pose = limb.solve(
-        &LimbInput {
-            parent_rotation: DQuat::IDENTITY,
-            base_position: DVec3::ZERO,
-            target_position: target,
-            target_rotation: DQuat::IDENTITY,
-            swivel: 0.0,
-            aim: DVec3::ZERO,
-        },
-        None,
-    );
+    let pose = limb.solve(&from_origin(target, 0.0), None);
     assert!(pose.flags & flags::TARGET_FAR != 0);
     assert!((pose.end_position.normalize() - target.normalize()).length() < 1e-12);
     assert!((pose.end_position.length() - limb.reach().1).abs() < 1e-12);

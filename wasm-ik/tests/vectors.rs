@@ -34,6 +34,18 @@ fn nums(v: &Value) -> Vec<f64> {
         .flat_map(|x| if x.is_array() { nums(x) } else { vec![num(x)] })
         .collect()
 }
+/// Segment overrides from a vector file's `overrides` object (absent or null: not overridden).
+fn overrides(o: &Value) -> SegmentOverrides {
+    let get = |k: &str| o.get(k).filter(|x| !x.is_null()).map(num);
+    SegmentOverrides {
+        upper_arm: get("upperArm"),
+        forearm: get("forearm"),
+        thigh: get("thigh"),
+        shank: get("shank"),
+        torso: get("torso"),
+    }
+}
+
 fn close(a: &[f64], b: &[f64], tol: f64, what: &str) {
     assert_eq!(a.len(), b.len(), "{what}: length");
     for (i, (x, y)) in a.iter().zip(b).enumerate() {
@@ -73,14 +85,7 @@ fn body_vectors_match() {
     }
     for c in v["bodies"].as_array().unwrap() {
         let o = &c["overrides"];
-        let get = |k: &str| o.get(k).filter(|x| !x.is_null()).map(num);
-        let ov = SegmentOverrides {
-            upper_arm: get("upperArm"),
-            forearm: get("forearm"),
-            thigh: get("thigh"),
-            shank: get("shank"),
-            torso: get("torso"),
-        };
+        let ov = overrides(o);
         let b = Body::from_height(num(&c["height"]), ov).unwrap();
         close(
             &nums(&c["offsets"]),
@@ -95,14 +100,7 @@ fn body_vectors_match() {
     }
     for e in v["errors"].as_array().unwrap() {
         let o = &e["overrides"];
-        let get = |k: &str| o.get(k).map(num);
-        let ov = SegmentOverrides {
-            upper_arm: get("upperArm"),
-            forearm: get("forearm"),
-            thigh: get("thigh"),
-            shank: get("shank"),
-            torso: get("torso"),
-        };
+        let ov = overrides(o);
         assert_eq!(
             Body::from_height(num(&e["height"]), ov)
                 .unwrap_err()
