@@ -1,0 +1,122 @@
+"""Retargeting a source clip to the canonical frame and body, once, at import.
+
+Canonical frame: WebXR's (right-handed, y up, metres), floor at y = 0. The clip keeps its own
+bone lengths: its body is a set of rest offsets (T-pose) built from the source. Its rotations are
+local rotations against that T-pose, and forward kinematics of them reproduces the source's
+global joint positions (exactly, for a rigid source; `tests/test_retarget.py`).
+
+Rule per joint (`offsets` are the sequence's T-pose rest offsets):
+- joints with several children (pelvis, spine3) keep the source's geometry between their
+  children: a frame built from the children (up: spine1 / neck; left: left minus right hip /
+  collar) maps the source's joint frame to the canonical one;
+- joints with one child point their child along the default T-pose direction of that bone (arms
+  out along +-x, legs down, spine up) with the source's length; the correction from the source's
+  bone direction is the shortest rotation (a half turn about y when the two are opposite, which
+  is the mirror-consistent choice for rigs whose bones run along local +x on both sides);
+- end joints (wrists, head, feet) keep their orientation relative to their parent's bone as in
+  the source.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .body import DEFAULT_OFFSETS, JOINT_COUNT, PARENTS, Joint
+from .rotations import matrix_to_quat, orthonormal_frame, quat_to_matrix, shortest_arc
+
+# Axis change from a source's up axis to y up (right-handed, proper rotations).
+_AXES = {"y": np.eye(3), "z": np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])}
+# Lowest foot joint above the sole in the default body (MakeHuman ball joint), metres.
+FOOT_CLEARANCE = 0.008
+_CHILDREN = [[k for k in range(JOINT_COUNT) if PARENTS[k] == j] for j in range(JOINT_COUNT)]
+# (up child, left child, right child) of the joints whose children keep the source geometry.
+_FRAME_JOINTS = {Joint.PELVIS: (Joint.SPINE1, Joint.LEFT_HIP, Joint.RIGHT_HIP), Joint.SPINE3: (Joint.NECK, Joint.LEFT_COLLAR, Joint.RIGHT_COLLAR)}
+
+
+@dataclass
+class CanonicalMotion:
+    """A clip in the canonical frame: `positions` (T, 22, 3) metres, `local_rotations` (T, 22, 4)
+    x, y, z, w against the T-pose of `offsets` (22, 3), the root at `positions[:, 0]`."""
+
+    fps: float
+    positions: np.ndarray
+    local_rotations: np.ndarray
+    offsets: np.ndarray
+    floor_height: float
+    source: str = ""
+    licence: str = ""
+    labels: dict = field(default_factory=dict)
+
+    @property
+    def frames(self) -> int:
+        return int(self.positions.shape[0])
+
+
+def forward_kinematics(offsets: np.ndarray, root: np.ndarray, local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World positions (T, 22, 3) and rotation matrices (T, 22, 3, 3) from rest offsets (22, 3),
+    root positions (T, 3) and local rotations (T, 22, 4)."""
+    lm = quat_to_matrix(local)
+    t = local.shape[0]
+    wr = np.empty((t, JOINT_COUNT, 3, 3))
+    wp = np.empty((t, JOINT_COUNT, 3))
+    wr[:, 0] = lm[:, 0]
+    wp[:, 0] = root
+    for j in range(1, JOINT_COUNT):
+        p = PARENTS[j]
+        wp[:, j] = wp[:, p] + np.einsum("tij,j->ti", wr[:, p], offsets[j])
+        wr[:, j] = wr[:, p] @ lm[:, j]
+    return wp, wr
+
+
+def retarget(positions: np.ndarray, rotations: np.ndarray, *, fps: float, unit_to_metres: float, up: str = "y", source: str = "", licence: str = "", labels: dict | None = None) -> CanonicalMotion:
+    """Canonical clip from the 22 mapped joints of a source: global `positions` (T, 22, 3) and
+    global rotation matrices `rotations` (T, 22, 3, 3), in the source's axes and units."""
+    if up not in _AXES:
+        raise ValueError(f"retarget: up must be 'y' or 'z', got {up!r}")
+    if positions.ndim != 3 or positions.shape[1:] != (JOINT_COUNT, 3) or rotations.shape != positions.shape[:2] + (3, 3):
+        raise ValueError(f"retarget: expected positions (T, 22, 3) and rotations (T, 22, 3, 3), got {positions.shape} and {rotations.shape}")
+    if not (np.isfinite(positions).all() and np.isfinite(rotations).all()):
+        bad = np.argwhere(~np.isfinite(positions).all(axis=-1))
+        raise ValueError(f"retarget: non-finite source pose (first at frame {bad[0][0] if len(bad) else '?'})")
+    a = _AXES[up]
+    p = unit_to_metres * np.einsum("ij,tkj->tki", a, positions)
+    r = np.einsum("ij,tkjl->tkil", a, rotations)
+    t = p.shape[0]
+
+    # Each child offset in its parent's source frame (constant for a rigid source).
+    rel = {k: np.einsum("tji,tj->ti", r[:, PARENTS[k]], p[:, k] - p[:, PARENTS[k]]) for k in range(1, JOINT_COUNT)}
+    offsets = np.zeros((JOINT_COUNT, 3))
+    correction = np.tile(np.eye(3), (JOINT_COUNT, 1, 1))  # maps canonical rest vectors into the source joint frame
+    for j in range(JOINT_COUNT):
+        kids = _CHILDREN[j]
+        if j in _FRAME_JOINTS:
+            upc, left, right = _FRAME_JOINTS[j]
+            mean = {k: rel[k].mean(axis=0) for k in kids}
+            g = orthonormal_frame(mean[upc], mean[left] - mean[right])
+            for k in kids:
+                offsets[k] = g @ mean[k]
+            correction[j] = g.T
+        elif len(kids) == 1:
+            k = kids[0]
+            length = float(np.median(np.linalg.norm(rel[k], axis=-1)))
+            d = np.asarray(DEFAULT_OFFSETS[k], float)
+            d /= np.linalg.norm(d)
+            offsets[k] = length * d
+            correction[j] = shortest_arc(d, rel[k].mean(axis=0), np.array([0.0, 1.0, 0.0]))
+        else:
+            correction[j] = correction[PARENTS[j]]
+    world = r @ correction  # canonical-convention world rotations
+    local = np.empty_like(world)
+    local[:, 0] = world[:, 0]
+    for j in range(1, JOINT_COUNT):
+        local[:, j] = np.swapaxes(world[:, PARENTS[j]], -1, -2) @ world[:, j]
+
+    # Floor from the feet: the lowest foot joint sits FOOT_CLEARANCE (scaled) above the sole.
+    legs = np.linalg.norm(offsets[Joint.LEFT_KNEE]) + np.linalg.norm(offsets[Joint.LEFT_ANKLE])
+    default_legs = np.linalg.norm(DEFAULT_OFFSETS[Joint.LEFT_KNEE]) + np.linalg.norm(DEFAULT_OFFSETS[Joint.LEFT_ANKLE])
+    lowest = p[:, [Joint.LEFT_FOOT, Joint.RIGHT_FOOT], 1].min(axis=1)
+    floor = float(np.percentile(lowest, 5)) - FOOT_CLEARANCE * legs / default_legs
+    p[..., 1] -= floor
+    return CanonicalMotion(fps=float(fps), positions=p, local_rotations=matrix_to_quat(local), offsets=offsets, floor_height=floor, source=source, licence=licence, labels=dict(labels or {}))
