@@ -6,3 +6,5 @@ export { SPEC, INPUT, OUTPUT, STATE, BODY_INPUT, BODY_OUTPUT, SolveFlags } from 
 export { SolverError, SolverLoadError } from './ik/solver-error.js';
 export { LimbSolver, LimbBatch, LimbInput, LimbResult, LimbState, BodyInput, BodyResult } from './ik/limb-solver.js';
 export type { SolverSource, LimbReach, LimbPoseInput } from './ik/limb-solver.js';
+export { HAND_DEVICES, HEAD_DEVICES, QUATERNION_TOLERANCE, TRACK_FORMAT, TRACK_SCHEMA, TRACK_VERSION, TrackFormatError, parseTrack, stringifyTrack, trackerArrays, validateTrack } from './tracks/index.js';
+export type { BoneLengths, GroundTruth, HandDevice, HeadDevice, PointTrack, StringifyOptions, Track, TrackBody, TrackLabels, TrackLicence, TrackSource, TrackerTrack } from './tracks/index.js';

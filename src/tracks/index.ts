@@ -1,0 +1,28 @@
+/** The track format (docs/track-format.md): types, validation, parsing and writing. */
+export {
+  HAND_DEVICES,
+  HEAD_DEVICES,
+  QUATERNION_TOLERANCE,
+  TRACK_FORMAT,
+  TRACK_SCHEMA,
+  TRACK_VERSION,
+  TrackFormatError,
+  parseTrack,
+  stringifyTrack,
+  trackerArrays,
+  validateTrack,
+} from './track-format.js';
+export type {
+  BoneLengths,
+  GroundTruth,
+  HandDevice,
+  HeadDevice,
+  PointTrack,
+  StringifyOptions,
+  Track,
+  TrackBody,
+  TrackLabels,
+  TrackLicence,
+  TrackSource,
+  TrackerTrack,
+} from './track-format.js';
