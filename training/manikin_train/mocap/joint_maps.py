@@ -1,0 +1,324 @@
+"""Which source joint stands for each of the 22 SMPL body joints (`body.JOINT_NAMES`).
+
+A joint map gives, for every SMPL joint, either a source joint name or an interpolated joint
+`{"between": [A, B], "t": t}`. Presets: `bandai`, `cmu-asf`, `cmu-bvh`, `mixamo`; a user map is
+a JSON file with the same shape, e.g.
+
+    {"pelvis": "Hips", "spine1": {"between": ["Hips", "Spine"], "t": 0.5}, ...}
+
+(all 22 SMPL joints required; keys starting with `_` are comments and ignored; `t` defaults
+to 0.5). `apply_joint_map(motion, map)` picks the mapped joints' global positions and
+rotations, in the source's axes and units.
+
+Rule for sources with fewer spine joints than SMPL's three (spine1, spine2, spine3):
+the missing joint is interpolated on a source bone A->B (B a child of A):
+    position = (1 - t) * p_A + t * p_B,     rotation = R_A.
+A point on the bone A->B moves rigidly with A's frame, so taking A's rotation is exact, not an
+approximation, when B is A's child. The structural choice behind the presets: SMPL `spine3`
+is the joint that carries the neck and both collars (the source's chest joint, the parent of
+its clavicles); `spine2` is the spine joint below it; when nothing is left below that, `spine1`
+is interpolated halfway along the bone from the pelvis side (Bandai: `Hips` -> `Spine`,
+t = 0.5, which puts it ~8 cm above the hips, close to the SMPL/MakeHuman rest proportions).
+
+CMU ASF (joints as `read_amc` places them: at the start of each bone, with that bone's
+rotation; so `lfemur` is the hip = end of `lhipjoint`):
+    pelvis = root; hips = lfemur / rfemur; knees = ltibia; ankles = lfoot; feet (toe base) =
+    ltoes; spine1 = halfway along lowerback (between lowerback and upperback, t = 0.5; both
+    lowerback and the hip bones start at the root, so nothing else lies above the pelvis);
+    spine2 = upperback; spine3 = thorax (the parent of the clavicles and the neck); neck =
+    upperneck (the lower neck bone joins the spine3 -> neck segment); head = head;
+    collars = 10 % along the clavicle (between lclavicle and lhumerus, t = 0.1: ~2 cm from the
+    midline, where the sternoclavicular joint is; both CMU clavicles start at one point, which
+    would leave the chest's left-right axis undefined); shoulders = lhumerus; elbows = lradius;
+    wrists = lwrist (CMU's short wrist bone starts where the radius ends; lhand starts ~9 cm
+    further, mid-hand).
+The `cmu-bvh` preset is the same choice under the names of the common CMU-to-BVH conversions
+(LowerBack = lowerback, Spine = upperback, Spine1 = thorax, Neck1 = upperneck, LeftShoulder =
+lclavicle, LeftArm = lhumerus, LeftForeArm = lradius, LeftHand = lwrist, LeftUpLeg = lfemur,
+LeftLeg = ltibia, LeftFoot = lfoot, LeftToeBase = ltoes). `mixamo` maps one to one (Spine,
+Spine1, Spine2; LeftShoulder is already lateral).
+
+Name lookup: exact first; if absent, a name matches a source joint whose name is the same
+after dropping any namespace prefix up to the last ':' on either side (so the `mixamo` preset
+also finds `mixamorig1:Hips` or a bare `Hips`), provided exactly one joint matches.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..body import JOINT_NAMES
+from .motion import Motion
+
+__all__ = ["Between", "JointMap", "PRESETS", "load_joint_map", "apply_joint_map", "JointMapError"]
+
+
+class JointMapError(ValueError):
+    """A joint map that is malformed or names joints the source does not have."""
+
+
+@dataclass(frozen=True)
+class Between:
+    """An interpolated joint on the source bone a -> b: position (1-t) p_a + t p_b, rotation R_a."""
+
+    a: str
+    b: str
+    t: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.t <= 1.0):
+            raise JointMapError(f"between [{self.a!r}, {self.b!r}]: t must be in [0, 1], got {self.t}")
+        if self.a == self.b:
+            raise JointMapError(f"between needs two different joints, got {self.a!r} twice")
+
+    def to_json(self) -> dict:
+        return {"between": [self.a, self.b], "t": self.t}
+
+
+Source = str | Between
+
+
+@dataclass(frozen=True)
+class JointMap:
+    """A source joint (or interpolated joint) for each SMPL joint, in `JOINT_NAMES` order."""
+
+    name: str
+    sources: tuple[Source, ...]
+
+    def __post_init__(self) -> None:
+        if len(self.sources) != len(JOINT_NAMES):
+            raise JointMapError(f"joint map {self.name!r}: needs {len(JOINT_NAMES)} entries, got {len(self.sources)}")
+
+    def __getitem__(self, smpl_joint: str) -> Source:
+        return self.sources[JOINT_NAMES.index(smpl_joint)]
+
+    def items(self):
+        return zip(JOINT_NAMES, self.sources, strict=True)
+
+    def source_joints(self) -> list[str]:
+        """Every source joint name the map uses, in first-use order."""
+        out: list[str] = []
+        for s in self.sources:
+            for n in (s.a, s.b) if isinstance(s, Between) else (s,):
+                if n not in out:
+                    out.append(n)
+        return out
+
+    def to_json(self) -> dict:
+        return {k: (v.to_json() if isinstance(v, Between) else v) for k, v in self.items()}
+
+    @classmethod
+    def from_dict(cls, data: Mapping, name: str = "<dict>") -> "JointMap":
+        if not isinstance(data, Mapping):
+            raise JointMapError(f"joint map {name}: must be a JSON object mapping SMPL joint names to source joints")
+        entries = {k: v for k, v in data.items() if not (isinstance(k, str) and k.startswith("_"))}
+        unknown = [k for k in entries if k not in JOINT_NAMES]
+        if unknown:
+            raise JointMapError(
+                f"joint map {name}: unknown SMPL joint(s) {', '.join(map(repr, unknown))} "
+                f"(expected: {', '.join(JOINT_NAMES)})"
+            )
+        missing = [k for k in JOINT_NAMES if k not in entries]
+        if missing:
+            raise JointMapError(f"joint map {name}: no entry for SMPL joint(s) {', '.join(missing)}")
+        sources: list[Source] = []
+        for k in JOINT_NAMES:
+            v = entries[k]
+            if isinstance(v, str) and v:
+                sources.append(v)
+            elif isinstance(v, Mapping) and "between" in v:
+                pair = v["between"]
+                extra = [x for x in v if x not in ("between", "t")]
+                if extra or not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(p, str) and p for p in pair)):
+                    raise JointMapError(
+                        f"joint map {name}: {k}: expected {{\"between\": [\"A\", \"B\"], \"t\": 0.5}}, got {json.dumps(v)}"
+                    )
+                t = v.get("t", 0.5)
+                if isinstance(t, bool) or not isinstance(t, (int, float)):
+                    raise JointMapError(f"joint map {name}: {k}: t must be a number in [0, 1], got {json.dumps(t)}")
+                try:
+                    sources.append(Between(pair[0], pair[1], float(t)))
+                except JointMapError as e:
+                    raise JointMapError(f"joint map {name}: {k}: {e}") from None
+            else:
+                raise JointMapError(
+                    f"joint map {name}: {k}: expected a source joint name or "
+                    f"{{\"between\": [\"A\", \"B\"], \"t\": 0.5}}, got {json.dumps(v)}"
+                )
+        return cls(name, tuple(sources))
+
+
+def _sided(left: dict[str, Source], right_of) -> dict[str, Source]:
+    """Complete a map given for the centre and left side: right_* from left_* via right_of."""
+    out = dict(left)
+    for k, v in left.items():
+        if k.startswith("left_"):
+            out["right_" + k[5:]] = Between(right_of(v.a), right_of(v.b), v.t) if isinstance(v, Between) else right_of(v)
+    return out
+
+
+def _preset(name: str, entries: dict[str, Source]) -> JointMap:
+    return JointMap(name, tuple(entries[k] for k in JOINT_NAMES))
+
+
+_BANDAI = _sided(
+    {
+        "pelvis": "Hips",
+        "spine1": Between("Hips", "Spine", 0.5),
+        "spine2": "Spine",
+        "spine3": "Chest",
+        "neck": "Neck",
+        "head": "Head",
+        "left_hip": "UpperLeg_L",
+        "left_knee": "LowerLeg_L",
+        "left_ankle": "Foot_L",
+        "left_foot": "Toes_L",
+        "left_collar": "Shoulder_L",
+        "left_shoulder": "UpperArm_L",
+        "left_elbow": "LowerArm_L",
+        "left_wrist": "Hand_L",
+    },
+    lambda s: s[:-2] + "_R",
+)
+
+_CMU_ASF = _sided(
+    {
+        "pelvis": "root",
+        "spine1": Between("lowerback", "upperback", 0.5),
+        "spine2": "upperback",
+        "spine3": "thorax",
+        "neck": "upperneck",
+        "head": "head",
+        "left_hip": "lfemur",
+        "left_knee": "ltibia",
+        "left_ankle": "lfoot",
+        "left_foot": "ltoes",
+        "left_collar": Between("lclavicle", "lhumerus", 0.1),
+        "left_shoulder": "lhumerus",
+        "left_elbow": "lradius",
+        "left_wrist": "lwrist",
+    },
+    lambda s: "r" + s[1:],
+)
+
+_CMU_BVH = _sided(
+    {
+        "pelvis": "Hips",
+        "spine1": Between("LowerBack", "Spine", 0.5),
+        "spine2": "Spine",
+        "spine3": "Spine1",
+        "neck": "Neck1",
+        "head": "Head",
+        "left_hip": "LeftUpLeg",
+        "left_knee": "LeftLeg",
+        "left_ankle": "LeftFoot",
+        "left_foot": "LeftToeBase",
+        "left_collar": Between("LeftShoulder", "LeftArm", 0.1),
+        "left_shoulder": "LeftArm",
+        "left_elbow": "LeftForeArm",
+        "left_wrist": "LeftHand",
+    },
+    lambda s: "Right" + s[4:],
+)
+
+_MIXAMO = _sided(
+    {
+        "pelvis": "mixamorig:Hips",
+        "spine1": "mixamorig:Spine",
+        "spine2": "mixamorig:Spine1",
+        "spine3": "mixamorig:Spine2",
+        "neck": "mixamorig:Neck",
+        "head": "mixamorig:Head",
+        "left_hip": "mixamorig:LeftUpLeg",
+        "left_knee": "mixamorig:LeftLeg",
+        "left_ankle": "mixamorig:LeftFoot",
+        "left_foot": "mixamorig:LeftToeBase",
+        "left_collar": "mixamorig:LeftShoulder",
+        "left_shoulder": "mixamorig:LeftArm",
+        "left_elbow": "mixamorig:LeftForeArm",
+        "left_wrist": "mixamorig:LeftHand",
+    },
+    lambda s: s.replace(":Left", ":Right"),
+)
+
+#: Named presets (see the module docstring for the choices).
+PRESETS: dict[str, JointMap] = {
+    "bandai": _preset("bandai", _BANDAI),
+    "cmu-asf": _preset("cmu-asf", _CMU_ASF),
+    "cmu-bvh": _preset("cmu-bvh", _CMU_BVH),
+    "mixamo": _preset("mixamo", _MIXAMO),
+}
+
+
+def load_joint_map(preset_or_json_path: str | os.PathLike | JointMap) -> JointMap:
+    """A preset by name (`bandai`, `cmu-asf`, `cmu-bvh`, `mixamo`) or a user JSON file."""
+    if isinstance(preset_or_json_path, JointMap):
+        return preset_or_json_path
+    key = os.fspath(preset_or_json_path)
+    if key in PRESETS:
+        return PRESETS[key]
+    if not os.path.isfile(key):
+        raise JointMapError(f"no joint map preset named {key!r} and no such file (presets: {', '.join(PRESETS)})")
+    label = os.path.basename(key)
+    try:
+        with open(key, encoding="utf-8") as f:
+            data = json.load(f)
+    except json.JSONDecodeError as e:
+        raise JointMapError(f"joint map {label}: line {e.lineno}: not valid JSON: {e.msg}") from None
+    return JointMap.from_dict(data, label)
+
+
+def _strip(name: str) -> str:
+    return name.rsplit(":", 1)[-1]
+
+
+def _resolver(names: tuple[str, ...]):
+    exact = {n: i for i, n in enumerate(names)}
+    loose: dict[str, list[int]] = {}
+    for i, n in enumerate(names):
+        loose.setdefault(_strip(n), []).append(i)
+
+    def find(name: str) -> int | None:
+        if name in exact:
+            return exact[name]
+        hits = loose.get(_strip(name), [])
+        return hits[0] if len(hits) == 1 else None
+
+    return find
+
+
+def apply_joint_map(motion: Motion, joint_map: JointMap | str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+    """The SMPL joints' global positions (T, 22, 3) and rotations (T, 22, 3, 3), in the source's
+    axes and units, picked (or interpolated) from `motion` by `joint_map` (a JointMap, a preset
+    name or a JSON path). Raises JointMapError naming every missing source joint."""
+    jm = load_joint_map(joint_map)
+    names = motion.skeleton.names
+    find = _resolver(names)
+    missing = []
+    for smpl, src in jm.items():
+        for n in (src.a, src.b) if isinstance(src, Between) else (src,):
+            if find(n) is None:
+                missing.append(f"{n!r} (for {smpl})")
+    if missing:
+        raise JointMapError(
+            f"joint map {jm.name!r} does not fit {motion.source or 'this motion'}: no source joint "
+            f"{', '.join(missing)}; the source has: {', '.join(names)}"
+        )
+    t = motion.frames
+    pos = np.empty((t, len(JOINT_NAMES), 3))
+    rot = np.empty((t, len(JOINT_NAMES), 3, 3))
+    for k, (_, src) in enumerate(jm.items()):
+        if isinstance(src, Between):
+            a, b = find(src.a), find(src.b)
+            pos[:, k] = (1.0 - src.t) * motion.positions[:, a] + src.t * motion.positions[:, b]
+            rot[:, k] = motion.rotations[:, a]
+        else:
+            i = find(src)
+            pos[:, k] = motion.positions[:, i]
+            rot[:, k] = motion.rotations[:, i]
+    return pos, rot
