@@ -3,7 +3,8 @@
 pose, then the limb is solved again to the mocap's wrist or ankle position and rotation. Elbows
 and knees become hinges, the forearm's twist moves to the elbow, the wrist keeps two degrees of
 freedom, and every limb joint lands inside its range; wrists and ankles stay where the mocap put
-them (unless the mocap bent a hinge past its range, which the report counts). Near a straight
+them (unless the mocap bent a hinge past its range, which the report counts). Feet are aimed at
+the mocap's toes from the shank frame. Near a straight
 limb the swivel comes from the upper segment's rotation (swivel_from_pose with the base
 rotation), so it is continuous without the runtime's stateful blend.
 
@@ -17,12 +18,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .body import JOINT_NAMES, LIMB_JOINTS, LIMB_NAMES, PARENTS
+from .body import JOINT_NAMES, LIMB_JOINTS, LIMB_NAMES, PARENTS, Joint
 from . import limb_solver
 from .limb_solver import limb_spec, solve, swivel_from_pose
 from .retarget import CanonicalMotion, forward_kinematics
 from .rotations import matrix_to_quat
 
+TOES = {2: Joint.LEFT_FOOT, 3: Joint.RIGHT_FOOT}
 LIMIT_FLAGS = {name.lower(): getattr(limb_solver, name) for name in ("TARGET_FAR", "TARGET_NEAR", "BASE_TWIST_LIMIT", "END_TWIST_LIMIT", "END_SWING_LIMIT", "AXIS_FALLBACK")}
 
 
@@ -51,7 +53,10 @@ def correct(c: CanonicalMotion) -> tuple[CanonicalMotion, CorrectionReport]:
         spec = limb_spec(c.offsets, limb)
         parent = PARENTS[base]
         swivel, _ = swivel_from_pose(spec, wq[:, parent], positions[:, base], positions[:, mid], positions[:, end], base_rot=wq[:, base])
-        out = solve(spec, wq[:, parent], positions[:, base], positions[:, end], wq[:, end], swivel)
+        # Feet are aimed at the mocap's toes from the shank (their roll about the foot is the
+        # shank's): rigs disagree on the foot's rest roll far more than on anything else.
+        aim = positions[:, TOES[limb]] - positions[:, end] if limb >= 2 else None
+        out = solve(spec, wq[:, parent], positions[:, base], positions[:, end], wq[:, end], swivel, aim)
         local[:, base], local[:, mid], local[:, end] = out["base_rotation"], out["mid_rotation"], out["end_rotation"]
         report.swivels[:, limb] = out["swivel"]
         report.limit_frames[LIMB_NAMES[limb]] = {name: int(np.count_nonzero(out["flags"] & bit)) for name, bit in LIMIT_FLAGS.items()}

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .body import DEFAULT_OFFSETS, JOINT_COUNT, PARENTS, Joint
+from .body import DEFAULT_OFFSETS, JOINT_COUNT, JOINT_NAMES, PARENTS, Joint
 from .rotations import matrix_to_quat, orthonormal_frame, quat_to_matrix, shortest_arc
 
 # Axis change from a source's up axis to y up (right-handed, proper rotations).
@@ -54,6 +54,12 @@ class CanonicalMotion:
         return int(self.positions.shape[0])
 
 
+def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+    a = axis / np.linalg.norm(axis)
+    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+
+
 def forward_kinematics(offsets: np.ndarray, root: np.ndarray, local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World positions (T, 22, 3) and rotation matrices (T, 22, 3, 3) from rest offsets (22, 3),
     root positions (T, 3) and local rotations (T, 22, 4)."""
@@ -70,9 +76,13 @@ def forward_kinematics(offsets: np.ndarray, root: np.ndarray, local: np.ndarray)
     return wp, wr
 
 
-def retarget(positions: np.ndarray, rotations: np.ndarray, *, fps: float, unit_to_metres: float, up: str = "y", source: str = "", licence: str = "", labels: dict | None = None) -> CanonicalMotion:
+def retarget(positions: np.ndarray, rotations: np.ndarray, *, fps: float, unit_to_metres: float, up: str = "y", right_side_roll: float = 0.0, source: str = "", licence: str = "", labels: dict | None = None) -> CanonicalMotion:
     """Canonical clip from the 22 mapped joints of a source: global `positions` (T, 22, 3) and
-    global rotation matrices `rotations` (T, 22, 3, 3), in the source's axes and units."""
+    global rotation matrices `rotations` (T, 22, 3, 3), in the source's axes and units.
+
+    `right_side_roll` (degrees) turns the right side's bone frames about their own bones: rigs
+    built by mirroring the left side's joint behaviour (the Bandai rig) have right-side frames
+    a half turn about the bone from the left side's, so 180 there (`JointMap.right_side_roll`)."""
     if up not in _AXES:
         raise ValueError(f"retarget: up must be 'y' or 'z', got {up!r}")
     if positions.ndim != 3 or positions.shape[1:] != (JOINT_COUNT, 3) or rotations.shape != positions.shape[:2] + (3, 3):
@@ -105,6 +115,8 @@ def retarget(positions: np.ndarray, rotations: np.ndarray, *, fps: float, unit_t
             d /= np.linalg.norm(d)
             offsets[k] = length * d
             correction[j] = shortest_arc(d, rel[k].mean(axis=0), np.array([0.0, 1.0, 0.0]))
+            if right_side_roll and JOINT_NAMES[j].startswith("right_"):
+                correction[j] = correction[j] @ _axis_angle(d, np.radians(right_side_roll))
         else:
             correction[j] = correction[PARENTS[j]]
     world = r @ correction  # canonical-convention world rotations

@@ -89,6 +89,9 @@ class JointMap:
 
     name: str
     sources: tuple[Source, ...]
+    #: Degrees the right side's bone frames turn about their bones relative to the left side's
+    #: (180 for rigs that mirror joint behaviour, like Bandai's); see retarget.retarget.
+    right_side_roll: float = 0.0
 
     def __post_init__(self) -> None:
         if len(self.sources) != len(JOINT_NAMES):
@@ -110,7 +113,10 @@ class JointMap:
         return out
 
     def to_json(self) -> dict:
-        return {k: (v.to_json() if isinstance(v, Between) else v) for k, v in self.items()}
+        out = {k: (v.to_json() if isinstance(v, Between) else v) for k, v in self.items()}
+        if self.right_side_roll:
+            out["_right_side_roll"] = self.right_side_roll
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping, name: str = "<dict>") -> "JointMap":
@@ -150,7 +156,10 @@ class JointMap:
                     f"joint map {name}: {k}: expected a source joint name or "
                     f"{{\"between\": [\"A\", \"B\"], \"t\": 0.5}}, got {json.dumps(v)}"
                 )
-        return cls(name, tuple(sources))
+        roll = data.get("_right_side_roll", 0.0)
+        if isinstance(roll, bool) or not isinstance(roll, (int, float)):
+            raise JointMapError(f"joint map {name}: _right_side_roll must be a number of degrees, got {json.dumps(roll)}")
+        return cls(name, tuple(sources), float(roll))
 
 
 def _sided(left: dict[str, Source], right_of) -> dict[str, Source]:
@@ -162,8 +171,8 @@ def _sided(left: dict[str, Source], right_of) -> dict[str, Source]:
     return out
 
 
-def _preset(name: str, entries: dict[str, Source]) -> JointMap:
-    return JointMap(name, tuple(entries[k] for k in JOINT_NAMES))
+def _preset(name: str, entries: dict[str, Source], right_side_roll: float = 0.0) -> JointMap:
+    return JointMap(name, tuple(entries[k] for k in JOINT_NAMES), right_side_roll)
 
 
 _BANDAI = _sided(
@@ -248,7 +257,10 @@ _MIXAMO = _sided(
 
 #: Named presets (see the module docstring for the choices).
 PRESETS: dict[str, JointMap] = {
-    "bandai": _preset("bandai", _BANDAI),
+    # The Bandai rig mirrors joint behaviour: its right-side bones run along local -x and its
+    # right frames are a half turn about the bone from the left's (left/right joint angles of a
+    # walk come out mirror images with 180, not with 0: tests/test_pipeline.py).
+    "bandai": _preset("bandai", _BANDAI, right_side_roll=180.0),
     "cmu-asf": _preset("cmu-asf", _CMU_ASF),
     "cmu-bvh": _preset("cmu-bvh", _CMU_BVH),
     "mixamo": _preset("mixamo", _MIXAMO),
