@@ -8,8 +8,11 @@ the mocap's toes from the shank frame. Near a straight
 limb the swivel comes from the upper segment's rotation (swivel_from_pose with the base
 rotation), so it is continuous without the runtime's stateful blend.
 
-Torso joints are not clamped: the data has no sitting or floor work and the torso ranges are
-unverified project choices (docs/body-model.md); `report.torso_out_of_range` counts them.
+Torso joints are not clamped (yet): their ranges are unverified project choices
+(docs/body-model.md), and even relative to each rig's neutral posture (retarget's
+`torso_neutral`) real actors differ by more than them (Bandai's set-1 actors hold the collars
+about 20 deg from set 2's neutral, past the +-15 deg protraction range). The report counts the
+frames each torso joint spends outside its range (`limit_frames["torso"]`).
 """
 
 from __future__ import annotations
@@ -18,10 +21,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .body import JOINT_NAMES, LIMB_JOINTS, LIMB_NAMES, PARENTS, Joint
+from .body import JOINT_NAMES, LIMB_JOINTS, LIMB_NAMES, PARENTS, ROM, Joint
 from . import limb_solver
-from .limb_solver import limb_spec, solve, swivel_from_pose
-from .retarget import CanonicalMotion, forward_kinematics
+from .limb_solver import limb_spec, quat_multiply, solve, swivel_from_pose
+from .retarget import TORSO_CHAIN, CanonicalMotion, forward_kinematics
 from .rotations import matrix_to_quat
 
 TOES = {2: Joint.LEFT_FOOT, 3: Joint.RIGHT_FOOT}
@@ -43,6 +46,22 @@ class CorrectionReport:
         return {"frames": self.frames, "moved_mean_cm": cm(self.moved_mean), "moved_max_cm": cm(self.moved_max), "limit_frames": self.limit_frames}
 
 
+def ball_joint_out_of_range(q: np.ndarray, rom) -> np.ndarray:
+    """(N,) bool: local rotations (N, 4) of a 3-DoF joint outside its range, in the solver's
+    parametrization: q = swing * twist, the twist about `rom.twist_axis` against `rom.twist`, the
+    swing's quaternion components along `rom.swing_axis` and `twist_axis x swing_axis` against the
+    sines of half `rom.swing1` and `rom.swing2`."""
+    t = np.asarray(rom.twist_axis, float)
+    s1 = np.asarray(rom.swing_axis, float)
+    s2 = np.cross(t, s1)
+    q = np.where(q[:, 3:4] < 0, -q, q)
+    tw = 2 * np.arctan2(q[:, :3] @ t, q[:, 3])
+    sw = quat_multiply(q, np.concatenate([-np.sin(tw / 2)[:, None] * t, np.cos(tw / 2)[:, None]], axis=1))
+    sw = np.where(sw[:, 3:4] < 0, -sw, sw)
+    outside = lambda x, r: (x < r[0]) | (x > r[1])  # noqa: E731
+    return outside(np.degrees(tw), rom.twist) | outside(sw[:, :3] @ s1, np.sin(np.radians(rom.swing1) / 2)) | outside(sw[:, :3] @ s2, np.sin(np.radians(rom.swing2) / 2))
+
+
 def correct(c: CanonicalMotion) -> tuple[CanonicalMotion, CorrectionReport]:
     """The clip with every limb re-solved by the biomechanical solver, and what changed."""
     positions, world = forward_kinematics(c.offsets, c.positions[:, 0], c.local_rotations)
@@ -60,6 +79,7 @@ def correct(c: CanonicalMotion) -> tuple[CanonicalMotion, CorrectionReport]:
         local[:, base], local[:, mid], local[:, end] = out["base_rotation"], out["mid_rotation"], out["end_rotation"]
         report.swivels[:, limb] = out["swivel"]
         report.limit_frames[LIMB_NAMES[limb]] = {name: int(np.count_nonzero(out["flags"] & bit)) for name, bit in LIMIT_FLAGS.items()}
+    report.limit_frames["torso"] = {JOINT_NAMES[j]: int(ball_joint_out_of_range(c.local_rotations[:, j], ROM[j]).sum()) for j in TORSO_CHAIN}
     corrected = replace(c, local_rotations=local)
     after, _ = forward_kinematics(c.offsets, c.positions[:, 0], local)
     corrected.positions = after

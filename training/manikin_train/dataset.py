@@ -67,7 +67,7 @@ def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str
     else:
         raise ValueError(f"load_clip: {path.name}: unsupported file type {path.suffix!r} (expected .bvh or .amc)")
     p, r = apply_joint_map(motion, jm)
-    c = retarget(p, r, fps=motion.fps, unit_to_metres=motion.unit_to_metres, up=motion.up, right_side_roll=jm.right_side_roll, source=path.name, licence=licence[1], labels=labels)
+    c = retarget(p, r, fps=motion.fps, unit_to_metres=motion.unit_to_metres, up=motion.up, right_side_roll=jm.right_side_roll, torso_neutral=jm.torso_neutral, source=path.name, licence=licence[1], labels=labels)
     fixed, report = correct(c)
     fixed.licence = licence[1]
     return fixed, report

@@ -60,6 +60,36 @@ def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
 
 
+def _calibrate_torso(local: np.ndarray, offsets: np.ndarray, neutral: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Turn each torso joint's frame by C_j = N_j^T C_parent (C = identity elsewhere): local
+    rotations become C_p^T L C_j, child offsets C_p^T O, so the neutral posture N is identity."""
+    c = np.tile(np.eye(3), (JOINT_COUNT, 1, 1))
+    for j in TORSO_CHAIN:
+        q = neutral.get(JOINT_NAMES[j])
+        if q is not None:
+            c[j] = quat_to_matrix(np.asarray(q, float) / np.linalg.norm(q)).T @ c[PARENTS[j]]
+    out = np.empty_like(local)
+    out[:, 0] = local[:, 0] @ c[0]
+    new_offsets = offsets.copy()
+    for j in range(1, JOINT_COUNT):
+        p = PARENTS[j]
+        out[:, j] = c[p].T @ local[:, j] @ c[j]
+        new_offsets[j] = c[p].T @ offsets[j]
+    return out, new_offsets
+
+
+def measure_torso_neutral(clips: list[CanonicalMotion]) -> dict:
+    """The torso's mean local rotations over clips retargeted without `torso_neutral`: a rig's
+    neutral posture, from clips of the actors standing or walking upright."""
+    out = {}
+    for j in TORSO_CHAIN:
+        q = np.concatenate([c.local_rotations[:, j] for c in clips])
+        m = np.einsum("ni,nj->ij", q, q)
+        v = np.linalg.eigh(m)[1][:, -1]
+        out[JOINT_NAMES[j]] = tuple(float(x) for x in (v if v[3] >= 0 else -v))
+    return out
+
+
 def forward_kinematics(offsets: np.ndarray, root: np.ndarray, local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World positions (T, 22, 3) and rotation matrices (T, 22, 3, 3) from rest offsets (22, 3),
     root positions (T, 3) and local rotations (T, 22, 4)."""
@@ -76,7 +106,11 @@ def forward_kinematics(offsets: np.ndarray, root: np.ndarray, local: np.ndarray)
     return wp, wr
 
 
-def retarget(positions: np.ndarray, rotations: np.ndarray, *, fps: float, unit_to_metres: float, up: str = "y", right_side_roll: float = 0.0, source: str = "", licence: str = "", labels: dict | None = None) -> CanonicalMotion:
+#: Torso joints a rig's neutral posture calibrates (parents before children).
+TORSO_CHAIN = (Joint.SPINE1, Joint.SPINE2, Joint.SPINE3, Joint.NECK, Joint.LEFT_COLLAR, Joint.RIGHT_COLLAR, Joint.HEAD)
+
+
+def retarget(positions: np.ndarray, rotations: np.ndarray, *, fps: float, unit_to_metres: float, up: str = "y", right_side_roll: float = 0.0, torso_neutral: dict | None = None, source: str = "", licence: str = "", labels: dict | None = None) -> CanonicalMotion:
     """Canonical clip from the 22 mapped joints of a source: global `positions` (T, 22, 3) and
     global rotation matrices `rotations` (T, 22, 3, 3), in the source's axes and units.
 
@@ -124,6 +158,8 @@ def retarget(positions: np.ndarray, rotations: np.ndarray, *, fps: float, unit_t
     local[:, 0] = world[:, 0]
     for j in range(1, JOINT_COUNT):
         local[:, j] = np.swapaxes(world[:, PARENTS[j]], -1, -2) @ world[:, j]
+    if torso_neutral:
+        local, offsets = _calibrate_torso(local, offsets, torso_neutral)
 
     # Floor from the feet: the lowest foot joint sits FOOT_CLEARANCE (scaled) above the sole.
     legs = np.linalg.norm(offsets[Joint.LEFT_KNEE]) + np.linalg.norm(offsets[Joint.LEFT_ANKLE])

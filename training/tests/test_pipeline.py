@@ -22,7 +22,7 @@ BANDAI = FIX / "bandai_walk_normal_001_60f.bvh"
 def canonical(motion, preset):
     jm = load_joint_map(preset)
     p, r = apply_joint_map(motion, jm)
-    c = retarget(p, r, fps=motion.fps, unit_to_metres=motion.unit_to_metres, up=motion.up, right_side_roll=jm.right_side_roll)
+    c = retarget(p, r, fps=motion.fps, unit_to_metres=motion.unit_to_metres, up=motion.up, right_side_roll=jm.right_side_roll, torso_neutral=jm.torso_neutral)
     expect = motion.unit_to_metres * p
     expect[..., 1] -= c.floor_height
     return c, expect

@@ -4,7 +4,7 @@ against the canonical T-pose."""
 import numpy as np
 import pytest
 
-from manikin_train.body import DEFAULT_OFFSETS, JOINT_COUNT, PARENTS, Joint
+from manikin_train.body import DEFAULT_OFFSETS, JOINT_COUNT, JOINT_NAMES, PARENTS, Joint
 from manikin_train.retarget import forward_kinematics, retarget
 from manikin_train.rotations import quat_to_matrix
 
@@ -80,3 +80,20 @@ def test_bad_input_is_refused_clearly():
         retarget(pos, rot, fps=30, unit_to_metres=1.0)
     with pytest.raises(ValueError, match="up must be"):
         retarget(pos, rot, fps=30, unit_to_metres=1.0, up="x")
+
+
+def test_torso_neutral_makes_the_measured_posture_identity_and_keeps_positions():
+    from manikin_train.retarget import TORSO_CHAIN, measure_torso_neutral
+
+    rng = np.random.default_rng(8)
+    pos, rot = synthetic_source(rng, frames=40)
+    plain = retarget(pos, rot, fps=30, unit_to_metres=1.0)
+    neutral = measure_torso_neutral([plain])
+    calibrated = retarget(pos, rot, fps=30, unit_to_metres=1.0, torso_neutral=neutral)
+    again = measure_torso_neutral([calibrated])
+    for j in TORSO_CHAIN:
+        assert abs(again[JOINT_NAMES[j]][3]) > 1 - 1e-9
+    fk, _ = forward_kinematics(calibrated.offsets, calibrated.positions[:, 0], calibrated.local_rotations)
+    assert np.abs(fk - plain.positions).max() < 1e-9
+    # Limbs keep their T-pose rest directions.
+    assert np.allclose(calibrated.offsets[Joint.LEFT_ELBOW], plain.offsets[Joint.LEFT_ELBOW])

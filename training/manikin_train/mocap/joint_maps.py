@@ -92,6 +92,8 @@ class JointMap:
     #: Degrees the right side's bone frames turn about their bones relative to the left side's
     #: (180 for rigs that mirror joint behaviour, like Bandai's); see retarget.retarget.
     right_side_roll: float = 0.0
+    #: The rig's neutral torso posture ({SMPL torso joint: (x, y, z, w)}), see retarget.retarget.
+    torso_neutral: Mapping | None = None
 
     def __post_init__(self) -> None:
         if len(self.sources) != len(JOINT_NAMES):
@@ -171,8 +173,14 @@ def _sided(left: dict[str, Source], right_of) -> dict[str, Source]:
     return out
 
 
-def _preset(name: str, entries: dict[str, Source], right_side_roll: float = 0.0) -> JointMap:
-    return JointMap(name, tuple(entries[k] for k in JOINT_NAMES), right_side_roll)
+def _preset(name: str, entries: dict[str, Source], right_side_roll: float = 0.0, torso_neutral: Mapping | None = None) -> JointMap:
+    return JointMap(name, tuple(entries[k] for k in JOINT_NAMES), right_side_roll, torso_neutral)
+
+
+# Neutral torso postures, measured with retarget.measure_torso_neutral (6 decimals): Bandai from
+# the 24 dataset-2 walk_normal clips, CMU from subject 02's walks 02_01 and 02_02.
+_BANDAI_TORSO_NEUTRAL = {"spine1": [-0.113127, 0.113127, 0.012966, 0.987034], "spine2": [0.094077, 0.621877, 0.108643, 0.769815], "spine3": [0.043687, -0.714935, 0.048179, 0.696159], "neck": [-0.094086, 0.799651, 0.173093, 0.567225], "head": [0.004713, -0.021146, 0.028908, 0.999347], "left_collar": [0.014841, 0.153593, 0.089705, 0.983942], "right_collar": [0.003324, -0.143052, -0.024533, 0.989406]}
+_CMU_TORSO_NEUTRAL = {"spine1": [-0.114156, -0.002706, -0.00025, 0.993459], "spine2": [0.141277, -0.006233, 0.007611, 0.989921], "spine3": [-0.013912, -0.013971, -0.001556, 0.999804], "neck": [-0.303443, 0.072799, -0.018603, 0.949882], "head": [0.015707, 0.015558, 0.004662, 0.999745], "left_collar": [0.031605, 0.022711, 0.204583, 0.978075], "right_collar": [0.030606, -0.022264, -0.178204, 0.983265]}
 
 
 _BANDAI = _sided(
@@ -260,8 +268,8 @@ PRESETS: dict[str, JointMap] = {
     # The Bandai rig mirrors joint behaviour: its right-side bones run along local -x and its
     # right frames are a half turn about the bone from the left's (left/right joint angles of a
     # walk come out mirror images with 180, not with 0: tests/test_pipeline.py).
-    "bandai": _preset("bandai", _BANDAI, right_side_roll=180.0),
-    "cmu-asf": _preset("cmu-asf", _CMU_ASF),
+    "bandai": _preset("bandai", _BANDAI, right_side_roll=180.0, torso_neutral=_BANDAI_TORSO_NEUTRAL),
+    "cmu-asf": _preset("cmu-asf", _CMU_ASF, torso_neutral=_CMU_TORSO_NEUTRAL),
     "cmu-bvh": _preset("cmu-bvh", _CMU_BVH),
     "mixamo": _preset("mixamo", _MIXAMO),
 }
