@@ -3,8 +3,10 @@
 `load_clip` reads one file (BVH, or AMC with its ASF), maps it to the 22 joints, retargets it
 and corrects it. `clip_to_track` turns a clip into a track (the track format of
 docs/track-format.md) with ground truth. `build_cache` does every file of the Bandai and CMU
-folders into one compressed npz per split under the cache folder (git-ignored), reusing it while
-the inputs and this code are unchanged; `cache_stats` reads the figures back.
+folders into compressed npz files per split under the cache folder (git-ignored): the corrected
+clips and their training examples (`examples.make_example`: tracker signals and labels, in
+`examples.FEATURE_LAYOUT`), reusing them while the inputs and this code are unchanged;
+`cache_stats` reads the figures back.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from .splits import SPLIT_NAMES, load_splits
 BANDAI_LICENCE = ("CC-BY-NC-4.0", "Bandai-Namco-Research-Motiondataset, Bandai Namco Research Inc., CC BY-NC 4.0")
 CMU_TRACK_LICENCE = ("CMU-mocap", CMU_LICENCE)
 # Bump when the cached arrays would change for the same input files.
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 # Foot contact: the toe joint below this height (m) and slower than this (m/s).
 CONTACT_HEIGHT = 0.06
 CONTACT_SPEED = 0.25
@@ -160,6 +162,8 @@ def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, progress:
     time with clip boundaries, plus manifest.json with the figures. Returns the manifest."""
     from tqdm import tqdm
 
+    from .examples import FEATURE_LAYOUT, layout_json, make_example  # examples uses foot_contacts from here
+
     files = source_files(bandai, cmu)
     if not files:
         raise FileNotFoundError("build_cache: no mocap files found (give --bandai and/or --cmu folders)")
@@ -202,6 +206,16 @@ def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, progress:
             fps=np.array([c.fps for _, c in clips]),
             names=np.array([f.path.name for f, _ in clips]),
             content=np.array([c.labels.get("content", f.path.stem.split("_")[0]) for f, c in clips]),
+        )
+        examples = [make_example(c) for _, c in clips]
+        per_frame = [k for k, v in FEATURE_LAYOUT.items() if v["per_frame"]]
+        per_clip = [k for k, v in FEATURE_LAYOUT.items() if not v["per_frame"]]
+        np.savez_compressed(
+            cache / f"{dataset}-{split}-examples.npz",
+            clip_lengths=lengths,
+            layout=np.array(layout_json()),
+            **{k: np.concatenate([e[k] for e in examples]) for k in per_frame},
+            **{k: np.stack([e[k] for e in examples]) for k in per_clip},
         )
         entries.append({"dataset": dataset, "split": split, "clips": len(clips), "frames": int(lengths.sum()),
                         "hours": float(sum(c.frames / c.fps for _, c in clips) / 3600),

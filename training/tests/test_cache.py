@@ -1,0 +1,47 @@
+"""The cache builds from a data folder with one command, holds clips and examples, and is reused."""
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from manikin_train.dataset import build_cache, cache_stats
+from manikin_train.examples import FEATURE_LAYOUT
+
+FIX = Path(__file__).parent / "fixtures" / "mocap"
+
+
+def data_folders(tmp: Path) -> tuple[Path, Path]:
+    bandai = tmp / "bandai" / "Bandai-Namco-Research-Motiondataset-1" / "data"
+    bandai.mkdir(parents=True)
+    shutil.copy(FIX / "bandai_walk_normal_001_60f.bvh", bandai / "dataset-1_walk_normal_001.bvh")
+    cmu = tmp / "02"
+    cmu.mkdir()
+    shutil.copy(FIX / "02.asf", cmu / "02.asf")
+    shutil.copy(FIX / "02_01_60f.amc", cmu / "02_01.amc")
+    return tmp / "bandai", cmu
+
+
+def test_build_then_reuse(tmp_path):
+    bandai, cmu = data_folders(tmp_path)
+    cache = tmp_path / "cache"
+    m = build_cache(bandai, cmu, cache, progress=False)
+    assert m["files"] == 2 and m["frames"] == 120 and not m["reused"]
+    assert build_cache(bandai, cmu, cache, progress=False)["reused"]
+    split = next(e["split"] for e in m["splits"] if e["dataset"] == "bandai")
+    clips = np.load(cache / f"bandai-{split}.npz")
+    examples = np.load(cache / f"bandai-{split}-examples.npz")
+    assert clips["positions"].shape == (60, 22, 3) and list(clips["clip_lengths"]) == [60]
+    for name, spec in FEATURE_LAYOUT.items():
+        shape = tuple(spec["shape"])
+        assert examples[name].shape == ((60,) if spec["per_frame"] else (1,)) + shape, name
+    assert json.loads(str(examples["layout"]))
+    s = cache_stats(cache)
+    assert s["splits"]["cmu-02-test"]["frames"] == 60
+    assert s["hours"] == round(60 / 30 / 3600 + 60 / 120 / 3600, 4)
+    # A changed input rebuilds.
+    (bandai / "Bandai-Namco-Research-Motiondataset-1" / "data" / "dataset-1_walk_normal_001.bvh").write_text(
+        (FIX / "bandai_walk_normal_001_60f.bvh").read_text() + "\n"
+    )
+    assert not build_cache(bandai, cmu, cache, progress=False)["reused"]
