@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .motion import Motion, Skeleton
+from .motion import MocapFileError, Motion, Skeleton
 from .euler import extrinsic
 
 __all__ = ["AsfAmcError", "AsfBone", "AsfSkeleton", "CMU_LICENCE", "CMU_FPS", "read_asf", "read_amc"]
@@ -57,14 +57,8 @@ _TRANS_DOFS = ("tx", "ty", "tz")
 _DOFS = _ROT_DOFS + _TRANS_DOFS + ("l",)
 
 
-class AsfAmcError(ValueError):
+class AsfAmcError(MocapFileError):
     """A malformed ASF or AMC file; the message starts with `<source>:<line>:`."""
-
-    def __init__(self, source: str, line: int | None, message: str):
-        where = f"{source}:{line}" if line is not None else source
-        super().__init__(f"{where}: {message}")
-        self.source = source
-        self.line = line
 
 
 @dataclass(frozen=True)

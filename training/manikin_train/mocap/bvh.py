@@ -54,7 +54,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .motion import Motion, Skeleton
+from .motion import MocapFileError, Motion, Skeleton
 from .euler import intrinsic
 
 __all__ = ["BvhError", "read_bvh", "guess_unit_to_metres"]
@@ -63,14 +63,8 @@ _CHANNEL = re.compile(r"^([xyz])(position|rotation)$", re.IGNORECASE)
 _FPS_SNAP = 1e-4
 
 
-class BvhError(ValueError):
+class BvhError(MocapFileError):
     """A malformed BVH file; the message starts with `<source>:<line>:`."""
-
-    def __init__(self, source: str, line: int | None, message: str):
-        where = f"{source}:{line}" if line is not None else source
-        super().__init__(f"{where}: {message}")
-        self.source = source
-        self.line = line
 
 
 @dataclass

@@ -8,6 +8,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+class MocapFileError(ValueError):
+    """A malformed motion-capture file; the message starts with `<source>:<line>:`."""
+
+    def __init__(self, source: str, line: int | None, message: str):
+        where = f"{source}:{line}" if line is not None else source
+        super().__init__(f"{where}: {message}")
+        self.source = source
+        self.line = line
+
+
 @dataclass(frozen=True)
 class Skeleton:
     """A source skeleton: joint names, parent indices (-1 for the root; parents before children)
