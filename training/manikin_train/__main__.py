@@ -21,7 +21,14 @@ def _track(a: argparse.Namespace) -> int:
     from .track_format import write_track
 
     clip, report = load_clip(a.file, asf=a.asf, joint_map=a.map)
-    licence = CMU_TRACK_LICENCE if Path(a.file).suffix.lower() == ".amc" else BANDAI_LICENCE if (a.map or "bandai") == "bandai" else (a.licence or "unknown", a.attribution or "")
+    if a.licence:
+        licence = (a.licence, a.attribution or "")
+    elif Path(a.file).suffix.lower() == ".amc":
+        licence = CMU_TRACK_LICENCE
+    elif (a.map or "bandai") == "bandai":
+        licence = BANDAI_LICENCE
+    else:
+        licence = ("unknown", a.attribution or "")
     write_track(a.out, clip_to_track(clip, licence))
     print(json.dumps({"out": str(a.out), "frames": clip.frames, "fps": clip.fps, "correction": report.as_dict()}))
     return 0

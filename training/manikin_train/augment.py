@@ -27,7 +27,7 @@ import numpy as np
 from .body import JOINT_COUNT, JOINT_NAMES, Joint
 from .examples import TRACKER_JOINTS
 from .limb_solver import canonical, quat_from_axis_angle, quat_multiply, quat_normalize, quat_rotate
-from .retarget import CanonicalMotion, forward_kinematics
+from .retarget import FLOOR_PERCENTILE, CanonicalMotion, forward_kinematics
 
 #: Joint index each joint trades places with under `mirror` (left <-> right, centre stays).
 MIRROR_PERMUTATION: tuple[int, ...] = tuple(
@@ -54,7 +54,6 @@ SEGMENTS: dict[str, tuple[Joint, ...]] = {
 _LEGS = ((Joint.LEFT_HIP, Joint.LEFT_KNEE, Joint.LEFT_ANKLE), (Joint.RIGHT_HIP, Joint.RIGHT_KNEE, Joint.RIGHT_ANKLE))
 _TOES = [int(Joint.LEFT_FOOT), int(Joint.RIGHT_FOOT)]
 #: Percentile of the lowest toe height that `scale_body` keeps on the floor (as retarget does).
-FLOOR_PERCENTILE = 5.0
 
 
 def _yaw_quat(angle: float) -> np.ndarray:

@@ -143,6 +143,8 @@ def source_files(bandai: Path | None, cmu: Path | None) -> list[SourceFile]:
     if cmu is not None:
         table = load_splits("cmu-02")
         for p in sorted(Path(cmu).glob("**/*.amc")):
+            if p.name not in table:
+                raise KeyError(f"source_files: {p.name} is not in training/splits/cmu-02.json")
             out.append(SourceFile(p, "cmu-02", table[p.name]))
     return out
 
@@ -152,9 +154,25 @@ def _fingerprint(files: list[SourceFile]) -> str:
     for code in sorted(Path(__file__).parent.glob("**/*.py")):
         h.update(code.read_bytes())
     for f in files:
-        st = f.path.stat()
-        h.update(f"{f.path.name}:{st.st_size}:{int(st.st_mtime)}:{f.split}".encode())
+        # The file, and what else it is read with: its label files, or its ASF skeleton.
+        deps = [f.path]
+        if f.dataset == "bandai":
+            deps += [f.path.with_suffix(".json"), *sorted((f.path.parent.parent / "cfg").glob("*.txt"))]
+        else:
+            deps.append(cmu_skeleton(f.path))
+        for d in deps:
+            if d.exists():
+                st = d.stat()
+                h.update(f"{d}:{st.st_size}:{st.st_mtime_ns}:{f.split}".encode())
     return h.hexdigest()
+
+
+def cmu_skeleton(amc: Path) -> Path:
+    """The ASF of a CMU motion: `<subject>.asf` next to `<subject>_<nn>.amc`."""
+    asf = amc.parent / f"{amc.stem.split('_')[0]}.asf"
+    if not asf.exists():
+        raise FileNotFoundError(f"cmu_skeleton: {amc.name} has no {asf.name} beside it")
+    return asf
 
 
 def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, progress: bool = True) -> dict:
@@ -173,9 +191,13 @@ def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, progress:
     fingerprint = _fingerprint(files)
     if manifest_path.exists():
         manifest = json.loads(manifest_path.read_text())
-        if manifest.get("fingerprint") == fingerprint:
+        present = all((cache / f"{e['dataset']}-{e['split']}{suffix}.npz").exists() for e in manifest.get("splits", []) for suffix in ("", "-examples"))
+        if manifest.get("fingerprint") == fingerprint and present:
             manifest["reused"] = True
             return manifest
+        manifest_path.unlink()  # a build that stops half way leaves no manifest to trust
+    for stale in cache.glob("*.npz"):
+        stale.unlink()
     start = time.time()
     groups: dict[tuple[str, str], list] = {}
     moved_sum = np.zeros(len(JOINT_NAMES))
@@ -183,7 +205,7 @@ def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, progress:
     limit_frames: dict[str, dict[str, int]] = {}
     frames_total = 0
     for f in tqdm(files, desc="clips", unit="file", disable=not progress):
-        asf = next(f.path.parent.glob("*.asf"), None) if f.dataset == "cmu-02" else None
+        asf = cmu_skeleton(f.path) if f.dataset == "cmu-02" else None
         clip, report = load_clip(f.path, asf=asf)
         groups.setdefault((f.dataset, f.split), []).append((f, clip))
         moved_sum += np.array([report.moved_mean[n] for n in JOINT_NAMES]) * clip.frames
@@ -205,7 +227,7 @@ def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, progress:
             clip_lengths=lengths,
             fps=np.array([c.fps for _, c in clips]),
             names=np.array([f.path.name for f, _ in clips]),
-            content=np.array([c.labels.get("content", f.path.stem.split("_")[0]) for f, c in clips]),
+            content=np.array([_content(f, c) for f, c in clips]),
         )
         examples = [make_example(c) for _, c in clips]
         per_frame = [k for k, v in FEATURE_LAYOUT.items() if v["per_frame"]]
@@ -238,10 +260,14 @@ def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, progress:
     return manifest
 
 
+def _content(f: SourceFile, c: CanonicalMotion) -> str:
+    return c.labels.get("content", "cmu" if f.dataset == "cmu-02" else "unlabelled")
+
+
 def _content_table(clips) -> dict:
     out: dict[str, dict] = {}
     for f, c in clips:
-        key = c.labels.get("content", "cmu" if f.dataset == "cmu-02" else "unlabelled")
+        key = _content(f, c)
         row = out.setdefault(key, {"clips": 0, "frames": 0, "hours": 0.0})
         row["clips"] += 1
         row["frames"] += c.frames

@@ -26,9 +26,9 @@ import numpy as np
 
 from .body import JOINT_COUNT, LIMB_JOINTS, LIMB_NAMES, PARENTS, Joint
 from .dataset import foot_contacts
-from .limb_solver import limb_spec, solve, swivel_from_pose
+from .limb_solver import limb_spec, normalize3, solve, swivel_from_pose
 from .retarget import CanonicalMotion, forward_kinematics
-from .rotations import matrix_to_quat
+from .rotations import continuous, matrix_to_quat
 
 #: Tracked joints, in tracker order: the headset and the two wrist trackers.
 TRACKER_JOINTS: tuple[Joint, ...] = (Joint.HEAD, Joint.LEFT_WRIST, Joint.RIGHT_WRIST)
@@ -103,11 +103,6 @@ def layout_json() -> str:
     return json.dumps(doc, separators=(",", ":"))
 
 
-def _normalize(v: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return v / np.where(n > 0, n, 1.0)
-
-
 def make_example(clip: CanonicalMotion, *, float_dtype=np.float32) -> dict[str, np.ndarray]:
     """Tracker signals and labels of a clip, at its own frame rate (see FEATURE_LAYOUT).
 
@@ -130,16 +125,16 @@ def make_example(clip: CanonicalMotion, *, float_dtype=np.float32) -> dict[str, 
     local = np.asarray(clip.local_rotations, dtype=np.float64)
     out = {
         "tracker_positions": wp[:, tr],
-        "tracker_rotations": wq[:, tr],
+        "tracker_rotations": continuous(wq[:, tr]),
         "feet_positions": wp[:, ank],
         "toe_positions": wp[:, toe],
-        "root_rotation": wq[:, 0],
+        "root_rotation": continuous(wq[:, 0]),
         "root_position": wp[:, 0],
-        "torso_rotations": local[:, list(TORSO_JOINTS)],
+        "torso_rotations": continuous(local[:, list(TORSO_JOINTS)]),
         "swivel": swivel,
         "swivel_cos_sin": np.stack([np.cos(swivel), np.sin(swivel)], axis=-1),
         "ankle_targets": wp[:, ank],
-        "toe_directions": _normalize(wp[:, toe] - wp[:, ank]),
+        "toe_directions": normalize3(wp[:, toe] - wp[:, ank]),
         "contacts": foot_contacts(CanonicalMotion(fps=clip.fps, positions=wp, local_rotations=local, offsets=clip.offsets, floor_height=clip.floor_height)),
         "offsets": np.asarray(clip.offsets),
         "fps": np.asarray(clip.fps),

@@ -30,6 +30,8 @@ from .rotations import matrix_to_quat, orthonormal_frame, quat_to_matrix, shorte
 _AXES = {"y": np.eye(3), "z": np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])}
 # Lowest foot joint above the sole in the default body (MakeHuman ball joint), metres.
 FOOT_CLEARANCE = 0.008
+# The floor sits under this percentile of the lowest foot joint's height (robust to jumps).
+FLOOR_PERCENTILE = 5.0
 _CHILDREN = [[k for k in range(JOINT_COUNT) if PARENTS[k] == j] for j in range(JOINT_COUNT)]
 # (up child, left child, right child) of the joints whose children keep the source geometry.
 _FRAME_JOINTS = {Joint.PELVIS: (Joint.SPINE1, Joint.LEFT_HIP, Joint.RIGHT_HIP), Joint.SPINE3: (Joint.NECK, Joint.LEFT_COLLAR, Joint.RIGHT_COLLAR)}
@@ -165,6 +167,6 @@ def retarget(positions: np.ndarray, rotations: np.ndarray, *, fps: float, unit_t
     legs = np.linalg.norm(offsets[Joint.LEFT_KNEE]) + np.linalg.norm(offsets[Joint.LEFT_ANKLE])
     default_legs = np.linalg.norm(DEFAULT_OFFSETS[Joint.LEFT_KNEE]) + np.linalg.norm(DEFAULT_OFFSETS[Joint.LEFT_ANKLE])
     lowest = p[:, [Joint.LEFT_FOOT, Joint.RIGHT_FOOT], 1].min(axis=1)
-    floor = float(np.percentile(lowest, 5)) - FOOT_CLEARANCE * legs / default_legs
+    floor = float(np.percentile(lowest, FLOOR_PERCENTILE)) - FOOT_CLEARANCE * legs / default_legs
     p[..., 1] -= floor
     return CanonicalMotion(fps=float(fps), positions=p, local_rotations=matrix_to_quat(local), offsets=offsets, floor_height=floor, source=source, licence=licence, labels=dict(labels or {}))

@@ -35,6 +35,19 @@ def matrix_to_quat(m: np.ndarray) -> np.ndarray:
     return np.where(q[..., 3:4] < 0, -q, q)
 
 
+def continuous(q: np.ndarray) -> np.ndarray:
+    """Quaternions (T, ..., 4) along time with signs chosen so that consecutive ones have a
+    non-negative dot product (q and -q are the same rotation; a regression target should not
+    jump between them)."""
+    q = np.array(q, dtype=np.float64, copy=True)
+    if q.shape[0] < 2:
+        return q
+    flips = np.sum(q[1:] * q[:-1], axis=-1) < 0
+    sign = np.where(np.cumsum(flips, axis=0) % 2 == 1, -1.0, 1.0)
+    q[1:] *= sign[..., None]
+    return q
+
+
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """(..., 4) quaternions (x, y, z, w) to (..., 3, 3) rotation matrices."""
     x, y, z, w = np.moveaxis(np.asarray(q, dtype=np.float64), -1, 0)

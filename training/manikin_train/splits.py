@@ -53,12 +53,17 @@ def load_splits(dataset: str) -> dict[str, str]:
 def write_splits(dataset: str, files: list[str]) -> Path:
     """Write training/splits/<dataset>.json; refuses to move a file already assigned."""
     table = split_table(dataset, files)
+    if not table:
+        raise ValueError(f"write_splits: no {dataset} files given (wrong folder?); the committed table is left as it is")
     path = SPLITS_DIR / f"{dataset}.json"
     if path.exists():
         old = json.loads(path.read_text())["files"]
         moved = [f for f in table if f in old and old[f] != table[f]]
         if moved:
-            raise RuntimeError(f"write_splits: would move {len(moved)} files between splits, e.g. {moved[0]}")
+            raise ValueError(f"write_splits: would move {len(moved)} files between splits, e.g. {moved[0]}")
+        gone = [f for f in old if f not in table]
+        if gone:
+            raise ValueError(f"write_splits: {len(gone)} committed files are missing from the folder, e.g. {gone[0]}; the table is left as it is")
     path.parent.mkdir(parents=True, exist_ok=True)
     counts = {s: sum(1 for v in table.values() if v == s) for s in SPLIT_NAMES}
     doc = {"dataset": dataset, "rule": RULES[dataset], "counts": counts, "files": table}

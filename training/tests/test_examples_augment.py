@@ -307,3 +307,14 @@ def test_device_offset_is_fixed_in_the_tracker_frame():
     # Feet inputs and labels stay.
     np.testing.assert_array_equal(o["feet_positions"], ex["feet_positions"])
     np.testing.assert_array_equal(o["root_position"], ex["root_position"])
+
+
+def test_quaternion_labels_do_not_jump_sign():
+    from manikin_train.dataset import load_clip
+    from manikin_train.examples import make_example
+
+    clip, _ = load_clip(FIXTURES / "bandai_walk_normal_001_60f.bvh")
+    e = make_example(clip)
+    for name in ("root_rotation", "torso_rotations", "tracker_rotations"):
+        q = e[name].astype(np.float64)
+        assert np.all(np.sum(q[1:] * q[:-1], axis=-1) >= 0), name

@@ -20,3 +20,20 @@ def test_split_is_deterministic_and_ignores_the_folder():
 def test_cmu_subject_02_is_all_test():
     table = load_splits("cmu-02")
     assert len(table) == 10 and set(table.values()) == {"test"}
+
+
+def test_rewriting_refuses_to_lose_or_move_files(tmp_path, monkeypatch):
+    import shutil
+
+    import pytest
+
+    import manikin_train.splits as splits
+
+    shutil.copy(splits.SPLITS_DIR / "bandai.json", tmp_path / "bandai.json")
+    monkeypatch.setattr(splits, "SPLITS_DIR", tmp_path)
+    before = (tmp_path / "bandai.json").read_text()
+    with pytest.raises(ValueError, match="no bandai files given"):
+        splits.write_splits("bandai", [])
+    with pytest.raises(ValueError, match="committed files are missing"):
+        splits.write_splits("bandai", ["dataset-2_walk_normal_001.bvh"])
+    assert (tmp_path / "bandai.json").read_text() == before
