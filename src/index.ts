@@ -8,3 +8,5 @@ export { LimbSolver, LimbBatch, LimbInput, LimbResult, LimbState, BodyInput, Bod
 export type { SolverSource, LimbReach, LimbPoseInput } from './ik/limb-solver.js';
 export { HAND_DEVICES, HEAD_DEVICES, QUATERNION_TOLERANCE, TRACK_FORMAT, TRACK_SCHEMA, TRACK_VERSION, TrackFormatError, parseTrack, stringifyTrack, trackerArrays, validateTrack } from './tracks/index.js';
 export type { BoneLengths, GroundTruth, HandDevice, HeadDevice, PointTrack, StringifyOptions, Track, TrackBody, TrackLabels, TrackLicence, TrackSource, TrackerTrack } from './tracks/index.js';
+export { TrackPlayer, TrackSample } from './tracks/index.js';
+export type { TrackerName } from './tracks/index.js';

@@ -26,3 +26,5 @@ export type {
   TrackSource,
   TrackerTrack,
 } from './track-format.js';
+export { TrackPlayer, TrackSample } from './track-player.js';
+export type { TrackerName } from './track-player.js';
