@@ -10,3 +10,5 @@ export { HAND_DEVICES, HEAD_DEVICES, QUATERNION_TOLERANCE, TRACK_FORMAT, TRACK_S
 export type { BoneLengths, GroundTruth, HandDevice, HeadDevice, PointTrack, StringifyOptions, Track, TrackBody, TrackLabels, TrackLicence, TrackSource, TrackerTrack } from './tracks/index.js';
 export { TrackPlayer, TrackSample } from './tracks/index.js';
 export type { TrackerName } from './tracks/index.js';
+export { TrackRecorder } from './tracks/index.js';
+export type { RecordedPose, RecorderDevices } from './tracks/index.js';

@@ -28,3 +28,5 @@ export type {
 } from './track-format.js';
 export { TrackPlayer, TrackSample } from './track-player.js';
 export type { TrackerName } from './track-player.js';
+export { TrackRecorder } from './track-recorder.js';
+export type { RecordedPose, RecorderDevices } from './track-recorder.js';
