@@ -134,18 +134,14 @@ def source_files(bandai: Path | None, cmu: Path | None) -> list[SourceFile]:
     """Every mocap file of the Bandai folder (both sets) and the CMU subject 02 folder, with its
     committed split. A file missing from the committed split table is an error."""
     out: list[SourceFile] = []
-    if bandai is not None:
-        table = load_splits("bandai")
-        for p in sorted(Path(bandai).glob("**/data/*.bvh")):
+    for dataset, root, pattern in (("bandai", bandai, "**/data/*.bvh"), ("cmu-02", cmu, "**/*.amc")):
+        if root is None:
+            continue
+        table = load_splits(dataset)
+        for p in sorted(Path(root).glob(pattern)):
             if p.name not in table:
-                raise KeyError(f"source_files: {p.name} is not in training/splits/bandai.json")
-            out.append(SourceFile(p, "bandai", table[p.name]))
-    if cmu is not None:
-        table = load_splits("cmu-02")
-        for p in sorted(Path(cmu).glob("**/*.amc")):
-            if p.name not in table:
-                raise KeyError(f"source_files: {p.name} is not in training/splits/cmu-02.json")
-            out.append(SourceFile(p, "cmu-02", table[p.name]))
+                raise KeyError(f"source_files: {p.name} is not in training/splits/{dataset}.json")
+            out.append(SourceFile(p, dataset, table[p.name]))
     return out
 
 

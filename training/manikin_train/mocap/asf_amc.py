@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .motion import MocapFileError, Motion, Skeleton
+from .motion import MocapFileError, read_text, Motion, Skeleton
 from .euler import extrinsic
 
 __all__ = ["AsfAmcError", "AsfBone", "AsfSkeleton", "CMU_LICENCE", "CMU_FPS", "read_asf", "read_amc"]
@@ -107,19 +107,6 @@ class AsfSkeleton:
         return [k for k, p in enumerate(self.parents) if p == i]
 
 
-def _read_text(path_or_text: str | os.PathLike, what: str) -> tuple[str, str]:
-    if isinstance(path_or_text, str) and ("\n" in path_or_text or "\r" in path_or_text):
-        return path_or_text, f"<{what} text>"
-    path = os.fspath(path_or_text)
-    with open(path, "rb") as f:
-        raw = f.read()
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        text = raw.decode("latin-1")
-    return text, os.path.basename(path)
-
-
 def _floats(tokens: list[str], count: int, what: str, source: str, line: int) -> np.ndarray:
     if len(tokens) != count:
         raise AsfAmcError(source, line, f"{what} needs {count} numbers, got {len(tokens)}")
@@ -138,7 +125,7 @@ def _order(token: str, source: str, line: int, what: str) -> str:
 
 def read_asf(path_or_text: str | os.PathLike) -> AsfSkeleton:
     """Parse an .asf skeleton (a path, or the text itself: a `str` containing a line break)."""
-    text, source = _read_text(path_or_text, "asf")
+    text, source = read_text(path_or_text, "asf")
     name, mass, length, angle = "", 1.0, 1.0, "deg"
     root_order: tuple[str, ...] = ("tx", "ty", "tz", "rx", "ry", "rz")
     root_axis = "XYZ"
@@ -413,7 +400,7 @@ def read_amc(
     """Read an .amc motion (a path, or its text) against `skeleton` into a `Motion` (joints at
     bone starts, `root` first; see the module docstring). Positions are in the ASF's length
     unit and `unit_to_metres` is `skeleton.unit_to_metres`."""
-    text, source = _read_text(path_or_text, "amc")
+    text, source = read_text(path_or_text, "amc")
     data, amc_angle = _parse_amc(text, source, skeleton)
     angle = amc_angle or skeleton.angle
     to_rad = np.pi / 180.0 if angle == "deg" else 1.0

@@ -54,7 +54,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .motion import MocapFileError, Motion, Skeleton
+from .motion import MocapFileError, read_text, Motion, Skeleton
 from .euler import intrinsic
 
 __all__ = ["BvhError", "read_bvh", "guess_unit_to_metres"]
@@ -76,20 +76,6 @@ class _Joint:
     # (kind, axis, column): kind 'p' or 'r', axis 0..2, column in the frame line
     channels: list[tuple[str, int, int]] = field(default_factory=list)
     end_site: bool = False
-
-
-def _read_text(path_or_text: str | os.PathLike) -> tuple[str, str]:
-    """(text, source name). A `str` containing a line break is BVH text; anything else a path."""
-    if isinstance(path_or_text, str) and ("\n" in path_or_text or "\r" in path_or_text):
-        return path_or_text, "<bvh text>"
-    path = os.fspath(path_or_text)
-    with open(path, "rb") as f:
-        raw = f.read()
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        text = raw.decode("latin-1")
-    return text, os.path.basename(path)
 
 
 class _Tokens:
@@ -344,7 +330,7 @@ def read_bvh(
     `unit_to_metres` overrides the centimetre/metre guess; `end_sites=True` keeps End Sites as
     `<parent>_end` joints; `up` is recorded in the Motion (BVH is y-up by convention) and used
     by the unit guess. See the module docstring for the conventions."""
-    text, source = _read_text(path_or_text)
+    text, source = read_text(path_or_text, "bvh")
     lines = text.split("\n")
     motion_at = None
     for n, line in enumerate(lines):

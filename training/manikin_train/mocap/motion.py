@@ -3,9 +3,25 @@ source's own axes and units (conversion to the canonical frame happens once, in 
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
+
+
+def read_text(path_or_text: str | os.PathLike, what: str) -> tuple[str, str]:
+    """(text, source name) of a mocap file: a `str` containing a line break is the text itself,
+    anything else a path (UTF-8, else Latin-1)."""
+    if isinstance(path_or_text, str) and ("\n" in path_or_text or "\r" in path_or_text):
+        return path_or_text, f"<{what} text>"
+    path = os.fspath(path_or_text)
+    with open(path, "rb") as f:
+        raw = f.read()
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        text = raw.decode("latin-1")
+    return text, os.path.basename(path)
 
 
 class MocapFileError(ValueError):
