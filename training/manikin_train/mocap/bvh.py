@@ -185,13 +185,7 @@ def _parse_hierarchy(tk: _Tokens) -> tuple[list[_Joint], int]:
                 if nxt is not None and nxt[1] == cn and _CHANNEL.match(nxt[0]):
                     raise tk.error(cn, f"CHANNELS {count} but more channel names on the line")
             elif up == "JOINT":
-                jname = " ".join(tk.rest_of_line(n))
-                if not jname:
-                    raise tk.error(n, "JOINT without a name")
-                if jname in names:
-                    raise tk.error(n, f"joint name {jname!r} used twice (first at line {joints[names[jname]].line})")
-                names[jname] = len(joints)
-                parse_block(jname, idx, n, False)
+                parse_block(new_joint("JOINT", n), idx, n, False)
             elif up == "END":
                 s, sn = tk.next("'Site'", label)
                 if s.upper() != "SITE":
@@ -199,6 +193,16 @@ def _parse_hierarchy(tk: _Tokens) -> tuple[list[_Joint], int]:
                 parse_block(name + "_end", idx, n, True)
             else:
                 raise tk.error(n, f"unexpected {t!r} in JOINT {name} (expected CHANNELS, JOINT, End Site or '}}')")
+
+    def new_joint(keyword: str, n: int) -> str:
+        """The name after ROOT or JOINT on line n, checked to be present and new."""
+        name = " ".join(tk.rest_of_line(n))
+        if not name:
+            raise tk.error(n, f"{keyword} without a name")
+        if name in names:
+            raise tk.error(n, f"joint name {name!r} used twice (first at line {joints[names[name]].line})")
+        names[name] = len(joints)
+        return name
 
     t = tk.next("HIERARCHY")
     if t[0].upper() != "HIERARCHY":
@@ -212,13 +216,7 @@ def _parse_hierarchy(tk: _Tokens) -> tuple[list[_Joint], int]:
             raise tk.error(n, f"no MOTION line before {t!r}")
         if t.upper() != "ROOT":
             raise tk.error(n, f"expected ROOT or MOTION after the hierarchy, got {t!r}")
-        rname = " ".join(tk.rest_of_line(n))
-        if not rname:
-            raise tk.error(n, "ROOT without a name")
-        if rname in names:
-            raise tk.error(n, f"joint name {rname!r} used twice")
-        names[rname] = len(joints)
-        parse_block(rname, -1, n, False)
+        parse_block(new_joint("ROOT", n), -1, n, False)
     if not joints:
         raise tk.error(tk.line_of_end, "no ROOT in the hierarchy")
     return joints, ncols
