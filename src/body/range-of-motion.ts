@@ -60,8 +60,8 @@ export const RANGE_OF_MOTION: readonly JointRom[] = Object.freeze([
   hinge(Z, Z2, X, [-30, 30], false), // left_foot (toes)
   hinge(Z, Z2, X, [-30, 30], false), // right_foot (toes)
   ball(Y, [-40, 40], X, [-30, 30], [-25, 25], false), // neck
-  ball(X, [-30, 30], Z, [-5, 45], [-15, 15], false), // left_collar
-  ball(NX, [-30, 30], Z, [-45, 5], [-15, 15], false), // right_collar
+  ball(X, [-35, 35], Z, [-10, 45], [-30, 30], false), // left_collar
+  ball(NX, [-35, 35], Z, [-45, 10], [-30, 30], false), // right_collar
   ball(Y, [-40, 40], X, [-35, 25], [-20, 20], false), // head
   ball(X, [-90, 90], Z, [-180, 180], [-180, 180], true), // left_shoulder
   ball(NX, [-90, 90], Z, [-180, 180], [-180, 180], true), // right_shoulder

@@ -8,11 +8,14 @@ the mocap's toes from the shank frame. Near a straight
 limb the swivel comes from the upper segment's rotation (swivel_from_pose with the base
 rotation), so it is continuous without the runtime's stateful blend.
 
-Torso joints are not clamped (yet): their ranges are unverified project choices
-(docs/body-model.md), and even relative to each rig's neutral posture (retarget's
-`torso_neutral`) real actors differ by more than them (Bandai's set-1 actors hold the collars
-about 20 deg from set 2's neutral, past the +-15 deg protraction range). The report counts the
-frames each torso joint spends outside its range (`limit_frames["torso"]`).
+Torso joints (spine1-3, neck, head, collars) are clamped first, each to its range in the
+solver's swing-twist parametrization (`clamp_ball_joint`; ranges and sources in
+docs/body-model.md), relative to each rig's neutral posture (retarget's `torso_neutral`). The limbs
+are then solved from the clamped torso to the mocap's own wrist and ankle poses, keeping each
+limb's swivel as measured in the mocap's own parent frame, so end effectors stay put even where
+the torso moved. The head moves where its chain was clamped; the report says how much
+(`moved_mean` / `moved_max`) and how many frames each torso joint was clamped
+(`limit_frames["torso"]`).
 """
 
 from __future__ import annotations
@@ -46,11 +49,9 @@ class CorrectionReport:
         return {"frames": self.frames, "moved_mean_cm": cm(self.moved_mean), "moved_max_cm": cm(self.moved_max), "limit_frames": self.limit_frames}
 
 
-def ball_joint_out_of_range(q: np.ndarray, rom) -> np.ndarray:
-    """(N,) bool: local rotations (N, 4) of a 3-DoF joint outside its range, in the solver's
-    parametrization: q = swing * twist, the twist about `rom.twist_axis` against `rom.twist`, the
-    swing's quaternion components along `rom.swing_axis` and `twist_axis x swing_axis` against the
-    sines of half `rom.swing1` and `rom.swing2`."""
+def _swing_twist(q: np.ndarray, rom):
+    """q (N, 4) with w >= 0, its twist angle about `rom.twist_axis` and its swing's components
+    along the two swing axes, plus the axes (t, s1, s2)."""
     t = np.asarray(rom.twist_axis, float)
     s1 = np.asarray(rom.swing_axis, float)
     s2 = np.cross(t, s1)
@@ -58,16 +59,50 @@ def ball_joint_out_of_range(q: np.ndarray, rom) -> np.ndarray:
     tw = 2 * np.arctan2(q[:, :3] @ t, q[:, 3])
     sw = quat_multiply(q, np.concatenate([-np.sin(tw / 2)[:, None] * t, np.cos(tw / 2)[:, None]], axis=1))
     sw = np.where(sw[:, 3:4] < 0, -sw, sw)
-    outside = lambda x, r: (x < r[0]) | (x > r[1])  # noqa: E731
-    return outside(np.degrees(tw), rom.twist) | outside(sw[:, :3] @ s1, np.sin(np.radians(rom.swing1) / 2)) | outside(sw[:, :3] @ s2, np.sin(np.radians(rom.swing2) / 2))
+    return q, tw, sw[:, :3] @ s1, sw[:, :3] @ s2, (t, s1, s2)
+
+
+def ball_joint_out_of_range(q: np.ndarray, rom) -> np.ndarray:
+    """(N,) bool: local rotations (N, 4) of a 3-DoF joint outside its range, in the solver's
+    parametrization: q = swing * twist, the twist about `rom.twist_axis` against `rom.twist`, the
+    swing's quaternion components along `rom.swing_axis` and `twist_axis x swing_axis` against the
+    sines of half `rom.swing1` and `rom.swing2`."""
+    q, tw, a, b, _ = _swing_twist(q, rom)
+    # A tolerance like the solver's LIMIT_TOLERANCE, so a clamped rotation (on the boundary) is in.
+    outside = lambda x, r: (x < r[0] - 1e-9) | (x > r[1] + 1e-9)  # noqa: E731
+    return outside(np.degrees(tw), rom.twist) | outside(a, np.sin(np.radians(rom.swing1) / 2)) | outside(b, np.sin(np.radians(rom.swing2) / 2))
+
+
+def clamp_ball_joint(q: np.ndarray, rom) -> tuple[np.ndarray, np.ndarray]:
+    """Local rotations (N, 4) of a 3-DoF joint projected into its range (the parametrization of
+    `ball_joint_out_of_range`: the twist angle clamped, then each swing quaternion component), and
+    the (N,) mask of rotations that changed. Rotations already inside are returned bit for bit."""
+    q, tw, a, b, (t, s1, s2) = _swing_twist(q, rom)
+    tw_c = np.clip(tw, *np.radians(rom.twist))
+    a_c = np.clip(a, *np.sin(np.radians(rom.swing1) / 2))
+    b_c = np.clip(b, *np.sin(np.radians(rom.swing2) / 2))
+    changed = (tw_c != tw) | (a_c != a) | (b_c != b)
+    w = np.sqrt(np.maximum(0.0, 1.0 - a_c**2 - b_c**2))
+    swing = np.concatenate([a_c[:, None] * s1 + b_c[:, None] * s2, w[:, None]], axis=1)
+    twist = np.concatenate([np.sin(tw_c / 2)[:, None] * t, np.cos(tw_c / 2)[:, None]], axis=1)
+    out = quat_multiply(swing, twist)
+    out /= np.linalg.norm(out, axis=1, keepdims=True)
+    return np.where(changed[:, None], out, q), changed
 
 
 def correct(c: CanonicalMotion) -> tuple[CanonicalMotion, CorrectionReport]:
-    """The clip with every limb re-solved by the biomechanical solver, and what changed."""
+    """The clip with the torso clamped to its ranges and every limb re-solved by the
+    biomechanical solver onto the mocap's wrists and ankles, and what changed."""
     positions, world = forward_kinematics(c.offsets, c.positions[:, 0], c.local_rotations)
     wq = matrix_to_quat(world)
     local = c.local_rotations.copy()
     report = CorrectionReport(frames=c.frames, swivels=np.zeros((c.frames, 4)))
+    report.limit_frames["torso"] = {}
+    for j in TORSO_CHAIN:
+        local[:, j], changed = clamp_ball_joint(local[:, j], ROM[j])
+        report.limit_frames["torso"][JOINT_NAMES[j]] = int(changed.sum())
+    clamped_positions, clamped_world = forward_kinematics(c.offsets, c.positions[:, 0], local)
+    clamped_wq = matrix_to_quat(clamped_world)
     for limb, (base, mid, end) in enumerate(LIMB_JOINTS):
         spec = limb_spec(c.offsets, limb)
         parent = PARENTS[base]
@@ -75,11 +110,10 @@ def correct(c: CanonicalMotion) -> tuple[CanonicalMotion, CorrectionReport]:
         # Feet are aimed at the mocap's toes from the shank (their roll about the foot is the
         # shank's): rigs disagree on the foot's rest roll far more than on anything else.
         aim = positions[:, TOES[limb]] - positions[:, end] if limb >= 2 else None
-        out = solve(spec, wq[:, parent], positions[:, base], positions[:, end], wq[:, end], swivel, aim)
+        out = solve(spec, clamped_wq[:, parent], clamped_positions[:, base], positions[:, end], wq[:, end], swivel, aim)
         local[:, base], local[:, mid], local[:, end] = out["base_rotation"], out["mid_rotation"], out["end_rotation"]
         report.swivels[:, limb] = out["swivel"]
         report.limit_frames[LIMB_NAMES[limb]] = {name: int(np.count_nonzero(out["flags"] & bit)) for name, bit in LIMIT_FLAGS.items()}
-    report.limit_frames["torso"] = {JOINT_NAMES[j]: int(ball_joint_out_of_range(c.local_rotations[:, j], ROM[j]).sum()) for j in TORSO_CHAIN}
     corrected = replace(c, local_rotations=local)
     after, _ = forward_kinematics(c.offsets, c.positions[:, 0], local)
     corrected.positions = after

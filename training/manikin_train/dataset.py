@@ -31,7 +31,7 @@ from .splits import SPLIT_NAMES, load_splits
 BANDAI_LICENCE = ("CC-BY-NC-4.0", "Bandai-Namco-Research-Motiondataset, Bandai Namco Research Inc., CC BY-NC 4.0")
 CMU_TRACK_LICENCE = ("CMU-mocap", CMU_LICENCE)
 # Bump when the cached arrays would change for the same input files.
-CACHE_VERSION = 2
+CACHE_VERSION = 3  # 3: torso clamped to its ranges
 # Foot contact: the toe joint below this height (m) and slower than this (m/s).
 CONTACT_HEIGHT = 0.06
 CONTACT_SPEED = 0.25

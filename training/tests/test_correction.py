@@ -1,5 +1,5 @@
-"""Correction invariants: wrists and ankles unmoved, every limb joint inside its range, elbows and
-knees hinges."""
+"""Correction invariants: wrists and ankles unmoved, every joint inside its range (torso clamped,
+limbs re-solved), elbows and knees hinges."""
 
 import numpy as np
 
@@ -29,7 +29,54 @@ def test_end_effectors_stay_and_limbs_land_in_range():
         ranges = spec.ranges()
         for k in range(5):
             assert np.all(angles[:, k] >= ranges[k][0] - 1e-9) and np.all(angles[:, k] <= ranges[k][1] + 1e-9), f"limb {limb} dof {k}"
-        # The bases and everything above them are untouched.
-        assert np.abs(after[:, base] - before[:, base]).max() < 1e-12
-    assert np.abs(after[:, Joint.HEAD] - before[:, Joint.HEAD]).max() < 1e-12
-    assert set(report.moved_max) and report.moved_max["left_wrist"] < 0.05
+    # The synthetic torso is random, far past its ranges: it is clamped, so the head moves.
+    assert sum(report.limit_frames["torso"].values()) > 0
+    assert report.moved_max["head"] > 0
+
+
+def test_torso_is_clamped_into_range_and_in_range_rotations_are_kept():
+    from manikin_train.body import ROM
+    from manikin_train.correction import ball_joint_out_of_range, clamp_ball_joint
+    from manikin_train.retarget import TORSO_CHAIN
+    from manikin_train.rotations import matrix_to_quat  # noqa: F401
+
+    rng = np.random.default_rng(5)
+    q = rng.normal(size=(4000, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    for j in TORSO_CHAIN:
+        rom = ROM[j]
+        out, changed = clamp_ball_joint(q, rom)
+        assert not ball_joint_out_of_range(out, rom).any(), f"joint {j} left out of range"
+        inside = ~ball_joint_out_of_range(q, rom)
+        assert inside.any() and (changed == ~inside).all()
+        np.testing.assert_array_equal(out[inside], np.where(q[:, 3:4] < 0, -q, q)[inside])
+        np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, atol=1e-12)
+        # Clamping an out-of-range rotation twice changes nothing more.
+        again, changed_again = clamp_ball_joint(out, rom)
+        assert not changed_again.any() or np.abs(again - out).max() < 1e-9
+
+
+def test_a_torso_past_its_range_is_clamped_and_the_hands_stay_on_the_mocap():
+    from manikin_train.body import ROM
+    from manikin_train.correction import ball_joint_out_of_range
+    from manikin_train.retarget import TORSO_CHAIN
+
+    rng = np.random.default_rng(12)
+    pos, rot = synthetic_source(rng, frames=40)
+    c = retarget(pos, rot, fps=30, unit_to_metres=1.0)
+    # Bend spine2 forward 60 deg (its range allows 30) on every frame.
+    half = np.radians(60) / 2
+    bend = np.array([np.sin(half), 0, 0, np.cos(half)])
+    from manikin_train.limb_solver import quat_multiply
+    c.local_rotations[:, Joint.SPINE2] = quat_multiply(np.broadcast_to(bend, (40, 4)), c.local_rotations[:, Joint.SPINE2])
+    before, _ = forward_kinematics(c.offsets, c.positions[:, 0], c.local_rotations)
+    fixed, report = correct(c)
+    assert report.limit_frames["torso"]["spine2"] == 40
+    for j in TORSO_CHAIN:
+        assert not ball_joint_out_of_range(fixed.local_rotations[:, j], ROM[j]).any()
+    assert report.moved_max["head"] > 0.05
+    for limb, (_, _, end) in enumerate(LIMB_JOINTS):
+        flags = report.limit_frames[LIMB_NAMES[limb]]
+        ok = flags["target_far"] == 0 and flags["target_near"] == 0
+        if ok:
+            assert np.abs(fixed.positions[:, end] - before[:, end]).max() < 1e-6

@@ -6,13 +6,14 @@ import numpy as np
 import pytest
 
 from manikin_train.__main__ import main
-from manikin_train.body import LIMB_JOINTS, Joint
+from manikin_train.body import LIMB_JOINTS, LIMB_NAMES, ROM, Joint
+from manikin_train.correction import ball_joint_out_of_range
 from manikin_train.dataset import load_clip
 from manikin_train.limb_solver import joint_angles, limb_spec
 from manikin_train.mocap.asf_amc import read_amc, read_asf
 from manikin_train.mocap.bvh import read_bvh
 from manikin_train.mocap.joint_maps import apply_joint_map, load_joint_map
-from manikin_train.retarget import forward_kinematics, retarget
+from manikin_train.retarget import TORSO_CHAIN, forward_kinematics, retarget
 from manikin_train.track_format import read_track
 
 FIX = Path(__file__).parent / "fixtures" / "mocap"
@@ -65,12 +66,19 @@ def test_correction_keeps_end_effectors_and_ranges(path, asf):
     raw, _ = canonical(read_bvh(path), "bandai") if asf is None else canonical(read_amc(path, read_asf(asf)), "cmu-asf")
     before, _ = forward_kinematics(raw.offsets, raw.positions[:, 0], raw.local_rotations)
     for limb, (b, m, e) in enumerate(LIMB_JOINTS):
-        assert np.abs(clip.positions[:, e] - before[:, e]).max() < 1e-6
+        # Ends stay on the mocap except where the clamped torso took the target out of reach
+        # (Bandai fixture: spine3 clamped on 16 frames, 6-7 arm frames out of reach by < 4 mm).
+        miss = np.linalg.norm(clip.positions[:, e] - before[:, e], axis=-1)
+        flags = report.limit_frames[LIMB_NAMES[limb]]
+        assert (miss > 1e-6).sum() <= flags["target_far"] + flags["target_near"]
+        assert miss.max() < 0.005
         spec = limb_spec(clip.offsets, limb)
         a = joint_angles(spec, clip.local_rotations[:, b], clip.local_rotations[:, m], clip.local_rotations[:, e])
         for k, (lo, hi) in enumerate(spec.ranges()):
             assert a[:, k].min() >= lo - 1e-9 and a[:, k].max() <= hi + 1e-9
-    assert report.moved_max["left_wrist"] < 1e-8 and report.moved_max["right_ankle"] < 1e-8
+    assert report.moved_max["right_ankle"] < 1e-8
+    for j in TORSO_CHAIN:
+        assert not ball_joint_out_of_range(clip.local_rotations[:, j], ROM[j]).any()
 
 
 def test_track_command_writes_a_valid_track(tmp_path):
