@@ -4,6 +4,9 @@
   data build [--bandai DIR] [--cmu DIR] [--cache DIR]
   data stats [--cache DIR] [--json]
   data splits [--bandai DIR] [--cmu DIR]
+  train --config configs/<name>.json [--cache DIR] [--run-dir DIR] [--epochs N] [--max-minutes M]
+  export [--runs DIR] [--out public/models] [--models manikin-s,direct]
+  eval --models manikin-s,direct,heuristic <bandai-test|bandai-validation|cmu-02|track.json ...> [--json]
 """
 
 from __future__ import annotations
@@ -64,6 +67,44 @@ def _splits(a: argparse.Namespace) -> int:
     return 0
 
 
+def _train(a: argparse.Namespace) -> int:
+    from .train import TrainConfig, train
+
+    overrides = {"cache": str(a.cache)}
+    if a.run_dir:
+        overrides["run_dir"] = str(a.run_dir)
+    if a.epochs is not None:
+        overrides["epochs"] = a.epochs
+    if a.max_minutes is not None:
+        overrides["max_minutes"] = a.max_minutes
+    summary = train(TrainConfig.load(a.config, **overrides))
+    print(json.dumps(summary))
+    return 0
+
+
+def _export(a: argparse.Namespace) -> int:
+    from .export import export_run
+
+    results = [export_run(name, a.runs / name, a.out) for name in a.models.split(",")]
+    print(json.dumps(results))
+    return 0
+
+
+def _eval(a: argparse.Namespace) -> int:
+    from .evaluate import evaluate, evaluation_set
+
+    fs = evaluation_set(a.target, a.cache)
+    result = evaluate(a.models.split(","), fs, progress=not a.json)
+    if not a.by_content:
+        result.pop("by_content")
+    if a.json:
+        print(json.dumps(result, indent=1))
+    else:
+        for name, m in result["models"].items():
+            print(f"{name:12s} " + " ".join(f"{k} {v:.3f}" for k, v in m.items()))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m manikin_train", description="manikin-web training data tools")
     sub = p.add_subparsers(dest="command", required=True)
@@ -90,6 +131,25 @@ def main(argv: list[str] | None = None) -> int:
     sp.add_argument("--bandai", type=Path)
     sp.add_argument("--cmu", type=Path)
     sp.set_defaults(run=_splits)
+    tr = sub.add_parser("train", help="train a model from a config (resumes a run folder's checkpoint)")
+    tr.add_argument("--config", type=Path, required=True)
+    tr.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
+    tr.add_argument("--run-dir", type=Path)
+    tr.add_argument("--epochs", type=int)
+    tr.add_argument("--max-minutes", type=float)
+    tr.set_defaults(run=_train)
+    ex = sub.add_parser("export", help="trained runs to ONNX in public/models, with model cards")
+    ex.add_argument("--runs", type=Path, default=Path("runs"))
+    ex.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent.parent / "public" / "models")
+    ex.add_argument("--models", default="manikin-s,direct")
+    ex.set_defaults(run=_export)
+    ev = sub.add_parser("eval", help="metrics of models on a split or on tracks with ground truth")
+    ev.add_argument("--models", default="manikin-s,direct,heuristic")
+    ev.add_argument("target", nargs="+", help="bandai-test, bandai-validation, cmu-02, or track files")
+    ev.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
+    ev.add_argument("--by-content", action="store_true", help="add the per-content breakdown")
+    ev.add_argument("--json", action="store_true")
+    ev.set_defaults(run=_eval)
     a = p.parse_args(argv)
     try:
         return a.run(a)

@@ -1,0 +1,180 @@
+"""`python -m manikin_train eval --models manikin-s,direct,heuristic <split or tracks> --json`.
+
+Runs the shipped ONNX models (`public/models/<name>.onnx`, through onnxruntime, exactly what the
+browser runs) or a checkpoint (`path/to/best.pt`), and the `heuristic` baseline, online: each
+sequence is streamed from a zero recurrent state, so every frame sees only the past. The body
+is each sequence's own (the solver uses it; the network sees inputs scaled to its reference
+body). Sequences at a rate that is a whole multiple of the model's (CMU's 120 fps) are taken
+every k-th frame; other rates are resampled (positions linearly, rotations by normalized lerp).
+
+Prints {"models": {name: metrics}, "sequences": n, "frames": n, "by_content": {name: {label:
+metrics}}} with the metrics of `metrics.py`.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .body import JOINT_COUNT
+from .heuristic import heuristic_pose
+from .metrics import sequence_metrics, summarize
+from .model import matrix_to_quat
+from .torch_kinematics import BodySolver
+from .train import predict_pose
+from .training_data import FrameSet, eval_set, frame_set, rest_head_height
+
+REPO = Path(__file__).resolve().parents[2]
+MODELS_DIR = REPO / "public" / "models"
+SPLITS = {"bandai-test": ("bandai", "test"), "bandai-validation": ("bandai", "validation"), "cmu-02": ("cmu-02", "test")}
+
+
+class OnnxModel:
+    """A shipped model run by onnxruntime (one thread, as in the browser)."""
+
+    def __init__(self, path: Path) -> None:
+        import onnxruntime as ort
+
+        if not Path(path).exists():
+            raise FileNotFoundError(f"eval: model file {path} not found (train and export it first)")
+        so = ort.SessionOptions()
+        so.intra_op_num_threads = 1
+        so.inter_op_num_threads = 1
+        self.session = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+        meta = self.session.get_modelmeta().custom_metadata_map
+        self.config = json.loads(meta["manikin.config"])
+        self.kind = self.config["kind"]
+        self.outputs = json.loads(meta["manikin.outputs"])
+
+    def run(self, pos: np.ndarray, rot: np.ndarray, scale: float) -> dict:
+        c = self.config
+        feeds = {"tracker_positions": pos[None].astype(np.float32), "tracker_rotations": rot[None].astype(np.float32), "prev_positions": pos[None, 0].astype(np.float32),
+                 "prev_rotations": rot[None, 0].astype(np.float32), "scale": np.array([scale], np.float32), "state": np.zeros((c["layers"], 1, c["hidden"]), np.float32)}
+        got = self.session.run(None, feeds)
+        return {n: torch.as_tensor(v, dtype=torch.float64) for n, v in zip(self.outputs, got) if n != "state_out"}
+
+
+class TorchModel:
+    def __init__(self, path: Path) -> None:
+        from .train import load_model
+
+        self.model = load_model(path)
+        self.config = self.model.config.as_dict()
+        self.kind = self.config["kind"]
+
+    @torch.no_grad()
+    def run(self, pos: np.ndarray, rot: np.ndarray, scale: float) -> dict:
+        p = torch.as_tensor(pos, dtype=torch.float32)[None]
+        r = torch.as_tensor(rot, dtype=torch.float32)[None]
+        out, _ = self.model(p, r, p[:, 0], r[:, 0], torch.tensor([scale], dtype=torch.float32), self.model.initial_state(1))
+        return {k: v.double() for k, v in out.items()}
+
+
+def resolve_model(name: str):
+    if name == "heuristic":
+        return "heuristic"
+    p = Path(name)
+    if p.suffix == ".pt":
+        return TorchModel(p)
+    if p.suffix == ".onnx":
+        return OnnxModel(p)
+    return OnnxModel(MODELS_DIR / f"{name}.onnx")
+
+
+def predict_sequence(model, ex: dict, offsets: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """World positions (T, 22, 3) and local rotations (T, 22, 4) of one sequence."""
+    pos = np.asarray(ex["tracker_positions"], dtype=np.float64)
+    rot = np.asarray(ex["tracker_rotations"], dtype=np.float64)
+    if model == "heuristic":
+        return heuristic_pose(offsets, pos, rot)
+    out = model.run(pos, rot, scale)
+    solver = BodySolver(offsets, dtype=torch.float64)
+    p = torch.as_tensor(pos)[None]
+    r = torch.as_tensor(rot)[None]
+    r = r / r.norm(dim=-1, keepdim=True)
+    with torch.no_grad():
+        wp, local = predict_pose(model.kind, out, solver, p, r)
+    return wp[0].numpy(), local[0].numpy()
+
+
+def _nlerp(a, b, w):
+    b = np.where(np.sum(a * b, axis=-1, keepdims=True) < 0, -b, b)
+    q = a * (1 - w) + b * w
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def tracks_frame_set(paths: list[Path], fps: float, reference_height: float) -> FrameSet:
+    """Tracks with ground truth (the track format) as a FrameSet at the model's rate."""
+    from .track_format import read_track
+
+    arrays: dict[str, list] = {k: [] for k in ("tracker_positions", "tracker_rotations", "joint_positions", "joint_rotations", "contacts")}
+    lengths, offsets, names, content = [], [], [], []
+    for path in paths:
+        tr = read_track(path)
+        gt = tr.get("groundTruth")
+        if not gt:
+            raise ValueError(f"eval: {path} has no groundTruth (needed to score it)")
+        times = np.asarray(tr["times"], dtype=np.float64)
+        n = len(times)
+        tp = np.stack([np.asarray(tr[k]["positions"], dtype=np.float64).reshape(n, 3) for k in ("head", "left", "right")], axis=1)
+        tq = np.stack([np.asarray(tr[k]["rotations"], dtype=np.float64).reshape(n, 4) for k in ("head", "left", "right")], axis=1)
+        jp = np.asarray(gt["positions"], dtype=np.float64).reshape(n, JOINT_COUNT, 3)
+        jr = np.asarray(gt["localRotations"], dtype=np.float64).reshape(n, JOINT_COUNT, 4)
+        c = gt.get("contacts")
+        ct = np.stack([np.asarray(c["left"], dtype=bool), np.asarray(c["right"], dtype=bool)], axis=1) if c else np.zeros((n, 2), dtype=bool)
+        src_fps = (n - 1) / (times[-1] - times[0]) if n > 1 else fps
+        k = src_fps / fps
+        if abs(k - round(k)) < 1e-6 and round(k) >= 1:
+            idx = np.arange(0, n, int(round(k)))
+            tp, tq, jp, jr, ct = tp[idx], tq[idx], jp[idx], jr[idx], ct[idx]
+        else:
+            t_new = np.arange(times[0], times[-1] + 1e-9, 1.0 / fps)
+            i = np.clip(np.searchsorted(times, t_new, side="right") - 1, 0, n - 2)
+            w = ((t_new - times[i]) / (times[i + 1] - times[i]))[:, None, None]
+            tp = tp[i] * (1 - w) + tp[i + 1] * w
+            tq = _nlerp(tq[i], tq[i + 1], w)
+            jp = jp[i] * (1 - w) + jp[i + 1] * w
+            jr = _nlerp(jr[i], jr[i + 1], w)
+            ct = ct[i] & ct[i + 1]
+        for key, a in zip(("tracker_positions", "tracker_rotations", "joint_positions", "joint_rotations", "contacts"), (tp, tq, jp, jr, ct)):
+            arrays[key].append(a)
+        lengths.append(len(tp))
+        offsets.append(np.asarray(tr["body"]["offsets"], dtype=np.float64).reshape(JOINT_COUNT, 3))
+        names.append(Path(path).name)
+        content.append(str(tr.get("labels", {}).get("content", "track")))
+    lengths = np.array(lengths)
+    offs = np.stack(offsets)
+    return FrameSet({k: np.concatenate(v) for k, v in arrays.items()}, np.concatenate([[0], np.cumsum(lengths)[:-1]]), lengths, offs,
+                    np.array([reference_height / rest_head_height(o) for o in offs]), names, content, fps)
+
+
+def evaluate(models: list[str], fs: FrameSet, *, progress: bool = False) -> dict:
+    from tqdm import tqdm
+
+    resolved = {name: resolve_model(name) for name in models}
+    result: dict = {"models": {}, "sequences": fs.clips, "frames": int(fs.lengths.sum()), "by_content": {}}
+    for name, model in resolved.items():
+        per_seq, by_content = [], {}
+        for i in tqdm(range(fs.clips), desc=name, unit="seq", disable=not progress):
+            ex = fs.clip(i)
+            wp, local = predict_sequence(model, ex, fs.offsets[i], float(fs.scale[i]))
+            m = sequence_metrics(wp, ex["joint_positions"], fs.fps, contacts=ex["contacts"], offsets=fs.offsets[i], local_rotations=local)
+            per_seq.append(m)
+            by_content.setdefault(fs.content[i], []).append(m)
+        result["models"][name] = summarize(per_seq)
+        result["by_content"][name] = {k: summarize(v) for k, v in sorted(by_content.items())}
+    return result
+
+
+def evaluation_set(target: list[str], cache: Path, fps: float = 30.0, reference_height: float = 1.6715) -> FrameSet:
+    """A split name (bandai-test, bandai-validation, cmu-02) or track files."""
+    if len(target) == 1 and target[0] in SPLITS:
+        dataset, split = SPLITS[target[0]]
+        return eval_set(cache, dataset, split, fps, reference_height)
+    return tracks_frame_set([Path(t) for t in target], fps, reference_height)
+
+
+__all__ = ["evaluate", "evaluation_set", "predict_sequence", "resolve_model", "tracks_frame_set", "frame_set"]

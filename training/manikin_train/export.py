@@ -1,0 +1,164 @@
+"""`python -m manikin_train export`: trained checkpoints to ONNX (opset 17) with the recurrent
+state as an explicit input and output, metadata for the runtime, and a model card each.
+
+Graph inputs (B sequences of T frames; the runtime streams B = T = 1):
+  tracker_positions (B, T, 3, 3) float32  world positions of head, left wrist, right wrist (m)
+  tracker_rotations (B, T, 3, 4) float32  world rotations (x, y, z, w)
+  prev_positions    (B, 3, 3)    float32  the poses one model step before the first frame
+  prev_rotations    (B, 3, 4)    float32
+  scale             (B,)         float32  reference head height / the user's (training.rest_head_height)
+  state             (layers, B, hidden) float32  the GRU state (zeros at the start)
+Outputs (`manikin`): root_rotation (B, T, 4), torso_rotations (B, T, 7, 4), swivel_cos_sin
+(B, T, 4, 2), ankle_targets (B, T, 2, 3), toe_directions (B, T, 2, 3), contacts (B, T, 2),
+state_out. (`direct`): root_rotation, local_rotations (B, T, 22, 4), state_out.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from .examples import TORSO_JOINTS, layout_json
+from .model import StreamingModel, flops_per_frame, parameter_count
+from .train import load_model
+
+INPUT_NAMES = ["tracker_positions", "tracker_rotations", "prev_positions", "prev_rotations", "scale", "state"]
+OUTPUT_NAMES = {
+    "manikin": ["root_rotation", "torso_rotations", "swivel_cos_sin", "ankle_targets", "toe_directions", "contacts", "state_out"],
+    "direct": ["root_rotation", "local_rotations", "state_out"],
+}
+OPSET = 17
+
+
+class _Exported(nn.Module):
+    def __init__(self, model: StreamingModel) -> None:
+        super().__init__()
+        self.model = model
+
+    def forward(self, tracker_positions, tracker_rotations, prev_positions, prev_rotations, scale, state):
+        out, state_out = self.model(tracker_positions, tracker_rotations, prev_positions, prev_rotations, scale, state)
+        names = OUTPUT_NAMES[self.model.config.kind][:-1]
+        return tuple(out[n] for n in names) + (state_out,)
+
+
+def example_inputs(model: StreamingModel, batch: int = 1, frames: int = 4, seed: int = 0) -> tuple:
+    g = torch.Generator().manual_seed(seed)
+    pos = torch.randn(batch, frames, 3, 3, generator=g) * 0.3 + torch.tensor([0.0, 1.4, 0.0])
+    rot = torch.randn(batch, frames, 3, 4, generator=g)
+    rot = rot / rot.norm(dim=-1, keepdim=True)
+    return (pos, rot, pos[:, 0].clone(), rot[:, 0].clone(), torch.ones(batch), torch.zeros(model.config.layers, batch, model.config.hidden))
+
+
+def export_onnx(model: StreamingModel, path: Path, *, metadata: dict | None = None) -> Path:
+    import onnx
+
+    model.eval()
+    wrapper = _Exported(model)
+    args = example_inputs(model)
+    names = OUTPUT_NAMES[model.config.kind]
+    dyn = {"tracker_positions": {0: "batch", 1: "frames"}, "tracker_rotations": {0: "batch", 1: "frames"}, "prev_positions": {0: "batch"},
+           "prev_rotations": {0: "batch"}, "scale": {0: "batch"}, "state": {1: "batch"}}
+    for n in names[:-1]:
+        dyn[n] = {0: "batch", 1: "frames"}
+    dyn["state_out"] = {1: "batch"}
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.onnx.export(wrapper, args, str(path), input_names=INPUT_NAMES, output_names=names, dynamic_axes=dyn, opset_version=OPSET, dynamo=False)
+    m = onnx.load(str(path))
+    meta = {
+        "manikin.kind": model.config.kind,
+        "manikin.config": json.dumps(model.config.as_dict()),
+        "manikin.layout": layout_json(),
+        "manikin.torso_joints": json.dumps([j.name.lower() for j in TORSO_JOINTS]),
+        "manikin.inputs": json.dumps(INPUT_NAMES),
+        "manikin.outputs": json.dumps(names),
+        **{f"manikin.{k}": (v if isinstance(v, str) else json.dumps(v)) for k, v in (metadata or {}).items()},
+    }
+    del m.metadata_props[:]
+    for k, v in meta.items():
+        p = m.metadata_props.add()
+        p.key, p.value = k, v
+    onnx.checker.check_model(m)
+    onnx.save(m, str(path))
+    return path
+
+
+def check_parity(model: StreamingModel, path: Path, *, frames: int = 50, batch: int = 2) -> float:
+    """Largest |onnxruntime - torch| over every output on random inputs (several frames, then a
+    second call continuing from the returned state)."""
+    import onnxruntime as ort
+
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    args = example_inputs(model, batch=batch, frames=frames, seed=3)
+    worst = 0.0
+    with torch.no_grad():
+        ref = _Exported(model)(*args)
+    got = sess.run(None, {n: a.numpy() for n, a in zip(INPUT_NAMES, args)})
+    for r, g in zip(ref, got):
+        worst = max(worst, float(np.abs(r.numpy() - g).max()))
+    # Continue from the state (streaming, one frame).
+    args2 = (args[0][:, -1:], args[1][:, -1:], args[0][:, -2], args[1][:, -2], args[4], ref[-1])
+    with torch.no_grad():
+        ref2 = _Exported(model)(*args2)
+    got2 = sess.run(None, {n: a.numpy() for n, a in zip(INPUT_NAMES, args2)})
+    for r, g in zip(ref2, got2):
+        worst = max(worst, float(np.abs(r.numpy() - g).max()))
+    return worst
+
+
+def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | None, onnx_path: Path) -> str:
+    cfg = model.config
+    lines = [
+        f"# {name}",
+        "",
+        f"`{onnx_path.name}`: ONNX opset {OPSET}, float32, {onnx_path.stat().st_size / 1024:.0f} KiB. Inputs, outputs and their frames: "
+        "`training/manikin_train/export.py` and docs/model.md.",
+        "",
+        "## Architecture",
+        "",
+        f"- kind: `{cfg.kind}` ({'network outputs through the analytic limb solver' if cfg.kind == 'manikin' else 'all 22 joint rotations, forward kinematics, no solver'})",
+        f"- input: 3 trackers x 18 features (heading-frame 6D rotation, rotational velocity, position, velocity), scaled to a {cfg.reference_height} m reference body",
+        f"- backbone: Linear(54, {cfg.hidden}) + GELU, GRU {cfg.layers} x {cfg.hidden} (state passed in and out), MLP head to {cfg.outputs} numbers",
+        f"- parameters: {parameter_count(model):,}",
+        f"- FLOPs per frame: {flops_per_frame(cfg):,} (multiply-adds x 2)",
+        f"- rate: {cfg.fps:g} frames per second (the runtime resamples tracker input to it)",
+        "",
+        "## Training",
+        "",
+        "- data: Bandai-Namco-Research-Motiondataset (sets 1 and 2), training split `training/splits/bandai.json`, "
+        "corrected and augmented as in docs/data-pipeline.md",
+        f"- training time: {summary.get('minutes', '?')} minutes on a 2-core CPU ({summary.get('epochs', '?')} epochs, stopped by {summary.get('stopped_by', '?')})",
+        f"- final training loss: {summary.get('final', {}).get('train', {}).get('total', float('nan')):.4f}; validation MPJPE {summary.get('final', {}).get('val', {}).get('MPJPE', float('nan')):.3f} cm",
+        "- command: `python -m manikin_train train --config training/configs/" + f"{name}.json`",
+        "",
+        "## Licence",
+        "",
+        "The weights are trained on the Bandai Namco Research Motion Dataset and are licensed **CC BY-NC 4.0** "
+        "(non-commercial use, with attribution): \"Bandai-Namco-Research-Motiondataset\" by Bandai Namco Research Inc., "
+        "https://github.com/BandaiNamcoResearchInc/Bandai-Namco-Research-Motiondataset. The code is MIT.",
+        "",
+    ]
+    if metrics:
+        lines += ["## Metrics", "", "`python -m manikin_train eval` (cm; MPJVE cm/s; Jitter 10^2 m/s^3; FootSkate cm/s; Pops per 100,000 frames):", ""]
+        keys = list(next(iter(metrics.values())).keys())
+        lines.append("| set | " + " | ".join(keys) + " |")
+        lines.append("|---" * (len(keys) + 1) + "|")
+        for split, row in metrics.items():
+            lines.append(f"| {split} | " + " | ".join(f"{row[k]:.3f}" for k in keys) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def export_run(name: str, run_dir: Path, out_dir: Path, *, metrics: dict | None = None) -> dict:
+    ckpt = Path(run_dir) / "best.pt"
+    model = load_model(ckpt)
+    summary = json.loads((Path(run_dir) / "summary.json").read_text()) if (Path(run_dir) / "summary.json").exists() else {}
+    path = export_onnx(model, Path(out_dir) / f"{name}.onnx", metadata={"name": name, "licence": "CC-BY-NC-4.0",
+                       "training_minutes": summary.get("minutes"), "parameters": parameter_count(model), "flops_per_frame": flops_per_frame(model.config)})
+    worst = check_parity(model, path)
+    (Path(out_dir) / f"{name}.md").write_text(model_card(name, model, summary, metrics, path))
+    return {"name": name, "onnx": str(path), "parity_max_abs": worst, "parameters": parameter_count(model)}

@@ -1,0 +1,117 @@
+"""The `heuristic` baseline: no learning, what a typical web avatar rig does with three trackers.
+
+- Pelvis: upright, turned to the head's heading, below the head: at the rest pelvis height, or
+  lower when the head comes down (crouching), behind the head by the rest pose's offset.
+- Spine: the pelvis-to-head bend spread evenly over spine1, spine2 and spine3; the head joint
+  takes the headset's rotation; neck and collars stay at rest. The root is then placed so the
+  head joint is on the headset.
+- Arms: analytic two-bone IK to the wrist trackers with a fixed elbow pole (down and back in the
+  pelvis frame); the wrist takes the tracker's rotation.
+- Legs: the ankles straight under the hips at standing ankle height, toes along the heading,
+  knees bent toward a pole in front.
+
+Limbs are placed with the project's limb solver (the swivel read off the pole-rule elbow), so
+hands land on the trackers; the pole rule, not the solver, decides where elbows and knees go.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .body import LIMB_JOINTS, PARENTS, Joint
+from .limb_solver import limb_spec, quat_conjugate, quat_multiply, quat_rotate, quat_from_rotation_arc, solve, swivel_from_pose
+from .retarget import forward_kinematics
+from .rotations import matrix_to_quat
+
+ARM_POLE = np.array([0.0, -1.0, -0.6])  # down and back, pelvis frame (the body faces +z)
+KNEE_POLE = np.array([0.0, 0.0, 1.0])
+SPINE = (Joint.SPINE1, Joint.SPINE2, Joint.SPINE3)
+
+
+def _heading(q: np.ndarray) -> np.ndarray:
+    h = np.zeros_like(q)
+    h[:, 1], h[:, 3] = q[:, 1], q[:, 3]
+    return h / np.maximum(np.linalg.norm(h, axis=1, keepdims=True), 1e-9)
+
+
+def _slerp_identity(q: np.ndarray, t: float) -> np.ndarray:
+    q = np.where(q[:, 3:4] < 0, -q, q)
+    angle = 2 * np.arccos(np.clip(q[:, 3], -1, 1))
+    axis = q[:, :3] / np.maximum(np.linalg.norm(q[:, :3], axis=1, keepdims=True), 1e-12)
+    h = angle * t / 2
+    return np.concatenate([axis * np.sin(h)[:, None], np.cos(h)[:, None]], axis=1)
+
+
+def _rest_positions(offsets: np.ndarray) -> np.ndarray:
+    p = np.zeros((len(offsets), 3))
+    for j in range(1, len(offsets)):
+        p[j] = p[PARENTS[j]] + offsets[j]
+    return p
+
+
+def _pole_elbow(base, target, l1, l2, pole):
+    """Mid-joint positions of two-bone IK toward `pole` (law of cosines)."""
+    d = target - base
+    dist = np.linalg.norm(d, axis=1)
+    dist_c = np.clip(dist, abs(l1 - l2) + 1e-6, l1 + l2 - 1e-6)
+    n = d / np.maximum(dist, 1e-9)[:, None]
+    a = (l1 * l1 - l2 * l2 + dist_c**2) / (2 * dist_c)
+    h = np.sqrt(np.maximum(l1 * l1 - a * a, 0.0))
+    side = pole - n * np.sum(pole * n, axis=1, keepdims=True)
+    side /= np.maximum(np.linalg.norm(side, axis=1, keepdims=True), 1e-9)
+    return base + n * a[:, None] + side * h[:, None]
+
+
+def heuristic_pose(offsets: np.ndarray, tracker_positions: np.ndarray, tracker_rotations: np.ndarray, ankle_height: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """World positions (T, 22, 3) and local rotations (T, 22, 4) from trackers (T, 3, 3|4)."""
+    off = np.asarray(offsets, dtype=np.float64)
+    tp = np.asarray(tracker_positions, dtype=np.float64)
+    tq = np.asarray(tracker_rotations, dtype=np.float64)
+    tq = tq / np.linalg.norm(tq, axis=-1, keepdims=True)
+    t = tp.shape[0]
+    rest = _rest_positions(off)
+    floor_to_pelvis = -min(rest[int(Joint.LEFT_FOOT), 1], rest[int(Joint.RIGHT_FOOT), 1])
+    head_rest = rest[int(Joint.HEAD)]
+    h = _heading(tq[:, 0])
+    head = tp[:, 0]
+    # Pelvis guess: below the head, at most at standing height.
+    pelvis = head - quat_rotate(h, np.broadcast_to(head_rest, (t, 3)))
+    pelvis[:, 1] = np.minimum(floor_to_pelvis, head[:, 1] - 0.75 * head_rest[1])
+    want = quat_rotate(quat_conjugate(h), head - pelvis)  # pelvis frame
+    bend = quat_from_rotation_arc(np.broadcast_to(head_rest / np.linalg.norm(head_rest), (t, 3)), want / np.linalg.norm(want, axis=1, keepdims=True))
+    local = np.zeros((t, 22, 4))
+    local[..., 3] = 1.0
+    local[:, 0] = h
+    third = _slerp_identity(bend, 1.0 / 3.0)
+    for j in SPINE:
+        local[:, int(j)] = third
+    # Head joint takes the headset's rotation.
+    _, wr = forward_kinematics(off, np.zeros((t, 3)), local)
+    neck_world = matrix_to_quat(wr[:, int(Joint.NECK)])
+    local[:, int(Joint.HEAD)] = quat_multiply(quat_conjugate(neck_world), tq[:, 0])
+    wp0, _ = forward_kinematics(off, np.zeros((t, 3)), local)
+    root = head - wp0[:, int(Joint.HEAD)]
+    wp, wr = forward_kinematics(off, root, local)
+    wq = matrix_to_quat(wr)
+    ankle_y = ankle_height if ankle_height is not None else floor_to_pelvis + rest[int(Joint.LEFT_ANKLE), 1]
+    for limb, (base, mid, end) in enumerate(LIMB_JOINTS):
+        spec = limb_spec(off, limb)
+        parent = PARENTS[base]
+        if limb < 2:
+            target, target_rot, aim = tp[:, 1 + limb], tq[:, 1 + limb], None
+            pole = quat_rotate(h, np.broadcast_to(ARM_POLE, (t, 3)))
+        else:
+            target = wp[:, base].copy()
+            target[:, 1] = ankle_y
+            target_rot = np.tile([0.0, 0.0, 0.0, 1.0], (t, 1))
+            aim = quat_rotate(h, np.broadcast_to([0.0, -0.45, 1.0], (t, 3)))
+            pole = quat_rotate(h, np.broadcast_to(KNEE_POLE, (t, 3)))
+        elbow = _pole_elbow(wp[:, base], target, spec.l1, spec.l2, pole)
+        swivel, _ = swivel_from_pose(spec, wq[:, parent], wp[:, base], elbow, target)
+        r = solve(spec, wq[:, parent], wp[:, base], target, target_rot, swivel, aim)
+        local[:, base], local[:, mid], local[:, end] = r["base_rotation"], r["mid_rotation"], r["end_rotation"]
+    wp, _ = forward_kinematics(off, root, local)
+    return wp, local
+
+
+__all__ = ["heuristic_pose"]

@@ -1,0 +1,204 @@
+"""The networks: input features that do not depend on where the user stands or faces, a
+streaming recurrent backbone, and the output heads of `manikin-s` and of the `direct` baseline.
+
+Everything from raw tracker poses to world-frame outputs is inside the module, so the exported
+ONNX graph takes what the runtime has (this frame's and the previous frame's tracker poses, the
+body scale and the recurrent state) and gives what the solver needs; the browser re-implements
+no feature code.
+
+Features (per tracker: head, left wrist, right wrist), all in the heading frame: the rotation of
+the head's twist about the vertical axis, at the head's horizontal position, floor height kept:
+- rotation as 6D (first two columns of the matrix), 6;
+- rotational velocity R_prev^T R as 6D, 6;
+- position, times the body scale (training body height / user height), 3;
+- velocity (m/s at the model rate), times the body scale, 3.
+3 x 18 = 54 numbers a frame (METHOD.md section 4, with EgoPoser's head-relative frame).
+
+Rotations come out as matrices (columns; the runtime turns them into quaternions with
+gl-matrix). Outputs (`manikin`): pelvis world rotation, local rotations of the 7 torso joints, (cos, sin) of
+the 4 swivels, ankle targets (world, in the user's size) and toe directions (world), foot-contact
+probabilities. `direct`: pelvis world rotation and the local rotations of all 21 other joints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+
+from .body import JOINT_COUNT
+from .torch_kinematics import quat_from_mat3
+
+TRACKERS = 3
+FEATURES_PER_TRACKER = 18
+INPUT_FEATURES = TRACKERS * FEATURES_PER_TRACKER
+TORSO_COUNT = 7
+MODEL_KINDS = ("manikin", "direct")
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    kind: str = "manikin"
+    hidden: int = 160
+    layers: int = 2
+    fps: float = 30.0
+    #: Standing height (m) of the body the network sees (inputs are scaled to it).
+    reference_height: float = 1.6715
+
+    def __post_init__(self) -> None:
+        if self.kind not in MODEL_KINDS:
+            raise ValueError(f"ModelConfig: kind must be one of {MODEL_KINDS}, got {self.kind!r}")
+
+    @property
+    def outputs(self) -> int:
+        if self.kind == "manikin":
+            return 6 + TORSO_COUNT * 6 + 4 * 2 + 2 * 3 + 2 * 3 + 2
+        return JOINT_COUNT * 6
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _quat_matrix_coefficients() -> torch.Tensor:
+    """C (4, 4, 3, 3) with R(q)_kl = sum_ij C_ijkl q_i q_j for a unit quaternion (x, y, z, w)."""
+    c = torch.zeros(4, 4, 3, 3)
+    x, y, z, w = range(4)
+
+    def add(k, l, i, j, v):
+        c[i, j, k, l] += v
+
+    # 1 - 2(y^2 + z^2) written as w^2 + x^2 - y^2 - z^2 (exact for unit q), etc.
+    for k, (p, m1, m2) in enumerate(((x, y, z), (y, x, z), (z, x, y))):
+        add(k, k, w, w, 1.0)
+        add(k, k, p, p, 1.0)
+        add(k, k, m1, m1, -1.0)
+        add(k, k, m2, m2, -1.0)
+    add(0, 1, x, y, 2.0), add(0, 1, z, w, -2.0)
+    add(1, 0, x, y, 2.0), add(1, 0, z, w, 2.0)
+    add(0, 2, x, z, 2.0), add(0, 2, y, w, 2.0)
+    add(2, 0, x, z, 2.0), add(2, 0, y, w, -2.0)
+    add(1, 2, y, z, 2.0), add(1, 2, x, w, -2.0)
+    add(2, 1, y, z, 2.0), add(2, 1, x, w, 2.0)
+    return c
+
+
+_QC = _quat_matrix_coefficients()
+
+
+def quat_to_matrix(q: torch.Tensor) -> torch.Tensor:
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4), as one quadratic form (a
+    handful of graph nodes in the exported model)."""
+    outer = q[..., :, None] * q[..., None, :]  # (..., 4, 4)
+    flat = outer.reshape(outer.shape[:-2] + (16,))
+    return (flat @ _QC.to(q.dtype).reshape(16, 9)).reshape(q.shape[:-1] + (3, 3))
+
+
+def heading_matrix(q_head: torch.Tensor) -> torch.Tensor:
+    """The rotation about +y of the head rotation's twist about +y (its heading), (..., 3, 3)."""
+    hq = q_head * torch.tensor([0.0, 1.0, 0.0, 1.0], dtype=q_head.dtype)
+    hq = hq / hq.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    return quat_to_matrix(hq)
+
+
+def matrix_to_6d(m: torch.Tensor) -> torch.Tensor:
+    """First two columns (..., 6): column 0 then column 1."""
+    return m[..., :, :2].transpose(-1, -2).reshape(m.shape[:-2] + (6,))
+
+
+def quat_to_6d(q: torch.Tensor) -> torch.Tensor:
+    return matrix_to_6d(quat_to_matrix(q))
+
+
+def sixd_to_matrix(d: torch.Tensor) -> torch.Tensor:
+    """Gram-Schmidt of two 3-vectors (..., 6) -> rotation matrix (..., 3, 3) (columns)."""
+    a, b = d[..., :3], d[..., 3:]
+    c0 = a / a.norm(dim=-1, keepdim=True).clamp_min(1e-8)
+    b = b - c0 * (c0 * b).sum(-1, keepdim=True)
+    c1 = b / b.norm(dim=-1, keepdim=True).clamp_min(1e-8)
+    c2 = torch.linalg.cross(c0, c1, dim=-1)
+    return torch.stack([c0, c1, c2], dim=-1)
+
+
+def matrix_to_quat(m: torch.Tensor) -> torch.Tensor:
+    """Unit quaternions (..., 4), w >= 0, of rotation matrices (..., 3, 3) (for the solver)."""
+    q = quat_from_mat3(m[..., :, 0], m[..., :, 1], m[..., :, 2])
+    q = q / q.norm(dim=-1, keepdim=True).clamp_min(1e-12)
+    return torch.where(q[..., 3:4] < 0, -q, q)
+
+
+def tracker_features(pos, rot, prev_pos, prev_rot, scale, fps: float):
+    """(B, T, 54) features of tracker positions (B, T, 3, 3) and rotations (B, T, 3, 4), given
+    the poses one model step before the first frame (B, 3, 3|4) and the body scale (B,). Returns
+    the features, the heading matrix (B, T, 3, 3) and the heading origin (B, T, 3)."""
+    h = heading_matrix(rot[..., 0, :])
+    ht = h.transpose(-1, -2)[..., None, :, :]  # (B, T, 1, 3, 3)
+    origin = pos[..., 0, :] * torch.tensor([1.0, 0.0, 1.0], dtype=pos.dtype)
+    s = scale[:, None, None, None]
+    prev_p = torch.cat([prev_pos[:, None], pos[:, :-1]], dim=1)
+    r = quat_to_matrix(torch.cat([prev_rot[:, None], rot], dim=1))  # (B, T + 1, 3, 3, 3)
+    r_now, r_prev = r[:, 1:], r[:, :-1]
+    p = (ht @ (pos - origin[..., None, :])[..., None])[..., 0] * s
+    v = (ht @ (pos - prev_p)[..., None])[..., 0] * (s * fps)
+    rf = matrix_to_6d(ht @ r_now)
+    rv = matrix_to_6d(r_prev.transpose(-1, -2) @ r_now)
+    feats = torch.cat([rf, rv, p, v], dim=-1)  # (B, T, 3, 18)
+    return feats.flatten(-2), h, origin
+
+
+class StreamingModel(nn.Module):
+    """Features -> Linear -> GRU (state in and out) -> head, then outputs in the world frame."""
+
+    def __init__(self, config: ModelConfig) -> None:
+        super().__init__()
+        self.config = config
+        self.inp = nn.Sequential(nn.Linear(INPUT_FEATURES, config.hidden), nn.GELU())
+        self.gru = nn.GRU(config.hidden, config.hidden, num_layers=config.layers, batch_first=True)
+        self.head = nn.Sequential(nn.Linear(config.hidden, config.hidden), nn.GELU(), nn.Linear(config.hidden, config.outputs))
+        self.register_buffer("feature_mean", torch.zeros(INPUT_FEATURES))
+        self.register_buffer("feature_std", torch.ones(INPUT_FEATURES))
+
+    def initial_state(self, batch: int) -> torch.Tensor:
+        return torch.zeros(self.config.layers, batch, self.config.hidden)
+
+    def forward(self, pos, rot, prev_pos, prev_rot, scale, state):
+        feats, h, origin = tracker_features(pos, rot, prev_pos, prev_rot, scale, self.config.fps)
+        x = self.inp((feats - self.feature_mean) / self.feature_std)
+        y, state = self.gru(x, state)
+        raw = self.head(y)
+        return self.decode(raw, h, origin, scale), state
+
+    def decode(self, raw, h, origin, scale) -> dict:
+        """World-frame outputs from the head's raw numbers; rotations as matrices (..., 3, 3)."""
+        b, t = raw.shape[:2]
+        hm = h[..., None, :, :]
+        if self.config.kind == "direct":
+            m = sixd_to_matrix(raw.reshape(b, t, JOINT_COUNT, 6))
+            root = h @ m[..., 0, :, :]
+            return {"root_rotation": root, "local_rotations": torch.cat([root[..., None, :, :], m[..., 1:, :, :]], dim=-3)}
+        rots = sixd_to_matrix(raw[..., : 6 * (1 + TORSO_COUNT)].reshape(b, t, 1 + TORSO_COUNT, 6))
+        i = 6 * (1 + TORSO_COUNT)
+        cs = raw[..., i : i + 8].reshape(b, t, 4, 2)
+        cs = cs / cs.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+        ankles = (hm @ raw[..., i + 8 : i + 14].reshape(b, t, 2, 3, 1))[..., 0] / scale[:, None, None, None] + origin[..., None, :]
+        toes = raw[..., i + 14 : i + 20].reshape(b, t, 2, 3)
+        toes = (hm @ (toes / toes.norm(dim=-1, keepdim=True).clamp_min(1e-6))[..., None])[..., 0]
+        contacts = torch.sigmoid(raw[..., i + 20 : i + 22])
+        return {"root_rotation": h @ rots[..., 0, :, :], "torso_rotations": rots[..., 1:, :, :], "swivel_cos_sin": cs, "ankle_targets": ankles,
+                "toe_directions": toes, "contacts": contacts}
+
+
+def parameter_count(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())
+
+
+def flops_per_frame(config: ModelConfig) -> int:
+    """Multiply-adds x 2 of one frame through the network (linear layers and GRU gates)."""
+    h = config.hidden
+    mac = INPUT_FEATURES * h + h * h + h * config.outputs
+    for layer in range(config.layers):
+        mac += 3 * (h * h + h * h)
+    return 2 * mac
+
+
+__all__ = ["ModelConfig", "StreamingModel", "flops_per_frame", "heading_matrix", "matrix_to_quat", "parameter_count", "quat_to_6d", "quat_to_matrix", "sixd_to_matrix", "tracker_features"]

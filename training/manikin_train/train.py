@@ -1,0 +1,312 @@
+"""`python -m manikin_train train --config <file.json>`: training with a fixed seed, a progress
+bar, checkpoints (resumed when the run folder has one), validation each epoch and a run log.
+
+Losses (all L1, METHOD.md section 4), on the body the runtime would build: the torso by forward
+kinematics, the root placed so that the head joint is on the headset, the limbs by the
+differentiable analytic solver (`torch_kinematics.BodySolver`) with the hands on the wrist
+trackers. Terms: world joint positions after the solver (cm), velocities at frame gaps 1, 3 and
+5 (cm per frame), root and torso rotations (6D), swivel (cos, sin), ankle targets (cm) and toe
+directions, foot contact (binary cross-entropy on the predicted probability), foot skate (the
+predicted feet's horizontal motion while the ground-truth foot is planted, cm per frame) and floor
+penetration (cm below y = 0). `direct` predicts every local rotation and is trained on positions
+(by forward kinematics, root from the head), velocities, rotations and the foot terms.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .body import JOINT_COUNT, Joint
+from .examples import TORSO_JOINTS
+from .model import ModelConfig, StreamingModel, matrix_to_6d, matrix_to_quat, parameter_count, quat_to_6d
+from .torch_kinematics import BodySolver, TorchLimbSpec, forward_kinematics
+from .training_data import FrameSet, WindowSampler, eval_set, limb_specs, training_variants
+
+FEET = [int(Joint.LEFT_ANKLE), int(Joint.RIGHT_ANKLE), int(Joint.LEFT_FOOT), int(Joint.RIGHT_FOOT)]
+TOES = [int(Joint.LEFT_FOOT), int(Joint.RIGHT_FOOT)]
+
+
+@dataclass
+class TrainConfig:
+    name: str = "manikin-s"
+    model: ModelConfig = field(default_factory=ModelConfig)
+    seed: int = 1
+    cache: str = ".cache/manikin-data"
+    run_dir: str = "runs/manikin-s"
+    window: int = 60
+    batch: int = 32
+    lr: float = 2e-3
+    weight_decay: float = 1e-4
+    steps_per_epoch: int = 300
+    epochs: int = 40
+    max_minutes: float = 55.0
+    threads: int = 0
+    validation_clips: int = 96
+    noise_position_m: float = 0.002
+    noise_rotation_deg: float = 1.0
+    weights: dict = field(default_factory=lambda: {"position": 1.0, "velocity": 1.0, "rotation": 2.0, "swivel": 2.0, "ankle": 1.0, "toe": 2.0,
+                                                   "contact": 0.5, "skate": 1.0, "floor": 1.0})
+
+    @classmethod
+    def load(cls, path: Path, **overrides) -> "TrainConfig":
+        doc = json.loads(Path(path).read_text())
+        model = ModelConfig(**doc.pop("model", {}))
+        weights = {**cls().weights, **doc.pop("weights", {})}
+        unknown = set(doc) - {f for f in cls.__dataclass_fields__}
+        if unknown:
+            raise ValueError(f"TrainConfig: unknown keys {sorted(unknown)} in {path}")
+        cfg = cls(**doc, model=model, weights=weights)
+        return replace(cfg, **overrides) if overrides else cfg
+
+    def as_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        d["model"] = self.model.as_dict()
+        return d
+
+
+def _tensor(a, dtype=torch.float32):
+    return torch.as_tensor(np.ascontiguousarray(a), dtype=dtype)
+
+
+def gather_windows(fs: FrameSet, clip_idx: np.ndarray, first: np.ndarray, length: int) -> dict:
+    idx = first[:, None] + np.arange(length)[None]
+    batch = {k: _tensor(v[idx], torch.float32) for k, v in fs.arrays.items()}
+    batch["prev_positions"] = _tensor(fs.arrays["tracker_positions"][first - 1])
+    batch["prev_rotations"] = _tensor(fs.arrays["tracker_rotations"][first - 1])
+    batch["scale"] = _tensor(fs.scale[clip_idx])
+    return batch
+
+
+def add_noise(batch: dict, rng: torch.Generator, pos_sigma: float, rot_sigma_deg: float) -> dict:
+    if pos_sigma <= 0 and rot_sigma_deg <= 0:
+        return batch
+    out = dict(batch)
+    p = batch["tracker_positions"]
+    out["tracker_positions"] = p + torch.randn(p.shape, generator=rng) * pos_sigma
+    q = batch["tracker_rotations"]
+    rv = torch.randn(q.shape[:-1] + (3,), generator=rng) * math.radians(rot_sigma_deg)
+    ang = rv.norm(dim=-1, keepdim=True)
+    dq = torch.cat([rv * 0.5, torch.ones_like(ang)], dim=-1)  # small-angle quaternion
+    dq = dq / dq.norm(dim=-1, keepdim=True)
+    from .torch_kinematics import qmul
+
+    out["tracker_rotations"] = qmul(dq, q)
+    return out
+
+
+def root_from_head(solver_offsets: torch.Tensor, root_rotation, torso_local: torch.Tensor, head_position) -> torch.Tensor:
+    """Pelvis position that puts the head joint (FK of root rotation + torso) on the head tracker."""
+    b, t = root_rotation.shape[:2]
+    zero = torch.zeros(b, t, 3, dtype=root_rotation.dtype)
+    wp, _ = forward_kinematics(solver_offsets, zero, torso_local)
+    return head_position - wp[..., int(Joint.HEAD), :]
+
+
+def torso_local(root_rotation, torso_rotations) -> torch.Tensor:
+    b, t = root_rotation.shape[:2]
+    ident = torch.zeros(b, t, JOINT_COUNT, 4, dtype=root_rotation.dtype)
+    ident[..., 3] = 1.0
+    parts = list(ident.unbind(-2))
+    parts[0] = root_rotation
+    for k, j in enumerate(TORSO_JOINTS):
+        parts[int(j)] = torso_rotations[..., k, :]
+    return torch.stack(parts, dim=-2)
+
+
+def predict_pose(kind: str, out: dict, solver: BodySolver, tracker_positions, tracker_rotations) -> tuple[torch.Tensor, torch.Tensor]:
+    """World joint positions (B, T, 22, 3) and local rotations (quaternions) from the network
+    outputs, as the runtime builds them (solver for `manikin`, forward kinematics for `direct`)."""
+    head = tracker_positions[..., 0, :]
+    if kind == "direct":
+        local = matrix_to_quat(out["local_rotations"])
+        root = root_from_head(solver.offsets, local[..., 0, :], local, head)
+        wp, _ = forward_kinematics(solver.offsets, root, local)
+        return wp, local
+    root_q = matrix_to_quat(out["root_rotation"])
+    torso_q = matrix_to_quat(out["torso_rotations"])
+    tl = torso_local(root_q, torso_q)
+    root = root_from_head(solver.offsets, root_q, tl, head)
+    cs = out["swivel_cos_sin"]
+    swivel = torch.atan2(cs[..., 1], cs[..., 0])
+    wp, _, local = solver.pose(root, root_q, torso_q, TORSO_JOINTS, tracker_positions[..., 1:, :],
+                               tracker_rotations[..., 1:, :], swivel, out["ankle_targets"], out["toe_directions"])
+    return wp, local
+
+
+def rot_l1(m, q):
+    """L1 between predicted rotation matrices (..., 3, 3) and label quaternions (..., 4), in 6D."""
+    return (matrix_to_6d(m) - quat_to_6d(q)).abs().mean()
+
+
+def losses(cfg: TrainConfig, out: dict, wp: torch.Tensor, batch: dict) -> dict:
+    gt = batch["joint_positions"]
+    w = cfg.weights
+    cm = 100.0
+    terms = {"position": (wp - gt).abs().mean() * cm}
+    vel = 0.0
+    for g in (1, 3, 5):
+        vel = vel + ((wp[:, g:] - wp[:, :-g]) - (gt[:, g:] - gt[:, :-g])).abs().mean() * cm
+    terms["velocity"] = vel / 3
+    if cfg.model.kind == "direct":
+        terms["rotation"] = rot_l1(out["local_rotations"][..., 1:, :, :], batch["joint_rotations"][..., 1:, :]) + rot_l1(out["root_rotation"], batch["root_rotation"])
+    else:
+        terms["rotation"] = rot_l1(out["root_rotation"], batch["root_rotation"]) + rot_l1(out["torso_rotations"], batch["torso_rotations"])
+        terms["swivel"] = (out["swivel_cos_sin"] - batch["swivel_cos_sin"]).abs().mean()
+        terms["ankle"] = (out["ankle_targets"] - batch["ankle_targets"]).abs().mean() * cm
+        terms["toe"] = (out["toe_directions"] - batch["toe_directions"]).abs().mean()
+        c = batch["contacts"].float()
+        p = out["contacts"].clamp(1e-6, 1 - 1e-6)
+        terms["contact"] = -(c * torch.log(p) + (1 - c) * torch.log(1 - p)).mean()
+    planted = batch["contacts"][:, 1:].float()  # (B, T-1, 2)
+    feet_v = (wp[:, 1:, TOES] - wp[:, :-1, TOES])[..., [0, 2]].norm(dim=-1)
+    terms["skate"] = (feet_v * planted).sum() / planted.sum().clamp_min(1.0) * cm
+    terms["floor"] = torch.relu(-wp[..., FEET, 1]).mean() * cm
+    total = sum(w.get(k, 0.0) * v for k, v in terms.items())
+    return {"total": total, **{k: v.detach() for k, v in terms.items()}}
+
+
+def learning_rate(base: float, progress: float, warmup: float = 0.03, floor: float = 0.02) -> float:
+    """Linear warm-up over the first `warmup` of the run, then cosine decay to `floor` x base."""
+    if progress < warmup:
+        return base * max(progress / warmup, 0.05)
+    p = min(1.0, (progress - warmup) / (1 - warmup))
+    return base * (floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * p)))
+
+
+def make_solver(specs: list, clip_idx: np.ndarray, offsets: np.ndarray) -> BodySolver:
+    s = BodySolver.__new__(BodySolver)
+    s.offsets = _tensor(offsets[clip_idx])[:, None]
+    s.limbs = [TorchLimbSpec.stack([specs[c][limb] for c in clip_idx], row_dims=1, dtype=torch.float32) for limb in range(4)]
+    return s
+
+
+@torch.no_grad()
+def validate(model: StreamingModel, fs: FrameSet, specs: list, clips: int) -> dict:
+    """MPJPE and H-PE (cm) over whole clips, streamed from a zero state (online)."""
+    model.eval()
+    errs, hands = [], []
+    for i in range(min(clips, fs.clips)):
+        ex = fs.clip(i)
+        pos = _tensor(ex["tracker_positions"])[None]
+        rot = _tensor(ex["tracker_rotations"])[None]
+        out, _ = model(pos, rot, pos[:, 0], rot[:, 0], _tensor(fs.scale[i : i + 1]), model.initial_state(1))
+        wp, _ = predict_pose(model.config.kind, out, make_solver(specs, np.array([i]), fs.offsets), pos, rot)
+        e = (wp[0] - _tensor(ex["joint_positions"])).norm(dim=-1) * 100
+        errs.append(float(e.mean()))
+        hands.append(float(e[:, [int(Joint.LEFT_WRIST), int(Joint.RIGHT_WRIST)]].mean()))
+    model.train()
+    return {"MPJPE": float(np.mean(errs)), "H-PE": float(np.mean(hands))}
+
+
+def feature_statistics(model: StreamingModel, fs: FrameSet, sampler: WindowSampler, batches: int = 20) -> None:
+    from .model import tracker_features
+
+    feats = []
+    for _ in range(batches):
+        c, first = sampler.sample(64)
+        b = gather_windows(fs, c, first, sampler.length)
+        f, _, _ = tracker_features(b["tracker_positions"], b["tracker_rotations"], b["prev_positions"], b["prev_rotations"], b["scale"], model.config.fps)
+        feats.append(f.reshape(-1, f.shape[-1]))
+    f = torch.cat(feats)
+    model.feature_mean.copy_(f.mean(0))
+    model.feature_std.copy_(f.std(0).clamp_min(1e-3))
+
+
+def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: FrameSet | None = None, progress: bool = True, log=print) -> dict:
+    """Train (or resume) the run in `cfg.run_dir`; returns the final log entry."""
+    from tqdm import tqdm
+
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    run = Path(cfg.run_dir)
+    run.mkdir(parents=True, exist_ok=True)
+    (run / "config.json").write_text(json.dumps(cfg.as_dict(), indent=1) + "\n")
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    if train_set is None:
+        train_set = training_variants(Path(cfg.cache), cfg.seed, cfg.model.reference_height, progress=progress)
+    if val_set is None:
+        val_set = eval_set(Path(cfg.cache), "bandai", "validation", cfg.model.fps, cfg.model.reference_height)
+    specs = limb_specs(train_set.offsets)
+    val_specs = limb_specs(val_set.offsets)
+    sampler = WindowSampler(train_set, cfg.window, rng)
+    model = StreamingModel(cfg.model)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    total_steps = cfg.epochs * cfg.steps_per_epoch
+    step = 0
+    ckpt = run / "checkpoint.pt"
+    epoch, elapsed, history = 0, 0.0, []
+    if ckpt.exists():
+        state = torch.load(ckpt, weights_only=False)
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        epoch, elapsed, history, step = state["epoch"], state["elapsed"], state["history"], state["step"]
+        rng.bit_generator.state = state["numpy_rng"]
+        gen.set_state(state["torch_rng"])
+        sampler.rng = rng
+        log(f"resumed {run} at epoch {epoch} ({elapsed / 60:.1f} min so far)")
+    else:
+        feature_statistics(model, train_set, sampler)
+    log(f"{cfg.name}: {parameter_count(model):,} parameters, {train_set.clips} training clips ({int(train_set.lengths.sum()):,} frames)")
+    best = min((h["val"]["MPJPE"] for h in history), default=math.inf)
+    lr = cfg.lr
+    while epoch < cfg.epochs and elapsed < cfg.max_minutes * 60:
+        t0 = time.time()
+        sums: dict[str, float] = {}
+        bar = tqdm(range(cfg.steps_per_epoch), desc=f"epoch {epoch + 1}/{cfg.epochs}", unit="step", disable=not progress, leave=False)
+        for _ in bar:
+            # Warm-up, then cosine decay over whichever runs out first: the steps or the minutes.
+            progress = max(step / total_steps, (elapsed + time.time() - t0) / (cfg.max_minutes * 60))
+            lr = learning_rate(cfg.lr, progress)
+            for g in opt.param_groups:
+                g["lr"] = lr
+            c, first = sampler.sample(cfg.batch)
+            batch = add_noise(gather_windows(train_set, c, first, cfg.window), gen, cfg.noise_position_m, cfg.noise_rotation_deg)
+            out, _ = model(batch["tracker_positions"], batch["tracker_rotations"], batch["prev_positions"], batch["prev_rotations"], batch["scale"], model.initial_state(cfg.batch))
+            wp, _ = predict_pose(cfg.model.kind, out, make_solver(specs, c, train_set.offsets), batch["tracker_positions"], batch["tracker_rotations"])
+            ls = losses(cfg, out, wp, batch)
+            opt.zero_grad(set_to_none=True)
+            ls["total"].backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+            opt.step()
+            step += 1
+            for k, v in ls.items():
+                sums[k] = sums.get(k, 0.0) + float(v.detach())
+            bar.set_postfix(loss=f"{float(ls['total'].detach()):.3f}", pos=f"{float(ls['position']):.2f}cm")
+        epoch += 1
+        val = validate(model, val_set, val_specs, cfg.validation_clips)
+        elapsed += time.time() - t0
+        entry = {"epoch": epoch, "minutes": round(elapsed / 60, 2), "lr": lr, "step": step, "train": {k: v / cfg.steps_per_epoch for k, v in sums.items()}, "val": val}
+        history.append(entry)
+        with (run / "log.jsonl").open("a") as f:
+            f.write(json.dumps(entry) + "\n")
+        log(f"epoch {epoch}: loss {entry['train']['total']:.3f} train position {entry['train']['position']:.2f} cm, validation MPJPE {val['MPJPE']:.2f} cm H-PE {val['H-PE']:.3f} cm ({entry['minutes']:.1f} min)")
+        state = {"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "epoch": epoch, "elapsed": elapsed,
+                 "history": history, "numpy_rng": rng.bit_generator.state, "torch_rng": gen.get_state(), "config": cfg.as_dict()}
+        torch.save(state, run / "checkpoint.tmp")
+        (run / "checkpoint.tmp").replace(ckpt)
+        if val["MPJPE"] < best:
+            best = val["MPJPE"]
+            torch.save({"model": model.state_dict(), "config": cfg.as_dict(), "epoch": epoch, "elapsed": elapsed, "val": val}, run / "best.pt")
+    final = history[-1] if history else {}
+    summary = {"name": cfg.name, "epochs": epoch, "minutes": round(elapsed / 60, 2), "final": final, "best_val_MPJPE": best,
+               "stopped_by": "epochs" if epoch >= cfg.epochs else "time"}
+    (run / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    return summary
+
+
+def load_model(path: Path) -> StreamingModel:
+    state = torch.load(path, weights_only=False)
+    cfg = state["config"]["model"]
+    model = StreamingModel(ModelConfig(**cfg))
+    model.load_state_dict(state["model"])
+    model.eval()
+    return model

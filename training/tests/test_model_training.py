@@ -1,0 +1,225 @@
+"""The networks: feature invariance, export parity with onnxruntime, metric definitions on
+hand-made cases, the heuristic baseline, and a tiny end-to-end training run whose loss goes down."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from manikin_train.augment import rotate_yaw  # noqa: E402
+from manikin_train.body import Body, Joint  # noqa: E402
+from manikin_train.dataset import load_clip  # noqa: E402
+from manikin_train.evaluate import predict_sequence, tracks_frame_set  # noqa: E402
+from manikin_train.metrics import rom_violations, sequence_metrics, summarize  # noqa: E402
+from manikin_train.model import ModelConfig, StreamingModel, matrix_to_quat, quat_to_matrix, sixd_to_matrix, tracker_features  # noqa: E402
+from manikin_train.train import TrainConfig, train  # noqa: E402
+from manikin_train.training_data import frame_set  # noqa: E402
+from test_pipeline import BANDAI  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def clip():
+    c, _ = load_clip(BANDAI)
+    return c
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory, clip):
+    """A tiny manikin and direct run on the fixture clip (seconds)."""
+    fs = frame_set([clip, clip], 1.6715)
+    out = {}
+    for kind in ("manikin", "direct"):
+        run = tmp_path_factory.mktemp(kind)
+        cfg = TrainConfig(name=kind, model=ModelConfig(kind=kind, hidden=24, layers=1), run_dir=str(run), window=20, batch=4,
+                          steps_per_epoch=15, epochs=4, validation_clips=1, seed=3)
+        summary = train(cfg, train_set=fs, val_set=fs, progress=False, log=lambda *_: None)
+        out[kind] = (cfg, summary, run)
+    return fs, out
+
+
+def _yaw(angle):
+    return np.array([0.0, math.sin(angle / 2), 0.0, math.cos(angle / 2)])
+
+
+def test_quaternion_matrix_helpers_round_trip():
+    rng = np.random.default_rng(0)
+    q = torch.as_tensor(rng.normal(size=(50, 4)))
+    q = q / q.norm(dim=-1, keepdim=True)
+    m = quat_to_matrix(q)
+    assert torch.allclose(m @ m.transpose(-1, -2), torch.eye(3, dtype=m.dtype).expand_as(m), atol=1e-12)
+    back = matrix_to_quat(m)
+    q = torch.where(q[..., 3:4] < 0, -q, q)
+    assert torch.allclose(back, q, atol=1e-9)
+    six = m[..., :, :2].transpose(-1, -2).reshape(50, 6)
+    assert torch.allclose(sixd_to_matrix(six), m, atol=1e-9)
+
+
+def test_features_do_not_depend_on_where_the_user_stands_or_faces(clip):
+    fs = frame_set([clip], 1.6715)
+    ex = fs.clip(0)
+    pos = torch.as_tensor(ex["tracker_positions"], dtype=torch.float64)[None]
+    rot = torch.as_tensor(ex["tracker_rotations"], dtype=torch.float64)[None]
+    f0, _, _ = tracker_features(pos, rot, pos[:, 0], rot[:, 0], torch.ones(1, dtype=torch.float64), 30.0)
+    for angle, shift in ((0.7, (2.0, 0.0, -3.0)), (-2.9, (-1.5, 0.0, 0.4))):
+        q = torch.as_tensor(_yaw(angle))
+        from manikin_train.torch_kinematics import qmul, qrot
+
+        pos2 = qrot(q, pos) + torch.tensor(shift, dtype=torch.float64)
+        rot2 = qmul(q.expand_as(rot), rot)
+        f1, _, _ = tracker_features(pos2, rot2, pos2[:, 0], rot2[:, 0], torch.ones(1, dtype=torch.float64), 30.0)
+        assert torch.allclose(f0, f1, atol=1e-9)
+
+
+def test_a_turned_and_moved_track_gives_the_same_body_turned_and_moved(trained, clip):
+    """The whole model + solver: within 1 mm, as the issue asks."""
+    fs, runs = trained
+    from manikin_train.train import load_model
+    from manikin_train.evaluate import TorchModel
+
+    _, _, run = runs["manikin"]
+    model = TorchModel(run / "best.pt")
+    turned = rotate_yaw(clip, 1.1)
+    turned.positions = turned.positions + np.array([1.3, 0.0, -0.8])
+    fs2 = frame_set([clip, turned], 1.6715)
+    a, _ = predict_sequence(model, fs2.clip(0), fs2.offsets[0], float(fs2.scale[0]))
+    b, _ = predict_sequence(model, fs2.clip(1), fs2.offsets[1], float(fs2.scale[1]))
+    from manikin_train.limb_solver import quat_rotate
+
+    a_moved = quat_rotate(_yaw(1.1), a) + np.array([1.3, 0.0, -0.8])
+    assert np.abs(a_moved - b).max() < 1e-3
+    assert load_model(run / "best.pt").config.kind == "manikin"
+
+
+def test_tiny_training_run_lowers_the_loss_and_resumes(trained):
+    fs, runs = trained
+    for kind, (cfg, summary, run) in runs.items():
+        log = [__import__("json").loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
+        assert len(log) == 4 and summary["epochs"] == 4
+        assert log[-1]["train"]["total"] < 0.7 * log[0]["train"]["total"], kind
+        assert (run / "checkpoint.pt").exists() and (run / "best.pt").exists()
+    # Resuming a finished run trains no more and keeps the history.
+    cfg, summary, run = runs["manikin"]
+    again = train(cfg, train_set=fs, val_set=fs, progress=False, log=lambda *_: None)
+    assert again["epochs"] == 4 and again["final"] == summary["final"]
+
+
+def test_onnx_export_matches_torch(trained, tmp_path):
+    pytest.importorskip("onnxruntime")
+    from manikin_train.export import check_parity, export_onnx
+    from manikin_train.train import load_model
+
+    _, runs = trained
+    for kind, (_, _, run) in runs.items():
+        model = load_model(run / "best.pt")
+        path = export_onnx(model, tmp_path / f"{kind}.onnx")
+        assert check_parity(model, path) < 1e-4
+        import onnx
+
+        m = onnx.load(str(path))
+        assert m.opset_import[0].version >= 17
+        meta = {p.key: p.value for p in m.metadata_props}
+        assert meta["manikin.kind"] == kind and "state" in [i.name for i in m.graph.input] and "state_out" in [o.name for o in m.graph.output]
+
+
+def test_hands_are_on_the_trackers_for_manikin(trained):
+    fs, runs = trained
+    from manikin_train.evaluate import TorchModel
+
+    model = TorchModel(runs["manikin"][2] / "best.pt")
+    ex = fs.clip(0)
+    wp, _ = predict_sequence(model, ex, fs.offsets[0], float(fs.scale[0]))
+    # Wherever the predicted shoulder leaves the wrist tracker in reach, the hand is on it.
+    from manikin_train.limb_solver import limb_spec
+
+    checked = 0
+    for k, shoulder in enumerate((int(Joint.LEFT_SHOULDER), int(Joint.RIGHT_SHOULDER))):
+        d_max = limb_spec(fs.offsets[0], k).d_max
+        reach = np.linalg.norm(ex["tracker_positions"][:, 1 + k] - wp[:, shoulder], axis=-1)
+        ok = reach < d_max - 1e-4
+        miss = np.linalg.norm(wp[:, 20 + k] - ex["tracker_positions"][:, 1 + k], axis=-1)
+        assert miss[ok].max() < 1e-5
+        checked += int(ok.sum())
+    assert checked > 20
+
+
+def _still(frames=20, offset=(0.0, 0.0, 0.0)):
+    body = np.asarray(Body.default().offsets)
+    from manikin_train.retarget import forward_kinematics
+
+    rot = np.zeros((frames, 22, 4))
+    rot[..., 3] = 1.0
+    root = np.tile([0.0, 0.95, 0.0], (frames, 1))
+    wp, _ = forward_kinematics(body, root, rot)
+    return body, wp, rot
+
+
+def test_metrics_on_hand_made_cases():
+    body, gt, rot = _still()
+    pred = gt + np.array([0.03, 0.0, 0.04])  # 5 cm everywhere
+    m = sequence_metrics(pred, gt, 30.0, contacts=np.zeros((20, 2), bool), offsets=body, local_rotations=rot)
+    assert abs(m["MPJPE"] - 5.0) < 1e-9 and abs(m["H-PE"] - 5.0) < 1e-9 and abs(m["L-PE"] - 5.0) < 1e-9
+    assert m["MPJVE"] < 1e-9 and m["Jitter"] < 1e-9 and m["Pops"] == 0 and m["ROMViolationPct"] == 0.0
+    # A cubic path x = a t^3: jerk 6a everywhere, so jitter = 6a / 100 (10^2 m/s^3).
+    t = np.arange(20) / 30.0
+    a = 2.0
+    cubic = gt.copy()
+    cubic[..., 0] += a * t[:, None] ** 3
+    m = sequence_metrics(cubic, gt, 30.0, contacts=np.zeros((20, 2), bool), offsets=body, local_rotations=rot)
+    assert abs(m["Jitter"] - 6 * a / 100) < 1e-6
+    # Feet 2 cm under the floor: GP 2.
+    low = gt.copy()
+    low[..., 1] -= gt[:, [7, 8, 10, 11], 1].min() + 0.02
+    m = sequence_metrics(low, low, 30.0, contacts=np.zeros((20, 2), bool), offsets=body, local_rotations=rot)
+    assert abs(m["GP"] - 2.0) < 1e-9
+    # An elbow that jumps 10 cm on one frame: one pop in 19 steps.
+    pop = gt.copy()
+    pop[10:, int(Joint.LEFT_ELBOW)] += [0.0, 0.1, 0.0]
+    m = sequence_metrics(pop, gt, 30.0, contacts=np.zeros((20, 2), bool), offsets=body, local_rotations=rot)
+    assert m["Pops"] == 1
+    assert abs(summarize([m])["Pops"] - 1e5 / 19) < 1e-6
+    # A toe sliding 1 cm a frame while planted: FootSkate 30 cm/s.
+    slide = gt.copy()
+    slide[:, int(Joint.LEFT_FOOT), 0] += np.arange(20) * 0.01
+    planted = np.zeros((20, 2), bool)
+    planted[:, 0] = True
+    m = sequence_metrics(slide, gt, 30.0, contacts=planted, offsets=body, local_rotations=rot)
+    assert abs(m["FootSkate"] - 30.0) < 1e-9
+
+
+def test_rom_violations_flag_a_backward_elbow_and_a_sideways_knee():
+    body, _, rot = _still(4)
+    bad = rot.copy()
+    half = math.radians(30) / 2
+    bad[1, int(Joint.LEFT_ELBOW)] = [0.0, math.sin(half), 0.0, math.cos(half)]  # hyperextension (flexion is about -y)
+    bad[2, int(Joint.RIGHT_KNEE)] = [0.0, 0.0, math.sin(half), math.cos(half)]  # about z: not the hinge
+    flags = rom_violations(body, bad)
+    assert list(flags) == [False, True, True, False]
+
+
+def test_heuristic_baseline_stands_under_the_head_and_reaches_the_hands(clip):
+    from manikin_train.heuristic import heuristic_pose
+
+    fs = frame_set([clip], 1.6715)
+    ex = fs.clip(0)
+    wp, local = heuristic_pose(fs.offsets[0], ex["tracker_positions"], ex["tracker_rotations"])
+    assert np.abs(wp[:, int(Joint.HEAD)] - ex["tracker_positions"][:, 0]).max() < 1e-9
+    assert np.isfinite(wp).all() and np.isfinite(local).all()
+    feet = wp[:, [int(Joint.LEFT_ANKLE), int(Joint.RIGHT_ANKLE)], 1]
+    assert feet.min() > 0.0
+
+
+def test_tracks_with_ground_truth_evaluate_like_the_split(tmp_path, clip):
+    from manikin_train.dataset import BANDAI_LICENCE, clip_to_track
+    from manikin_train.track_format import write_track
+
+    path = tmp_path / "t.json"
+    write_track(path, clip_to_track(clip, BANDAI_LICENCE))
+    fs = tracks_frame_set([path], 30.0, 1.6715)
+    direct = frame_set([clip], 1.6715)
+    np.testing.assert_allclose(fs.arrays["tracker_positions"], direct.arrays["tracker_positions"], atol=1e-6)
+    np.testing.assert_allclose(fs.arrays["joint_positions"], direct.arrays["joint_positions"], atol=1e-6)
+    np.testing.assert_allclose(fs.scale, direct.scale, atol=1e-6)
