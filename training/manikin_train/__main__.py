@@ -6,6 +6,7 @@
   data splits [--bandai DIR] [--cmu DIR]
   train --config configs/<name>.json [--cache DIR] [--run-dir DIR] [--epochs N] [--max-minutes M]
   export [--runs DIR] [--out public/models] [--models manikin-s,direct]
+  samples [--out public/tracks]
   eval --models manikin-s,direct,heuristic <bandai-test|bandai-validation|cmu-02|track.json ...> [--json]
 """
 
@@ -105,6 +106,13 @@ def _eval(a: argparse.Namespace) -> int:
     return 0
 
 
+def _samples(a: argparse.Namespace) -> int:
+    from .samples import write_samples
+
+    print(json.dumps(write_samples(a.cache, a.out), indent=1))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m manikin_train", description="manikin-web training data tools")
     sub = p.add_subparsers(dest="command", required=True)
@@ -150,6 +158,10 @@ def main(argv: list[str] | None = None) -> int:
     ev.add_argument("--by-content", action="store_true", help="add the per-content breakdown")
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(run=_eval)
+    sa = sub.add_parser("samples", help="the bundled sample tracks (public/tracks) from the cache")
+    sa.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
+    sa.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent.parent / "public" / "tracks")
+    sa.set_defaults(run=_samples)
     a = p.parse_args(argv)
     try:
         return a.run(a)

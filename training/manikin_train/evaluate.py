@@ -19,12 +19,17 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .body import JOINT_COUNT
+from .body import JOINT_COUNT, LIMB_JOINTS, PARENTS
+from .examples import TORSO_JOINTS
 from .heuristic import heuristic_pose
+from .limb_solver import limb_spec, new_state
+from .limb_solver import solve as ls_solve
+from .retarget import forward_kinematics as forward_kinematics_np
+from .rotations import matrix_to_quat as matrix_to_quat_np
 from .metrics import sequence_metrics, summarize
 from .model import matrix_to_quat
 from .torch_kinematics import BodySolver
-from .train import predict_pose
+from .train import predict_pose, root_from_head, torso_local
 from .training_data import FrameSet, eval_set, frame_set, rest_head_height
 
 REPO = Path(__file__).resolve().parents[2]
@@ -85,19 +90,49 @@ def resolve_model(name: str):
 
 
 def predict_sequence(model, ex: dict, offsets: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
-    """World positions (T, 22, 3) and local rotations (T, 22, 4) of one sequence."""
+    """World positions (T, 22, 3) and local rotations (T, 22, 4) of one sequence, as the runtime
+    builds them: for `manikin` the torso, root and reach assist in float64 (torch_kinematics),
+    then each limb by the stateful solver over the frames in order (`limb_solver.solve` with a
+    state, the wasm solver's continuity rule for near-straight limbs)."""
     pos = np.asarray(ex["tracker_positions"], dtype=np.float64)
     rot = np.asarray(ex["tracker_rotations"], dtype=np.float64)
+    rot = rot / np.linalg.norm(rot, axis=-1, keepdims=True)
     if model == "heuristic":
         return heuristic_pose(offsets, pos, rot)
     out = model.run(pos, rot, scale)
     solver = BodySolver(offsets, dtype=torch.float64)
     p = torch.as_tensor(pos)[None]
     r = torch.as_tensor(rot)[None]
-    r = r / r.norm(dim=-1, keepdim=True)
     with torch.no_grad():
-        wp, local = predict_pose(model.kind, out, solver, p, r)
-    return wp[0].numpy(), local[0].numpy()
+        if model.kind == "direct":
+            wp, local = predict_pose(model.kind, out, solver, p, r)
+            return wp[0].numpy(), local[0].numpy()
+        root_q = matrix_to_quat(out["root_rotation"])
+        torso_q = matrix_to_quat(out["torso_rotations"])
+        tl = torso_local(root_q, torso_q)
+        root = root_from_head(solver.offsets, root_q, tl, p[..., 0, :])
+        # Torso (with the reach assist) from the torch solver; limbs solved again below.
+        cs = out["swivel_cos_sin"]
+        swivel = torch.atan2(cs[..., 1], cs[..., 0])
+        _, _, local_t = solver.pose(root, root_q, torso_q, TORSO_JOINTS, p[..., 1:, :], r[..., 1:, :], swivel, out["ankle_targets"], out["toe_directions"])
+    local = local_t[0].numpy().copy()
+    root = root[0].numpy()
+    swivel = swivel[0].numpy()
+    ankles = out["ankle_targets"][0].numpy()
+    toes = out["toe_directions"][0].numpy()
+    wp, wr = forward_kinematics_np(offsets, root, local)
+    wq = matrix_to_quat_np(wr)
+    for limb, (base, mid, end) in enumerate(LIMB_JOINTS):
+        spec = limb_spec(offsets, limb)
+        parent = PARENTS[base]
+        if limb < 2:
+            target, target_rot, aim = pos[:, 1 + limb], rot[:, 1 + limb], None
+        else:
+            target, target_rot, aim = ankles[:, limb - 2], np.tile([0.0, 0.0, 0.0, 1.0], (len(pos), 1)), toes[:, limb - 2]
+        res = ls_solve(spec, wq[:, parent], wp[:, base], target, target_rot, swivel[:, limb], aim, state=new_state())
+        local[:, base], local[:, mid], local[:, end] = res["base_rotation"], res["mid_rotation"], res["end_rotation"]
+    wp, _ = forward_kinematics_np(offsets, root, local)
+    return wp, local
 
 
 def _nlerp(a, b, w):
@@ -125,9 +160,9 @@ def tracks_frame_set(paths: list[Path], fps: float, reference_height: float) -> 
         jr = np.asarray(gt["localRotations"], dtype=np.float64).reshape(n, JOINT_COUNT, 4)
         c = gt.get("contacts")
         ct = np.stack([np.asarray(c["left"], dtype=bool), np.asarray(c["right"], dtype=bool)], axis=1) if c else np.zeros((n, 2), dtype=bool)
-        src_fps = (n - 1) / (times[-1] - times[0]) if n > 1 else fps
+        src_fps = float(tr["fps"]) if tr.get("fps") else ((n - 1) / (times[-1] - times[0]) if n > 1 else fps)
         k = src_fps / fps
-        if abs(k - round(k)) < 1e-6 and round(k) >= 1:
+        if abs(k - round(k)) < 1e-3 and round(k) >= 1:
             idx = np.arange(0, n, int(round(k)))
             tp, tq, jp, jr, ct = tp[idx], tq[idx], jp[idx], jr[idx], ct[idx]
         else:

@@ -405,12 +405,51 @@ def forward_kinematics(offsets, root_position, local_rotations):
     return torch.stack(pos, dim=-2), torch.stack(rot, dim=-2)
 
 
+#: Largest turn (rad) of a collar to bring an out-of-reach wrist target into reach.
+REACH_MAX_TURN = math.radians(25.0)
+#: The reach assist aims this far inside the arm's full reach (a fraction of it).
+REACH_MARGIN = 1e-4
+COLLARS = (13, 14)  # left_collar, right_collar (body.Joint)
+
+
+def reach_collar(collar_pos, collar_rot, parent_rot, collar_local, shoulder_pos, target, d_max):
+    """The collar's local rotation turned (about the collar joint, at most REACH_MAX_TURN) so that
+    the shoulder comes within the arm's reach `d_max` of the wrist target, where it is not; the
+    rest unchanged. The turn is in the plane of collar, shoulder and target: the shoulder girdle
+    protracting or elevating toward the hand, as a person's does when reaching."""
+    a = shoulder_pos - collar_pos
+    b = target - collar_pos
+    r = safe_sqrt(dot(a, a))
+    big_l = safe_sqrt(dot(b, b))
+    d = safe_sqrt(dot(target - shoulder_pos, target - shoulder_pos))
+    want = d_max * (1.0 - REACH_MARGIN)
+    axb = cross(a, b)
+    sin_n = safe_sqrt(dot(axb, axb))
+    need = (d > want) & (sin_n > 1e-9) & (r > 1e-6) & (big_l > 1e-6)
+    phi0 = safe_atan2(sin_n, dot(a, b))
+    denom = torch.where(need, 2.0 * r * big_l, torch.ones_like(r))
+    cos_phi = ((big_l * big_l + r * r - want * want) / denom).clamp(-1.0 + 1e-7, 1.0 - 1e-7)
+    theta = torch.clamp(phi0 - torch.acos(cos_phi), min=0.0, max=REACH_MAX_TURN)
+    theta = torch.where(need, theta, torch.zeros_like(theta))
+    n = axb / torch.where(need, sin_n, torch.ones_like(sin_n))[..., None]
+    turn = quat(n * torch.sin(theta / 2)[..., None], torch.cos(theta / 2))
+    # new world = turn * collar_rot; local = parent^-1 * new world
+    new_local = canonical(qnormalize(qmul(qconj(parent_rot), qmul(turn, collar_rot))))
+    return torch.where(need[..., None], new_local, collar_local)
+
+
 class BodySolver:
     """The whole body from network-style outputs, as the runtime builds it: torso by forward
     kinematics, each arm solved to its wrist target, each leg to its ankle target aimed along the
-    toe direction. Built once per batch of bodies (`offsets` (B, 22, 3)); rows are (B, T)."""
+    toe direction. Built once per batch of bodies (`offsets` (B, 22, 3)); rows are (B, T).
+    With `reach_assist` (the default, as the runtime) a collar turns toward a wrist target the
+    torso left out of the arm's reach (`reach_collar`)."""
 
-    def __init__(self, offsets: np.ndarray, *, dtype=torch.float32, device=None) -> None:
+    reach_assist = True
+
+    def __init__(self, offsets: np.ndarray, *, dtype=torch.float32, device=None, reach_assist: bool | None = None) -> None:
+        if reach_assist is not None:
+            self.reach_assist = reach_assist
         off = np.asarray(offsets, dtype=np.float64)
         if off.ndim == 2:
             off = off[None]
@@ -431,6 +470,12 @@ class BodySolver:
             parts[int(j)] = torso_rotations[..., k, :]
         local = torch.stack(parts, dim=-2)
         wp, wq = forward_kinematics(self.offsets, root_position, local)
+        if self.reach_assist:
+            for limb, c in enumerate(COLLARS):
+                shoulder = LIMB_JOINTS[limb][0]
+                parts[c] = reach_collar(wp[..., c, :], wq[..., c, :], wq[..., PARENTS[c], :], parts[c], wp[..., shoulder, :], wrist_positions[..., limb, :], self.limbs[limb].d_max)
+            local = torch.stack(parts, dim=-2)
+            wp, wq = forward_kinematics(self.offsets, root_position, local)
         for limb, (base, mid, end) in enumerate(LIMB_JOINTS):
             parent = PARENTS[base]
             if limb < 2:

@@ -1,0 +1,130 @@
+/**
+ * From what a device reports to the joint the network and the solver use.
+ *
+ * Frames (WebXR, right-handed, y up, metres). The body's rest pose faces +z with its left on +x;
+ * every joint's rest rotation is the identity. So at rest:
+ * - the head joint (SMPL's, at the base of the skull) looks along +z, while a WebXR viewer pose
+ *   looks along -z: the head joint is the viewer pose turned half a turn about its y axis and
+ *   moved back and down from between the eyes;
+ * - a controller's grip space (WebXR: origin at the centre of the fist, -Z toward the thumb along
+ *   the held rod, +X out of the back of the right hand and out of the palm of the left) is not the
+ *   wrist: the wrist sits behind the fist toward the forearm (+Y of the grip space);
+ * - a tracked hand's `wrist` joint (WebXR Hand Input: -Z toward the fingers, +Y out of the back of
+ *   the hand) is at the wrist: only its axes differ;
+ * - motion-capture devices ('mocap-head', 'mocap-wrist') are the joints themselves.
+ *
+ * The offsets are estimates from hand proportions (a fist's centre about 7.5 cm from the wrist
+ * joint), not measurements of a particular user; `ControllerProfile` lets an app supply its own.
+ */
+import { quat, vec3 } from 'gl-matrix';
+
+export type HeadDevice = 'headset' | 'mocap-head';
+export type HandDevice = 'controller' | 'hand' | 'mocap-wrist';
+export type Side = 'left' | 'right';
+
+/** A rigid offset: the joint's pose in the device's frame. */
+export interface DeviceOffset {
+  /** Joint position in the device frame (m). */
+  readonly position: readonly [number, number, number];
+  /** Joint rotation in the device frame (x, y, z, w). */
+  readonly rotation: readonly [number, number, number, number];
+}
+
+/** A controller profile: the wrist's pose in the grip space of each hand. */
+export interface ControllerProfile {
+  /** WebXR input profile ids it applies to (XRInputSource.profiles, most specific first). */
+  readonly ids: readonly string[];
+  readonly left: DeviceOffset;
+  readonly right: DeviceOffset;
+}
+
+const S = Math.SQRT1_2;
+
+/**
+ * Wrist frame from grip axes. Right hand, rest pose (arm along -x, palm down): grip +X (back of
+ * the hand) = +y, grip -Z (thumb) = +z, grip +Y = +x (toward the elbow). The rotation taking
+ * the wrist frame to the grip frame has columns (grip axes in wrist coordinates)
+ * [[0,1,0],[1,0,0],[0,0,-1]]; the wrist in grip coordinates is its inverse (the same matrix).
+ * Left hand (arm along +x, palm down): grip +X (out of the palm) = -y, -Z = +z, +Y = -x.
+ */
+const GRIP_TO_WRIST_RIGHT: DeviceOffset['rotation'] = [S, S, 0, 0]; // matrix [[0,1,0],[1,0,0],[0,0,-1]]
+const GRIP_TO_WRIST_LEFT: DeviceOffset['rotation'] = [S, -S, 0, 0]; // matrix [[0,-1,0],[-1,0,0],[0,0,-1]]
+
+function gripOffset(back: number, toElbow: number): { left: DeviceOffset; right: DeviceOffset } {
+  return {
+    // Right: +Y of the grip is toward the elbow, +X out of the back of the hand.
+    right: { position: [back, toElbow, 0], rotation: GRIP_TO_WRIST_RIGHT },
+    // Left: +Y is toward the elbow too (grip +Y = -x world at rest), the back of the hand is -X.
+    left: { position: [-back, toElbow, 0], rotation: GRIP_TO_WRIST_LEFT },
+  };
+}
+
+/** Meta Quest Touch controllers (Quest 2, 3, Pro): the grip origin sits slightly forward in the fist. */
+export const META_QUEST_TOUCH: ControllerProfile = Object.freeze({
+  ids: ['meta-quest-touch-plus', 'meta-quest-touch-pro', 'oculus-touch-v3', 'oculus-touch-v2', 'oculus-touch'],
+  ...gripOffset(0.01, 0.085),
+});
+
+/** Any other controller: the WebXR grip space's definition only. */
+export const GENERIC_CONTROLLER: ControllerProfile = Object.freeze({ ids: ['generic-trigger', 'generic'], ...gripOffset(0.01, 0.075) });
+
+export const CONTROLLER_PROFILES: readonly ControllerProfile[] = Object.freeze([META_QUEST_TOUCH, GENERIC_CONTROLLER]);
+
+/**
+ * WebXR hand tracking's wrist joint to the body's wrist. Right, rest: -Z (fingers) = -x, +Y (back)
+ * = +y, so +X = -z: columns [[0,0,1],[0,1,0],[-1,0,0]] (a quarter turn about y); left: -Z = +x,
+ * +X = +z: a quarter turn the other way.
+ */
+export const HAND_WRIST: { readonly left: DeviceOffset; readonly right: DeviceOffset } = Object.freeze({
+  right: { position: [0, 0, 0], rotation: [0, -S, 0, S] },
+  left: { position: [0, 0, 0], rotation: [0, S, 0, S] },
+});
+
+/**
+ * Headset viewer pose to the head joint: half a turn about y (the viewer looks along -z), and
+ * the joint 9 cm behind and 7 cm below the point between the eyes (viewer frame: +z is back).
+ */
+export const HEADSET_TO_HEAD: DeviceOffset = Object.freeze({ position: [0, -0.07, 0.09] as const, rotation: [0, 1, 0, 0] as const });
+
+/** The profile for an input source's profile ids (the first that matches), else the generic one. */
+export function controllerProfile(ids: readonly string[] | string | undefined): ControllerProfile {
+  const list = typeof ids === 'string' ? [ids] : (ids ?? []);
+  for (const id of list) for (const p of CONTROLLER_PROFILES) if (p.ids.includes(id)) return p;
+  return GENERIC_CONTROLLER;
+}
+
+const tmp = vec3.create();
+/**
+ * Joint pose from a device pose: position' = p + q * offset.position, rotation' = q *
+ * offset.rotation. Writes (outPosition, outRotation) (any array types; float64 recommended).
+ */
+export function applyOffset(
+  position: ArrayLike<number>,
+  rotation: ArrayLike<number>,
+  offset: DeviceOffset,
+  outPosition: Float64Array,
+  outRotation: Float64Array,
+): void {
+  const q = outRotation as unknown as quat;
+  quat.set(q, rotation[0]!, rotation[1]!, rotation[2]!, rotation[3]!);
+  quat.normalize(q, q);
+  vec3.transformQuat(tmp, offset.position as unknown as vec3, q);
+  outPosition[0] = position[0]! + tmp[0]!;
+  outPosition[1] = position[1]! + tmp[1]!;
+  outPosition[2] = position[2]! + tmp[2]!;
+  quat.multiply(q, q, offset.rotation as unknown as quat);
+  quat.normalize(q, q);
+}
+
+const IDENTITY: DeviceOffset = Object.freeze({ position: [0, 0, 0] as const, rotation: [0, 0, 0, 1] as const });
+
+/** The offset for a hand device of a side (controller profile ids only matter for controllers). */
+export function handOffset(device: HandDevice, side: Side, profile?: readonly string[] | string): DeviceOffset {
+  if (device === 'mocap-wrist') return IDENTITY;
+  if (device === 'hand') return HAND_WRIST[side];
+  return controllerProfile(profile)[side];
+}
+
+export function headOffset(device: HeadDevice): DeviceOffset {
+  return device === 'headset' ? HEADSET_TO_HEAD : IDENTITY;
+}

@@ -1,0 +1,878 @@
+/**
+ * The solver pipeline: `createManikin(options)` loads the network (onnxruntime-web) and the wasm
+ * limb solver; `update(frame)` takes one display frame of tracker poses and returns the body pose
+ * in preallocated typed arrays.
+ *
+ * - The network runs at its own rate (its training data's, 30 Hz) on tracker poses resampled to
+ *   its ticks, asynchronously: a display frame never waits for it (`updateAsync` does, for
+ *   offline use and tests).
+ * - The limbs are solved on every display frame from the freshest tracker poses and the network
+ *   outputs blended in time (`outputTiming`), so the hands are on the trackers on every frame
+ *   whatever the display rate.
+ * - Bad input is rejected with a reason and the last good pose kept; lost hands are held, then
+ *   eased to a relaxed pose, and eased back when found; a teleport, recentre or long gap resets
+ *   the network's state instead of making it flail.
+ */
+import { quat, vec3 } from 'gl-matrix';
+import { createBody, defaultBody, standingHeight, type Body } from '../body/body-model.js';
+import { forwardKinematics, restHeadHeight } from '../body/kinematics.js';
+import { JOINT_COUNT, Joint, LIMB_JOINTS, PARENTS } from '../body/skeleton.js';
+import { BodyInput, BodyResult, LimbSolver, LimbState, type SolverSource } from '../ik/limb-solver.js';
+import { applyOffset, handOffset, headOffset, type HandDevice, type HeadDevice, type Side } from './devices.js';
+import { NetworkModel, NetworkOutput, TORSO_COUNT, type ModelSource, type NetworkModelOptions, type SequenceOutputs } from './network-model.js';
+
+/** One tracker's pose as a device reports it. Quaternions are (x, y, z, w). */
+export interface TrackerPoseInput {
+  position: ArrayLike<number>;
+  orientation: ArrayLike<number>;
+}
+export interface HeadInput extends TrackerPoseInput {
+  /** 'headset' (a WebXR viewer pose; default) or 'mocap-head' (the head joint itself). */
+  device?: HeadDevice;
+}
+export interface HandInput extends TrackerPoseInput {
+  /** 'controller' (grip pose; default), 'hand' (WebXR hand tracking's wrist joint) or 'mocap-wrist'. */
+  device?: HandDevice;
+  /** WebXR input profile ids of a controller (XRInputSource.profiles). */
+  profile?: readonly string[] | string;
+}
+/** One display frame: time in seconds and the three trackers; null (or a missing hand) = not tracked. */
+export interface TrackerFrame {
+  time: number;
+  head: HeadInput | null;
+  left: HandInput | null;
+  right: HandInput | null;
+}
+
+export type HandTracking = 'tracked' | 'held' | 'easing' | 'relaxed' | 'recovering';
+
+/** The body pose of a frame, in buffers reused for every frame. */
+export class ManikinPose {
+  readonly rootPosition = new Float64Array(3);
+  readonly rootRotation = new Float64Array([0, 0, 0, 1]);
+  /** 22 x 4 local rotations against the T-pose (the root's is its world rotation). */
+  readonly localRotations = new Float64Array(4 * JOINT_COUNT);
+  /** 22 x 3 world joint positions. */
+  readonly worldPositions = new Float64Array(3 * JOINT_COUNT);
+  /** Limb solver flags (SolveFlags bits) of left arm, right arm, left leg, right leg. */
+  readonly limbFlags = new Float64Array(4);
+  /** Predicted foot-contact probability (left, right). */
+  readonly contacts = new Float64Array(2);
+  time = Number.NaN;
+  /** Whether this frame was used; when false `reason` says why and the pose is the last good one. */
+  accepted = false;
+  reason: string | null = 'no frame yet';
+  /** The network state was reset on this frame (teleport, recentre, gap, or the first frame). */
+  reset = false;
+  /** Whether any pose has been produced yet. */
+  valid = false;
+  readonly tracking: { left: HandTracking; right: HandTracking } = { left: 'relaxed', right: 'relaxed' };
+  constructor() {
+    for (let j = 0; j < JOINT_COUNT; j++) this.localRotations[4 * j + 3] = 1;
+  }
+}
+
+export interface ManikinOptions {
+  /** The ONNX model (URL, path URL or bytes); default: the bundled manikin-s. */
+  model?: ModelSource;
+  /** The wasm limb solver; default: the bundled wasm-ik.wasm. */
+  solver?: SolverSource;
+  /** The user's body (createBody); default: the default adult. `calibrate` replaces it. */
+  body?: Body;
+  network?: NetworkModelOptions;
+  /**
+   * How display frames use the network's outputs: 'smooth' (default) blends the last two outputs
+   * over one network period (one period of latency for the torso and legs, no 30 Hz steps);
+   * 'latest' uses the newest output as it is (what the Python evaluation does).
+   */
+  outputTiming?: 'smooth' | 'latest';
+  /** Seconds a lost hand is held where it was (relative to the head) before easing. */
+  holdSeconds?: number;
+  /** Seconds a lost hand takes to ease to the relaxed pose. */
+  relaxSeconds?: number;
+  /** Seconds a found hand takes to blend back onto its tracker (also on a device switch). */
+  recoverSeconds?: number;
+  /** A head move longer than this (m) between frames, or a turn beyond `teleportTurnDegrees`, resets. */
+  teleportDistance?: number;
+  teleportTurnDegrees?: number;
+  /** A gap between frames longer than this (s) starts a new stream. */
+  maxGapSeconds?: number;
+}
+
+/** Largest collar turn (rad) of the reach assist, and how far inside full reach it aims. */
+export const REACH_MAX_TURN = (25 * Math.PI) / 180;
+export const REACH_MARGIN = 1e-4;
+
+/** Seconds by which a network tick may fall after a frame and still run on it. */
+const TICK_SLACK = 1e-4;
+
+/** Largest accepted position coordinate (m): beyond it a pose is absurd, not a room. */
+export const MAX_POSITION = 1e4;
+
+const TORSO_JOINTS = [Joint.spine1, Joint.spine2, Joint.spine3, Joint.neck, Joint.head, Joint.left_collar, Joint.right_collar] as const;
+const SIDES: readonly Side[] = ['left', 'right'];
+const Z_AXIS = vec3.fromValues(0, 0, 1);
+
+function smoothstep(x: number): number {
+  const t = x <= 0 ? 0 : x >= 1 ? 1 : x;
+  return t * t * (3 - 2 * t);
+}
+
+/** Heading (twist about +y) of a rotation, as a quaternion. */
+function headingOf(out: quat, q: ArrayLike<number>): quat {
+  const y = q[1]!;
+  const w = q[3]!;
+  const n = Math.hypot(y, w);
+  if (n < 1e-9) return quat.identity(out);
+  return quat.set(out, 0, y / n, 0, w / n);
+}
+
+function poseProblem(name: string, p: TrackerPoseInput): string | null {
+  const pos = p.position;
+  const q = p.orientation;
+  if (!pos || !q || pos.length < 3 || q.length < 4) return `${name}: needs a position (3 numbers) and an orientation (4 numbers)`;
+  for (let k = 0; k < 3; k++) {
+    const x = pos[k]!;
+    if (!Number.isFinite(x)) return `${name}: position[${k}] is ${x}`;
+    if (Math.abs(x) > MAX_POSITION) return `${name}: position[${k}] = ${x} m is beyond ${MAX_POSITION} m`;
+  }
+  let n2 = 0;
+  for (let k = 0; k < 4; k++) {
+    const x = q[k]!;
+    if (!Number.isFinite(x)) return `${name}: orientation[${k}] is ${x}`;
+    n2 += x * x;
+  }
+  if (Math.abs(Math.sqrt(n2) - 1) > 0.01) return `${name}: orientation is not a unit quaternion (length ${Math.sqrt(n2).toFixed(4)})`;
+  return null;
+}
+
+/** Per-hand state of the lost-tracking and device-switch logic. */
+class HandState {
+  status: HandTracking = 'relaxed';
+  device: HandDevice | null = null;
+  lostAt = -Infinity;
+  readonly heldLocal = new Float64Array(3); // wrist - head, in the heading frame
+  readonly heldLocalRot = new Float64Array(4); // heading^-1 * wrist rotation
+  recoverAt = -Infinity;
+  readonly fromPos = new Float64Array(3);
+  readonly fromRot = new Float64Array(4);
+  readonly pos = new Float64Array(3); // effective wrist pose this frame
+  readonly rot = new Float64Array([0, 0, 0, 1]);
+  everTracked = false;
+}
+
+export class Manikin {
+  readonly pose = new ManikinPose();
+  private _body: Body;
+  private _scale = 1;
+  private readonly _timing: 'smooth' | 'latest';
+  private readonly _hold: number;
+  private readonly _relax: number;
+  private readonly _recover: number;
+  private readonly _teleport: number;
+  private readonly _teleportTurn: number;
+  private readonly _maxGap: number;
+  private readonly _period: number;
+
+  // Trackers after device offsets: head joint and the two effective wrists.
+  private readonly _head = new Float64Array(3);
+  private readonly _headRot = new Float64Array([0, 0, 0, 1]);
+  private readonly _hands = [new HandState(), new HandState()] as const;
+  private readonly _raw = new Float64Array(3);
+  private readonly _rawRot = new Float64Array(4);
+  private _lastTime = Number.NaN;
+  private readonly _lastHead = new Float64Array(3);
+  private readonly _lastHeadRot = new Float64Array(4);
+  // The previous frame's effective tracker poses (for resampling to network ticks).
+  private readonly _prevPos = new Float64Array(9);
+  private readonly _prevRot = new Float64Array(12);
+  private readonly _curPos = new Float64Array(9);
+  private readonly _curRot = new Float64Array(12);
+
+  // Network scheduling.
+  private _nextTick = Number.NaN;
+  private readonly _tickPos = new Float32Array(9);
+  private readonly _tickRot = new Float32Array(12);
+  private readonly _lastTickPos = new Float32Array(9);
+  private readonly _lastTickRot = new Float32Array(12);
+  private _haveLastTick = false;
+  private readonly _queuePos = [new Float32Array(9), new Float32Array(9)];
+  private readonly _queueRot = [new Float32Array(12), new Float32Array(12)];
+  private readonly _queuePrevPos = [new Float32Array(9), new Float32Array(9)];
+  private readonly _queuePrevRot = [new Float32Array(12), new Float32Array(12)];
+  private readonly _queueTime = new Float64Array(2);
+  private _queued = 0;
+  private _busy: Promise<void> | null = null;
+  private _epoch = 0;
+  private _networkError: Error | null = null;
+  private readonly _stepOut = new NetworkOutput();
+  private readonly _outA = new NetworkOutput();
+  private readonly _outB = new NetworkOutput();
+  private _outputs = 0;
+  private _collect: TickCollector | null = null;
+
+  // Solve buffers.
+  private readonly _in = new BodyInput();
+  private readonly _res = new BodyResult();
+  private readonly _states = [new LimbState(), new LimbState(), new LimbState(), new LimbState()] as const;
+  private readonly _fkPos = new Float64Array(3 * JOINT_COUNT);
+  private readonly _fkRot = new Float64Array(4 * JOINT_COUNT);
+  private readonly _local = new Float64Array(4 * JOINT_COUNT);
+  private readonly _zero = new Float64Array(3);
+  private readonly _restShoulder = [new Float64Array(3), new Float64Array(3)];
+  private _armLength = [0.55, 0.55];
+  private readonly _reach = [0.55, 0.55];
+
+  private constructor(
+    readonly network: NetworkModel,
+    readonly solver: LimbSolver,
+    options: ManikinOptions,
+  ) {
+    this._timing = options.outputTiming ?? 'smooth';
+    this._hold = options.holdSeconds ?? 0.3;
+    this._relax = options.relaxSeconds ?? 0.8;
+    this._recover = options.recoverSeconds ?? 0.25;
+    this._teleport = options.teleportDistance ?? 0.5;
+    this._teleportTurn = ((options.teleportTurnDegrees ?? 60) * Math.PI) / 180;
+    this._maxGap = options.maxGapSeconds ?? 0.5;
+    this._period = 1 / network.info.fps;
+    this._body = options.body ?? defaultBody();
+    this.setBody(this._body);
+  }
+
+  /** Load the model and the solver (errors name the file at fault) and make a pipeline. */
+  static async create(options: ManikinOptions = {}): Promise<Manikin> {
+    const model = options.model ?? new URL('../../public/models/manikin-s.onnx', import.meta.url);
+    const [network, solver] = await Promise.all([NetworkModel.load(model, options.network), LimbSolver.load(options.solver)]);
+    return new Manikin(network, solver, options);
+  }
+
+  get body(): Body {
+    return this._body;
+  }
+
+  /** The network's input scale: the model's reference height over the body's rest head height. */
+  get scale(): number {
+    return this._scale;
+  }
+
+  /** Use `body` from now on (the solver's limbs, the network's input scale, the relaxed pose). */
+  setBody(body: Body): void {
+    this._body = body;
+    this.solver.setBody(body);
+    this._scale = this.network.info.referenceHeight / restHeadHeight(body);
+    const rest = new Float64Array(4 * JOINT_COUNT);
+    for (let j = 0; j < JOINT_COUNT; j++) rest[4 * j + 3] = 1;
+    forwardKinematics(body.offsets, this._zero, rest, this._fkPos, this._fkRot);
+    for (let s = 0; s < 2; s++) {
+      const [shoulder, elbow, wrist] = LIMB_JOINTS[s]!;
+      for (let k = 0; k < 3; k++) this._restShoulder[s]![k] = this._fkPos[3 * shoulder + k]! - this._fkPos[3 * Joint.head + k]!;
+      const len = (j: number) => Math.hypot(body.offsets[3 * j]!, body.offsets[3 * j + 1]!, body.offsets[3 * j + 2]!);
+      this._armLength[s] = len(elbow) + len(wrist);
+      this._reach[s] = this.solver.reach(s).maxDistance;
+    }
+  }
+
+  /** Back to a fresh stream: the network's state, the schedule and the solver's continuity. */
+  resetStream(): void {
+    this._epoch++;
+    this.network.reset();
+    this._nextTick = Number.NaN;
+    this._haveLastTick = false;
+    this._queued = 0;
+    this._outputs = 0;
+    for (const s of this._states) s.reset();
+    this.pose.reset = true;
+  }
+
+  /** A display frame: solve with whatever network output is ready (never waits). */
+  update(frame: TrackerFrame): ManikinPose {
+    if (this._ingest(frame)) this._solve(frame.time);
+    return this.pose;
+  }
+
+  /** A frame, after the network has run every tick due by its time (offline use, tests). */
+  async updateAsync(frame: TrackerFrame): Promise<ManikinPose> {
+    if (this._ingest(frame)) {
+      await this.settle();
+      this._solve(frame.time);
+    }
+    return this.pose;
+  }
+
+  /** Wait until every queued network step has run. */
+  async settle(): Promise<void> {
+    while (this._busy) await this._busy;
+    if (this._networkError) {
+      const e = this._networkError;
+      this._networkError = null;
+      throw e;
+    }
+  }
+
+  // ---------------------------------------------------------------------------------------
+  // Input.
+
+  private _reject(reason: string): false {
+    this.pose.accepted = false;
+    this.pose.reason = reason;
+    this.pose.reset = false;
+    return false;
+  }
+
+  private _ingest(frame: TrackerFrame): boolean {
+    const t = frame?.time;
+    if (typeof t !== 'number' || !Number.isFinite(t)) return this._reject(`frame.time is ${String(t)}`);
+    if (!Number.isNaN(this._lastTime) && t <= this._lastTime) return this._reject(`frame at ${t} s is not after the last frame (${this._lastTime} s): late or out of order`);
+    if (!frame.head) return this._reject('head not tracked: the pose is held');
+    const bad = poseProblem('head', frame.head) ?? (frame.left ? poseProblem('left', frame.left) : null) ?? (frame.right ? poseProblem('right', frame.right) : null);
+    if (bad) return this._reject(bad);
+    this.pose.reset = false;
+    applyOffset(frame.head.position, frame.head.orientation, headOffset(frame.head.device ?? 'headset'), this._head, this._headRot);
+    // A new stream on the first frame, after a gap, a teleport or a recentre.
+    let fresh = Number.isNaN(this._lastTime) || t - this._lastTime > this._maxGap;
+    if (!fresh) {
+      const jump = Math.hypot(this._head[0]! - this._lastHead[0]!, this._head[1]! - this._lastHead[1]!, this._head[2]! - this._lastHead[2]!);
+      const dot = Math.abs(quat.dot(this._headRot as unknown as quat, this._lastHeadRot as unknown as quat));
+      const turn = 2 * Math.acos(Math.min(1, dot));
+      fresh = jump > this._teleport || turn > this._teleportTurn;
+    }
+    if (fresh) this.resetStream();
+    for (let s = 0; s < 2; s++) this._hand(s, frame[SIDES[s]!], t, fresh);
+    // Effective tracker poses for the network.
+    this._curPos.set(this._head, 0);
+    this._curRot.set(this._headRot, 0);
+    for (let s = 0; s < 2; s++) {
+      this._curPos.set(this._hands[s]!.pos, 3 + 3 * s);
+      this._curRot.set(this._hands[s]!.rot, 4 + 4 * s);
+    }
+    this._schedule(t, fresh);
+    this._lastTime = t;
+    this._lastHead.set(this._head);
+    this._lastHeadRot.set(this._headRot);
+    this._prevPos.set(this._curPos);
+    this._prevRot.set(this._curRot);
+    this.pose.accepted = true;
+    this.pose.reason = null;
+    return true;
+  }
+
+  private readonly _h = quat.create();
+  private readonly _hInv = quat.create();
+  private readonly _v = vec3.create();
+  private readonly _q = quat.create();
+  private readonly _q2 = quat.create();
+
+  /** The relaxed pose of a hand: hanging beside the body, relative to the head's heading. */
+  private _relaxed(s: number, outPos: Float64Array, outRot: Float64Array): void {
+    const side = s === 0 ? 1 : -1;
+    const r = this._restShoulder[s]!;
+    const len = this._armLength[s]!;
+    vec3.set(this._v, r[0]! + side * 0.04, r[1]! - 0.96 * len, r[2]! + 0.06);
+    vec3.transformQuat(this._v, this._v, this._h);
+    for (let k = 0; k < 3; k++) outPos[k] = this._head[k]! + this._v[k]!;
+    // The T-pose hand points along +-x; hanging, it points down: a quarter turn about z.
+    quat.setAxisAngle(this._q, Z_AXIS, (-side * Math.PI) / 2);
+    quat.multiply(this._q, this._h, this._q);
+    for (let k = 0; k < 4; k++) outRot[k] = this._q[k]!;
+  }
+
+  private _hand(s: number, input: HandInput | null | undefined, t: number, fresh: boolean): void {
+    const h = this._hands[s]!;
+    headingOf(this._h, this._headRot);
+    quat.invert(this._hInv, this._h);
+    if (input) {
+      const device = input.device ?? 'controller';
+      applyOffset(input.position, input.orientation, handOffset(device, SIDES[s]!, input.profile), this._raw, this._rawRot);
+      const switched = h.device !== null && h.device !== device;
+      if (!fresh && h.everTracked && (h.status !== 'tracked' && h.status !== 'recovering' || switched)) {
+        h.recoverAt = t;
+        h.fromPos.set(h.pos);
+        h.fromRot.set(h.rot);
+        h.status = 'recovering';
+      } else if (fresh || !h.everTracked) {
+        h.status = 'tracked';
+      }
+      h.device = device;
+      h.everTracked = true;
+      if (h.status === 'recovering') {
+        const a = smoothstep((t - h.recoverAt) / this._recover);
+        for (let k = 0; k < 3; k++) h.pos[k] = h.fromPos[k]! + (this._raw[k]! - h.fromPos[k]!) * a;
+        quat.slerp(this._q, h.fromRot as unknown as quat, this._rawRot as unknown as quat, a);
+        for (let k = 0; k < 4; k++) h.rot[k] = this._q[k]!;
+        if (a >= 1) h.status = 'tracked';
+      } else {
+        h.pos.set(this._raw);
+        h.rot.set(this._rawRot);
+      }
+    } else {
+      if (!h.everTracked) {
+        h.status = 'relaxed';
+        this._relaxed(s, h.pos, h.rot);
+      } else {
+        if (h.status === 'tracked' || h.status === 'recovering') {
+          h.status = 'held';
+          h.lostAt = t;
+          // Remember the hand relative to the head's heading, so it moves with the body.
+          vec3.set(this._v, h.pos[0]! - this._head[0]!, h.pos[1]! - this._head[1]!, h.pos[2]! - this._head[2]!);
+          vec3.transformQuat(this._v, this._v, this._hInv);
+          for (let k = 0; k < 3; k++) h.heldLocal[k] = this._v[k]!;
+          quat.multiply(this._q, this._hInv, h.rot as unknown as quat);
+          for (let k = 0; k < 4; k++) h.heldLocalRot[k] = this._q[k]!;
+        }
+        // Held pose in the world, from the current head.
+        vec3.transformQuat(this._v, h.heldLocal as unknown as vec3, this._h);
+        quat.multiply(this._q, this._h, h.heldLocalRot as unknown as quat);
+        const since = t - h.lostAt;
+        const a = smoothstep((since - this._hold) / this._relax);
+        h.status = since < this._hold ? 'held' : a < 1 ? 'easing' : 'relaxed';
+        this._relaxed(s, h.fromPos, h.fromRot); // the relaxed pose (scratch)
+        for (let k = 0; k < 3; k++) h.pos[k] = this._head[k]! + this._v[k]! + (h.fromPos[k]! - this._head[k]! - this._v[k]!) * a;
+        quat.slerp(this._q2, this._q, h.fromRot as unknown as quat, a);
+        for (let k = 0; k < 4; k++) h.rot[k] = this._q2[k]!;
+      }
+    }
+    this.pose.tracking[SIDES[s]!] = h.status;
+  }
+
+  // ---------------------------------------------------------------------------------------
+  // The network, at its own rate.
+
+  private _schedule(t: number, fresh: boolean): void {
+    if (fresh || Number.isNaN(this._nextTick)) this._nextTick = t;
+    const t0 = this._lastTime;
+    // A tick up to TICK_SLACK after the frame counts as due (frame times in files are rounded).
+    while (this._nextTick <= t + TICK_SLACK) {
+      const w = fresh || Number.isNaN(t0) || t <= t0 ? 1 : Math.min(1, (this._nextTick - t0) / (t - t0));
+      for (let i = 0; i < 9; i++) this._tickPos[i] = this._prevPos[i]! + (this._curPos[i]! - this._prevPos[i]!) * w;
+      for (let k = 0; k < 3; k++) {
+        quat.slerp(this._q, this._prevRot.subarray(4 * k, 4 * k + 4) as unknown as quat, this._curRot.subarray(4 * k, 4 * k + 4) as unknown as quat, w);
+        for (let c = 0; c < 4; c++) this._tickRot[4 * k + c] = this._q[c]!;
+      }
+      if (!this._haveLastTick) {
+        this._lastTickPos.set(this._tickPos);
+        this._lastTickRot.set(this._tickRot);
+        this._haveLastTick = true;
+      }
+      this._enqueue(this._nextTick);
+      this._lastTickPos.set(this._tickPos);
+      this._lastTickRot.set(this._tickRot);
+      this._nextTick += this._period;
+      fresh = false;
+    }
+    if (!this._collect) this._pump();
+  }
+
+  private _enqueue(time: number): void {
+    if (this._collect) {
+      this._collect.push(time, this._tickPos, this._tickRot, this._epoch);
+      return;
+    }
+    // At most two pending steps; a third replaces the newest (inference that cannot keep up
+    // skips ticks instead of falling further behind).
+    const i = this._queued < 2 ? this._queued++ : 1;
+    this._queuePos[i]!.set(this._tickPos);
+    this._queueRot[i]!.set(this._tickRot);
+    this._queuePrevPos[i]!.set(this._lastTickPos);
+    this._queuePrevRot[i]!.set(this._lastTickRot);
+    this._queueTime[i] = time;
+  }
+
+  private _pump(): void {
+    if (this._busy || this._queued === 0) return;
+    const epoch = this._epoch;
+    const time = this._queueTime[0]!;
+    const run = this.network.step(this._queuePos[0]!, this._queueRot[0]!, this._queuePrevPos[0]!, this._queuePrevRot[0]!, this._scale, this._stepOut);
+    // Shift the queue (the step above copied its inputs already).
+    if (this._queued === 2) {
+      this._queuePos[0]!.set(this._queuePos[1]!);
+      this._queueRot[0]!.set(this._queueRot[1]!);
+      this._queuePrevPos[0]!.set(this._queuePrevPos[1]!);
+      this._queuePrevRot[0]!.set(this._queuePrevRot[1]!);
+      this._queueTime[0] = this._queueTime[1]!;
+    }
+    this._queued--;
+    this._busy = run.then(
+      (out) => {
+        this._busy = null;
+        if (epoch === this._epoch) {
+          out.time = time;
+          this._outA.copyFrom(this._outB);
+          this._outB.copyFrom(out);
+          this._outputs++;
+        }
+        this._pump();
+      },
+      (e: unknown) => {
+        this._busy = null;
+        this._networkError = e instanceof Error ? e : new Error(String(e));
+      },
+    );
+  }
+
+  // ---------------------------------------------------------------------------------------
+  // The solve, every display frame.
+
+  private _blend(t: number): number {
+    if (this._outputs < 2) return 1;
+    if (this._timing === 'latest') return 1;
+    return smoothstepLinear((t - this._outB.time) / this._period);
+  }
+
+  private _solve(t: number): void {
+    const pose = this.pose;
+    pose.time = t;
+    if (this._outputs === 0) {
+      // No network output yet (the very first frames): keep the last pose, mark it.
+      pose.reason = pose.valid ? null : 'waiting for the first network output';
+      return;
+    }
+    const a = this._blend(t);
+    const A = this._outputs >= 2 ? this._outA : this._outB;
+    const B = this._outB;
+    const local = this._local;
+    local.fill(0);
+    for (let j = 0; j < JOINT_COUNT; j++) local[4 * j + 3] = 1;
+    slerpInto(local, 0, A.rootRotation, 0, B.rootRotation, 0, a, this._q);
+    if (this.network.info.kind === 'direct') {
+      for (let j = 1; j < JOINT_COUNT; j++) slerpInto(local, 4 * j, A.localRotations, 4 * j, B.localRotations, 4 * j, a, this._q);
+      this._placeRoot(local);
+      forwardKinematics(this._body.offsets, pose.rootPosition, local, this._fkPos, this._fkRot);
+      pose.localRotations.set(local);
+      pose.worldPositions.set(this._fkPos);
+      pose.limbFlags.fill(0);
+    } else {
+      for (let k = 0; k < TORSO_COUNT; k++) slerpInto(local, 4 * TORSO_JOINTS[k]!, A.torsoRotations, 4 * k, B.torsoRotations, 4 * k, a, this._q);
+      this._placeRoot(local);
+      this._reachAssist(local);
+      const inp = this._in;
+      inp.rootPosition.set(pose.rootPosition);
+      inp.localRotations.set(local);
+      for (let l = 0; l < 4; l++) {
+        const limb = inp.limbs[l]!;
+        const c = A.swivelCosSin[2 * l]! + (B.swivelCosSin[2 * l]! - A.swivelCosSin[2 * l]!) * a;
+        const s = A.swivelCosSin[2 * l + 1]! + (B.swivelCosSin[2 * l + 1]! - A.swivelCosSin[2 * l + 1]!) * a;
+        limb.swivel = Math.atan2(s, c);
+        if (l < 2) {
+          const h = this._hands[l]!;
+          limb.targetPosition.set(h.pos);
+          limb.targetRotation.set(h.rot);
+          limb.aim.fill(0);
+        } else {
+          const k = l - 2;
+          let n = 0;
+          for (let c3 = 0; c3 < 3; c3++) {
+            limb.targetPosition[c3] = A.ankleTargets[3 * k + c3]! + (B.ankleTargets[3 * k + c3]! - A.ankleTargets[3 * k + c3]!) * a;
+            const d = A.toeDirections[3 * k + c3]! + (B.toeDirections[3 * k + c3]! - A.toeDirections[3 * k + c3]!) * a;
+            limb.aim[c3] = d;
+            n += d * d;
+          }
+          n = Math.sqrt(n) || 1;
+          for (let c3 = 0; c3 < 3; c3++) limb.aim[c3] = limb.aim[c3]! / n;
+          limb.targetRotation.fill(0);
+          limb.targetRotation[3] = 1;
+        }
+      }
+      this.solver.solveBody(inp, this._res, this._states);
+      pose.localRotations.set(this._res.localRotations);
+      pose.worldPositions.set(this._res.worldPositions);
+      pose.limbFlags.set(this._res.flags);
+      for (let k = 0; k < 2; k++) pose.contacts[k] = A.contacts[k]! + (B.contacts[k]! - A.contacts[k]!) * a;
+    }
+    for (let k = 0; k < 4; k++) pose.rootRotation[k] = local[k]!;
+    pose.valid = true;
+  }
+
+  private readonly _va = vec3.create();
+  private readonly _vb = vec3.create();
+  private readonly _vn = vec3.create();
+  /**
+   * Reach assist (Python `torch_kinematics.reach_collar`): where the torso leaves a wrist target
+   * beyond the arm's reach, the collar turns (about its joint, at most 25 deg) in the plane of
+   * collar, shoulder and target until the shoulder is within reach, as a reaching person's
+   * shoulder girdle does. Uses the FK of `_placeRoot` (root at the origin).
+   */
+  private _reachAssist(local: Float64Array): void {
+    const fp = this._fkPos;
+    const root = this.pose.rootPosition;
+    for (let s = 0; s < 2; s++) {
+      const c = Joint.left_collar + s;
+      const sh = LIMB_JOINTS[s]![0];
+      const w = this._hands[s]!.pos;
+      const a = this._va;
+      const b = this._vb;
+      let d2 = 0;
+      for (let k = 0; k < 3; k++) {
+        a[k] = fp[3 * sh + k]! - fp[3 * c + k]!;
+        b[k] = w[k]! - root[k]! - fp[3 * c + k]!;
+        const dk = w[k]! - root[k]! - fp[3 * sh + k]!;
+        d2 += dk * dk;
+      }
+      const want = this._reach[s]! * (1 - REACH_MARGIN);
+      const r = vec3.length(a);
+      const bigL = vec3.length(b);
+      vec3.cross(this._vn, a, b);
+      const sinN = vec3.length(this._vn);
+      if (!(Math.sqrt(d2) > want && sinN > 1e-9 && r > 1e-6 && bigL > 1e-6)) continue;
+      const phi0 = Math.atan2(sinN, vec3.dot(a, b));
+      const cosPhi = Math.min(1 - 1e-7, Math.max(-1 + 1e-7, (bigL * bigL + r * r - want * want) / (2 * r * bigL)));
+      const theta = Math.min(REACH_MAX_TURN, Math.max(0, phi0 - Math.acos(cosPhi)));
+      if (theta <= 0) continue;
+      vec3.scale(this._vn, this._vn, 1 / sinN);
+      quat.setAxisAngle(this._q, this._vn, theta);
+      quat.set(this._q2, this._fkRot[4 * c]!, this._fkRot[4 * c + 1]!, this._fkRot[4 * c + 2]!, this._fkRot[4 * c + 3]!);
+      quat.multiply(this._q, this._q, this._q2); // new collar world rotation
+      const p = PARENTS[c]!;
+      quat.set(this._q2, -this._fkRot[4 * p]!, -this._fkRot[4 * p + 1]!, -this._fkRot[4 * p + 2]!, this._fkRot[4 * p + 3]!);
+      quat.multiply(this._q, this._q2, this._q);
+      quat.normalize(this._q, this._q);
+      const sign = this._q[3]! < 0 ? -1 : 1;
+      for (let k = 0; k < 4; k++) local[4 * c + k] = sign * this._q[k]!;
+    }
+  }
+
+  /** Root position so the head joint (FK of root rotation + torso) is on the head tracker. */
+  private _placeRoot(local: Float64Array): void {
+    forwardKinematics(this._body.offsets, this._zero, local, this._fkPos, this._fkRot, Joint.right_shoulder);
+    for (let k = 0; k < 3; k++) this.pose.rootPosition[k] = this._head[k]! - this._fkPos[3 * Joint.head + k]!;
+  }
+
+  /**
+   * Solve a whole recording offline (same pipeline as `update`, frame by frame, but the network
+   * runs each stream segment in one call): the motion of every frame, with each rejected frame
+   * holding the last good pose and its reason. Resets the stream first and after.
+   */
+  async solveFrames(frames: readonly TrackerFrame[], onProgress?: (done: number, total: number) => void): Promise<SolvedMotion> {
+    const n = frames.length;
+    const out = new SolvedMotion(n);
+    this.resetStream();
+    this._lastTime = Number.NaN;
+    // Pass 1: tracker poses after offsets and the lost-hand rules, and the network's ticks.
+    const ticks = new TickCollector();
+    const eff = new Float64Array(21 * n);
+    const ok = new Uint8Array(n);
+    this._collect = ticks;
+    try {
+      for (let i = 0; i < n; i++) {
+        ok[i] = this._ingest(frames[i]!) ? 1 : 0;
+        if (!ok[i]) {
+          out.reasons[i] = this.pose.reason;
+          continue;
+        }
+        eff.set(this._curPos, 21 * i);
+        eff.set(this._curRot, 21 * i + 9);
+        out.resets[i] = this.pose.reset ? 1 : 0;
+      }
+    } finally {
+      this._collect = null;
+    }
+    // Pass 2: the network over each segment (ticks between resets), from a zero state.
+    const outputs: NetworkOutput[] = [];
+    for (const seg of ticks.segments()) {
+      const r = await this.network.runSequence(seg.count, ticks.positions.subarray(9 * seg.start, 9 * (seg.start + seg.count)), ticks.rotations.subarray(12 * seg.start, 12 * (seg.start + seg.count)), this._scale);
+      for (let k = 0; k < seg.count; k++) outputs.push(sequenceStep(r, k, ticks.times[seg.start + k]!, this.network.info.kind));
+    }
+    // Pass 3: each accepted frame solved with the outputs due by its time.
+    let next = 0;
+    let epochStart = 0;
+    this.resetStream();
+    for (let i = 0; i < n; i++) {
+      if (ok[i]) {
+        if (out.resets[i]) {
+          for (const st of this._states) st.reset();
+          this._outputs = 0;
+          epochStart = next;
+        }
+        const t = frames[i]!.time;
+        while (next < outputs.length && outputs[next]!.time <= t + TICK_SLACK && (next === epochStart || outputs[next]!.time > outputs[next - 1]!.time)) {
+          this._outA.copyFrom(this._outB);
+          this._outB.copyFrom(outputs[next]!);
+          this._outputs++;
+          next++;
+        }
+        this._curPos.set(eff.subarray(21 * i, 21 * i + 9));
+        this._curRot.set(eff.subarray(21 * i + 9, 21 * i + 21));
+        this._head.set(this._curPos.subarray(0, 3));
+        for (let s2 = 0; s2 < 2; s2++) {
+          this._hands[s2]!.pos.set(this._curPos.subarray(3 + 3 * s2, 6 + 3 * s2));
+          this._hands[s2]!.rot.set(this._curRot.subarray(4 + 4 * s2, 8 + 4 * s2));
+        }
+        this._solve(t);
+      }
+      out.store(i, frames[i]!.time, this.pose, ok[i] === 1);
+      if (onProgress && (i % 500 === 0 || i === n - 1)) onProgress(i + 1, n);
+    }
+    this.resetStream();
+    this._lastTime = Number.NaN;
+    return out;
+  }
+
+  /**
+   * Calibrate from one sample of the user standing straight with the arms out to the sides
+   * (T-pose): standing height from the head joint's height over the floor (y = floorHeight),
+   * arm length from the wrist-to-wrist span. Sets and returns the body; throws a RangeError
+   * naming what is implausible.
+   */
+  calibrate(sample: { head: HeadInput; left: HandInput; right: HandInput }, floorHeight = 0): Body {
+    for (const [name, p] of [['head', sample.head], ['left', sample.left], ['right', sample.right]] as const) {
+      const bad = p ? poseProblem(name, p) : `${name}: missing`;
+      if (bad) throw new RangeError(`calibrate: ${bad}`);
+    }
+    const body = calibrateBody(sample, floorHeight);
+    this.setBody(body);
+    return body;
+  }
+
+  async dispose(): Promise<void> {
+    this._epoch++;
+    await this.settle().catch(() => undefined);
+    await this.network.dispose();
+    this.solver.dispose();
+  }
+}
+
+/** Network ticks gathered by an offline solve, split into segments at stream resets. */
+class TickCollector {
+  positions = new Float32Array(9 * 1024);
+  rotations = new Float32Array(12 * 1024);
+  times = new Float64Array(1024);
+  epochs = new Int32Array(1024);
+  count = 0;
+  push(time: number, pos: Float32Array, rot: Float32Array, epoch: number): void {
+    if (this.count === this.times.length) {
+      const grow = <T extends Float32Array | Float64Array | Int32Array>(a: T, k: number): T => {
+        const b = new (a.constructor as new (n: number) => T)(a.length * 2);
+        b.set(a);
+        void k;
+        return b;
+      };
+      this.positions = grow(this.positions, 9);
+      this.rotations = grow(this.rotations, 12);
+      this.times = grow(this.times, 1);
+      this.epochs = grow(this.epochs, 1);
+    }
+    this.positions.set(pos, 9 * this.count);
+    this.rotations.set(rot, 12 * this.count);
+    this.times[this.count] = time;
+    this.epochs[this.count] = epoch;
+    this.count++;
+  }
+  *segments(): Generator<{ start: number; count: number }> {
+    let start = 0;
+    for (let i = 1; i <= this.count; i++) {
+      if (i === this.count || this.epochs[i] !== this.epochs[start]) {
+        if (i > start) yield { start, count: i - start };
+        start = i;
+      }
+    }
+  }
+}
+
+function sequenceStep(r: SequenceOutputs, k: number, time: number, kind: 'manikin' | 'direct'): NetworkOutput {
+  const o = new NetworkOutput();
+  o.time = time;
+  o.rootRotation.set(r.rootRotations.subarray(4 * k, 4 * k + 4));
+  if (kind === 'direct') {
+    o.localRotations.set(r.localRotations.subarray(88 * k, 88 * k + 88));
+    return o;
+  }
+  o.torsoRotations.set(r.torsoRotations.subarray(4 * TORSO_COUNT * k, 4 * TORSO_COUNT * (k + 1)));
+  o.swivelCosSin.set(r.swivelCosSin.subarray(8 * k, 8 * k + 8));
+  o.ankleTargets.set(r.ankleTargets.subarray(6 * k, 6 * k + 6));
+  o.toeDirections.set(r.toeDirections.subarray(6 * k, 6 * k + 6));
+  o.contacts.set(r.contacts.subarray(2 * k, 2 * k + 2));
+  return o;
+}
+
+/** A solved recording: per frame, the pose (frame-major arrays) and whether it was accepted. */
+export class SolvedMotion {
+  readonly times: Float64Array;
+  readonly rootPositions: Float64Array;
+  readonly localRotations: Float64Array;
+  readonly worldPositions: Float64Array;
+  readonly accepted: Uint8Array;
+  readonly resets: Uint8Array;
+  readonly reasons: (string | null)[];
+  constructor(readonly frames: number) {
+    this.times = new Float64Array(frames);
+    this.rootPositions = new Float64Array(3 * frames);
+    this.localRotations = new Float64Array(4 * JOINT_COUNT * frames);
+    this.worldPositions = new Float64Array(3 * JOINT_COUNT * frames);
+    this.accepted = new Uint8Array(frames);
+    this.resets = new Uint8Array(frames);
+    this.reasons = new Array<string | null>(frames).fill(null);
+  }
+  store(i: number, time: number, pose: ManikinPose, accepted: boolean): void {
+    this.times[i] = time;
+    this.rootPositions.set(pose.rootPosition, 3 * i);
+    this.localRotations.set(pose.localRotations, 4 * JOINT_COUNT * i);
+    this.worldPositions.set(pose.worldPositions, 3 * JOINT_COUNT * i);
+    this.accepted[i] = accepted ? 1 : 0;
+  }
+}
+
+function smoothstepLinear(x: number): number {
+  return x <= 0 ? 0 : x >= 1 ? 1 : x;
+}
+
+const slerpA = quat.create();
+const slerpB = quat.create();
+/** out[at..at+4] = slerp(a[ai..], b[bi..], w), through module scratch (no allocation). */
+function slerpInto(out: Float64Array, at: number, a: ArrayLike<number>, ai: number, b: ArrayLike<number>, bi: number, w: number, tmp: quat): void {
+  if (w >= 1) {
+    for (let k = 0; k < 4; k++) out[at + k] = b[bi + k]!;
+    return;
+  }
+  quat.set(slerpA, a[ai]!, a[ai + 1]!, a[ai + 2]!, a[ai + 3]!);
+  quat.set(slerpB, b[bi]!, b[bi + 1]!, b[bi + 2]!, b[bi + 3]!);
+  quat.slerp(tmp, slerpA, slerpB, w);
+  for (let k = 0; k < 4; k++) out[at + k] = tmp[k]!;
+}
+
+/** The body of a T-pose calibration sample (see Manikin.calibrate). */
+export function calibrateBody(sample: { head: HeadInput; left: HandInput; right: HandInput }, floorHeight = 0): Body {
+  const head = new Float64Array(3);
+  const headRot = new Float64Array(4);
+  const l = new Float64Array(3);
+  const r = new Float64Array(3);
+  const rot = new Float64Array(4);
+  applyOffset(sample.head.position, sample.head.orientation, headOffset(sample.head.device ?? 'headset'), head, headRot);
+  applyOffset(sample.left.position, sample.left.orientation, handOffset(sample.left.device ?? 'controller', 'left', sample.left.profile), l, rot);
+  applyOffset(sample.right.position, sample.right.orientation, handOffset(sample.right.device ?? 'controller', 'right', sample.right.profile), r, rot);
+  const base = defaultBody();
+  const headOverSole = (b: Body) => {
+    let top = 0;
+    for (let j = Joint.head; j > 0; j = PARENTS[j]!) top += b.offsets[3 * j + 1]!;
+    let sole = -b.ankleHeight;
+    for (let j = Joint.left_ankle; j > 0; j = PARENTS[j]!) sole += b.offsets[3 * j + 1]!;
+    return top - sole;
+  };
+  const measured = head[1]! - floorHeight;
+  const height = (measured / headOverSole(base)) * standingHeight(base);
+  if (!(height > 1.0 && height < 2.4)) throw new RangeError(`calibrate: the head joint is ${measured.toFixed(3)} m over the floor, a standing height of ${height.toFixed(2)} m: stand straight on the floor`);
+  for (const [name, w] of [['left', l], ['right', r]] as const) {
+    const dy = Math.abs(w[1]! - (head[1]! - 0.2));
+    if (dy > 0.35) throw new RangeError(`calibrate: the ${name} wrist is ${(w[1]! - head[1]!).toFixed(2)} m from head height: hold the arms out to the sides`);
+  }
+  const scaled = createBody({ height });
+  const span = Math.hypot(l[0]! - r[0]!, l[1]! - r[1]!, l[2]! - r[2]!);
+  const shoulders = Math.abs(shoulderX(scaled, 0) - shoulderX(scaled, 1));
+  const arm = (span - shoulders) / 2;
+  const len = (j: number) => Math.hypot(scaled.offsets[3 * j]!, scaled.offsets[3 * j + 1]!, scaled.offsets[3 * j + 2]!);
+  const upper = len(Joint.left_elbow);
+  const fore = len(Joint.left_wrist);
+  const k = arm / (upper + fore);
+  if (!(k > 0.75 && k < 1.3)) throw new RangeError(`calibrate: a ${span.toFixed(2)} m wrist-to-wrist span gives arms ${(100 * (k - 1)).toFixed(0)}% off the proportions of a ${height.toFixed(2)} m body: hold the arms straight out`);
+  return createBody({ height, upperArm: upper * k, forearm: fore * k });
+}
+
+function shoulderX(b: Body, side: number): number {
+  let x = 0;
+  for (let j = side === 0 ? Joint.left_shoulder : Joint.right_shoulder; j > 0; j = PARENTS[j]!) x += b.offsets[3 * j]!;
+  return x;
+}
+
+/** Load the model and the solver and make a pipeline (see `Manikin`). */
+export function createManikin(options: ManikinOptions = {}): Promise<Manikin> {
+  return Manikin.create(options);
+}

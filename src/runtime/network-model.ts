@@ -1,0 +1,342 @@
+/**
+ * The neural network, run by onnxruntime-web (wasm backend). A model file is what
+ * `python -m manikin_train export` writes: tracker poses in, world-frame outputs and the GRU
+ * state out (training/manikin_train/export.py lists the tensors). This wrapper checks the file
+ * at load (metadata, inputs and outputs, one trial run) so a missing or wrong model fails there,
+ * not at the first frame, and keeps the recurrent state between streaming calls.
+ *
+ * Rotations come out as row-major 3 x 3 matrices; `NetworkOutput` turns them into quaternions
+ * with gl-matrix, once per network step.
+ */
+import { mat3, quat } from 'gl-matrix';
+import type * as OrtNamespace from 'onnxruntime-web';
+import { onnxMetadata } from './onnx-metadata.js';
+
+export type Ort = typeof OrtNamespace;
+export type ModelKind = 'manikin' | 'direct';
+/** A model file: a URL (http(s), file or relative), its bytes, or an already created session's bytes. */
+export type ModelSource = URL | string | ArrayBuffer | ArrayBufferView;
+
+/** What the model file says about itself (ONNX metadata written by the exporter). */
+export interface ModelInfo {
+  readonly name: string;
+  readonly kind: ModelKind;
+  readonly hidden: number;
+  readonly layers: number;
+  /** The rate the network was trained at; the runtime resamples tracker input to it. */
+  readonly fps: number;
+  /** Standing height of the body the network sees (inputs are scaled to it), metres. */
+  readonly referenceHeight: number;
+  readonly licence: string;
+  readonly torsoJoints: readonly string[];
+}
+
+export class ModelLoadError extends Error {
+  override readonly name = 'ModelLoadError';
+  constructor(readonly source: string, message: string) {
+    super(`manikin model ${source}: ${message}`);
+  }
+}
+
+export interface NetworkModelOptions {
+  /** The onnxruntime-web module to use (default: `import('onnxruntime-web/wasm')`). */
+  ort?: Ort;
+  /** Run inference in a Web Worker (onnxruntime-web's proxy mode) so it never blocks rendering. */
+  proxy?: boolean;
+  /** wasm threads (1 unless the page is cross-origin isolated). */
+  threads?: number;
+}
+
+const INPUTS = ['tracker_positions', 'tracker_rotations', 'prev_positions', 'prev_rotations', 'scale', 'state'] as const;
+const OUTPUTS: Record<ModelKind, readonly string[]> = {
+  manikin: ['root_rotation', 'torso_rotations', 'swivel_cos_sin', 'ankle_targets', 'toe_directions', 'contacts', 'state_out'],
+  direct: ['root_rotation', 'local_rotations', 'state_out'],
+};
+export const TORSO_COUNT = 7;
+const DIRECT_JOINTS = 22;
+
+let ortPromise: Promise<Ort> | undefined;
+async function defaultOrt(): Promise<Ort> {
+  ortPromise ??= import('onnxruntime-web/wasm') as unknown as Promise<Ort>;
+  return ortPromise;
+}
+
+function describe(source: ModelSource): string {
+  if (source instanceof URL) return source.href;
+  if (typeof source === 'string') return source;
+  return `<${source.byteLength} bytes>`;
+}
+
+async function readSource(source: ModelSource): Promise<Uint8Array> {
+  const what = describe(source);
+  if (source instanceof ArrayBuffer) return new Uint8Array(source);
+  if (ArrayBuffer.isView(source)) return new Uint8Array(source.buffer, source.byteOffset, source.byteLength);
+  const base = typeof location !== 'undefined' ? location.href : `file://${process.cwd()}/`;
+  const url = source instanceof URL ? source : new URL(source, base);
+  try {
+    if (url.protocol === 'file:') {
+      const { readFile } = await import('node:fs/promises');
+      return new Uint8Array(await readFile(url));
+    }
+    const res = await fetch(url);
+    if (!res.ok) throw new Error(`HTTP ${res.status} ${res.statusText}`);
+    return new Uint8Array(await res.arrayBuffer());
+  } catch (e) {
+    throw new ModelLoadError(what, `could not be read (${(e as Error).message})`);
+  }
+}
+
+/** One network step's outputs in the world frame, as quaternions and vectors. */
+export class NetworkOutput {
+  /** Model time (s) of the step. */
+  time = Number.NaN;
+  readonly rootRotation = quat.create() as Float32Array;
+  /** manikin: local rotations of the torso joints (training/examples.py TORSO_JOINTS order). */
+  readonly torsoRotations = new Float32Array(4 * TORSO_COUNT);
+  /** manikin: (cos, sin) of each limb's swivel. */
+  readonly swivelCosSin = new Float32Array(8);
+  readonly ankleTargets = new Float32Array(6);
+  readonly toeDirections = new Float32Array(6);
+  readonly contacts = new Float32Array(2);
+  /** direct: all 22 local rotations (the pelvis' is its world rotation). */
+  readonly localRotations = new Float32Array(4 * DIRECT_JOINTS);
+
+  copyFrom(o: NetworkOutput): this {
+    this.time = o.time;
+    this.rootRotation.set(o.rootRotation);
+    this.torsoRotations.set(o.torsoRotations);
+    this.swivelCosSin.set(o.swivelCosSin);
+    this.ankleTargets.set(o.ankleTargets);
+    this.toeDirections.set(o.toeDirections);
+    this.contacts.set(o.contacts);
+    this.localRotations.set(o.localRotations);
+    return this;
+  }
+}
+
+const m3 = mat3.create();
+const q4 = quat.create();
+/** Row-major 3 x 3 at `at` of `src` into a unit quaternion (w >= 0) at `outAt` of `out`. */
+function matrixToQuat(src: ArrayLike<number>, at: number, out: Float32Array, outAt: number): void {
+  // gl-matrix mat3 is column-major: element (row r, column c) at 3c + r.
+  for (let r = 0; r < 3; r++) for (let c = 0; c < 3; c++) m3[3 * c + r] = src[at + 3 * r + c]!;
+  quat.fromMat3(q4, m3);
+  quat.normalize(q4, q4);
+  const s = q4[3] < 0 ? -1 : 1;
+  for (let k = 0; k < 4; k++) out[outAt + k] = s * q4[k]!;
+}
+
+/** Outputs of a whole sequence (offline): frame-major arrays, T frames. */
+export interface SequenceOutputs {
+  frames: number;
+  rootRotations: Float32Array; // T x 4
+  torsoRotations: Float32Array; // T x 7 x 4
+  swivelCosSin: Float32Array; // T x 4 x 2
+  ankleTargets: Float32Array; // T x 2 x 3
+  toeDirections: Float32Array; // T x 2 x 3
+  contacts: Float32Array; // T x 2
+  localRotations: Float32Array; // T x 22 x 4 (direct)
+}
+
+export class NetworkModel {
+  private readonly _feeds: Record<string, OrtNamespace.Tensor>;
+  private readonly _pos: Float32Array;
+  private readonly _rot: Float32Array;
+  private readonly _prevPos: Float32Array;
+  private readonly _prevRot: Float32Array;
+  private readonly _scale: Float32Array;
+  private _state: Float32Array;
+  private _disposed = false;
+
+  private constructor(
+    private readonly _ort: Ort,
+    private readonly _session: OrtNamespace.InferenceSession,
+    readonly info: ModelInfo,
+  ) {
+    const T = _ort.Tensor;
+    this._pos = new Float32Array(9);
+    this._rot = new Float32Array(12);
+    this._prevPos = new Float32Array(9);
+    this._prevRot = new Float32Array(12);
+    this._scale = new Float32Array(1);
+    this._state = new Float32Array(info.layers * info.hidden);
+    this._feeds = {
+      tracker_positions: new T('float32', this._pos, [1, 1, 3, 3]),
+      tracker_rotations: new T('float32', this._rot, [1, 1, 3, 4]),
+      prev_positions: new T('float32', this._prevPos, [1, 3, 3]),
+      prev_rotations: new T('float32', this._prevRot, [1, 3, 4]),
+      scale: new T('float32', this._scale, [1]),
+      state: new T('float32', this._state, [info.layers, 1, info.hidden]),
+    };
+  }
+
+  /** Load and check a model; any problem is a ModelLoadError naming the file. */
+  static async load(source: ModelSource, options: NetworkModelOptions = {}): Promise<NetworkModel> {
+    const what = describe(source);
+    const bytes = await readSource(source);
+    if (bytes.byteLength < 16) throw new ModelLoadError(what, `is ${bytes.byteLength} bytes: not an ONNX model`);
+    const info = NetworkModel._info(bytes, what);
+    const ort = options.ort ?? (await defaultOrt());
+    ort.env.wasm.numThreads = options.threads ?? 1;
+    if (options.proxy) ort.env.wasm.proxy = true;
+    let session: OrtNamespace.InferenceSession;
+    try {
+      session = await ort.InferenceSession.create(bytes, { executionProviders: ['wasm'], graphOptimizationLevel: 'all' });
+    } catch (e) {
+      throw new ModelLoadError(what, `is not a loadable ONNX model (${(e as Error).message})`);
+    }
+    const model = new NetworkModel(ort, session, info);
+    const missing = INPUTS.filter((n) => !session.inputNames.includes(n));
+    const outs = OUTPUTS[info.kind].filter((n) => !session.outputNames.includes(n));
+    if (missing.length || outs.length) {
+      throw new ModelLoadError(what, `is not a manikin ${info.kind} model (missing inputs [${missing.join(', ')}], outputs [${outs.join(', ')}])`);
+    }
+    try {
+      // One trial step so shape or operator problems show here, not on the first frame.
+      model._setIdentityInput();
+      await model._runStep();
+      model.reset();
+    } catch (e) {
+      throw new ModelLoadError(what, `failed a trial run (${(e as Error).message})`);
+    }
+    return model;
+  }
+
+  private static _info(bytes: Uint8Array, what: string): ModelInfo {
+    let md: Record<string, string>;
+    try {
+      md = onnxMetadata(bytes);
+    } catch (e) {
+      throw new ModelLoadError(what, `is not an ONNX model (${(e as Error).message})`);
+    }
+    if (!md['manikin.config']) throw new ModelLoadError(what, 'has no manikin metadata (export it with `python -m manikin_train export`)');
+    let cfg: Record<string, unknown>;
+    try {
+      cfg = JSON.parse(md['manikin.config']) as Record<string, unknown>;
+    } catch {
+      throw new ModelLoadError(what, 'has unreadable manikin.config metadata');
+    }
+    const kind = cfg.kind;
+    if (kind !== 'manikin' && kind !== 'direct') throw new ModelLoadError(what, `has unknown model kind ${String(kind)}`);
+    const num = (k: string) => {
+      const v = cfg[k];
+      if (typeof v !== 'number' || !Number.isFinite(v) || v <= 0) throw new ModelLoadError(what, `metadata ${k} is ${String(v)}`);
+      return v;
+    };
+    return {
+      name: md['manikin.name'] ?? 'model',
+      kind,
+      hidden: num('hidden'),
+      layers: num('layers'),
+      fps: num('fps'),
+      referenceHeight: num('reference_height'),
+      licence: md['manikin.licence'] ?? 'unknown',
+      torsoJoints: JSON.parse(md['manikin.torso_joints'] ?? '[]') as string[],
+    };
+  }
+
+  /** Back to the start of a stream (zero recurrent state). */
+  reset(): void {
+    this._state.fill(0);
+  }
+
+  private _setIdentityInput(): void {
+    this._pos.fill(0);
+    this._prevPos.fill(0);
+    this._rot.fill(0);
+    this._prevRot.fill(0);
+    for (let i = 0; i < 3; i++) {
+      this._rot[4 * i + 3] = 1;
+      this._prevRot[4 * i + 3] = 1;
+      this._pos[3 * i + 1] = this._prevPos[3 * i + 1] = 1.5;
+    }
+    this._scale[0] = 1;
+  }
+
+  private async _runStep(): Promise<OrtNamespace.InferenceSession.OnnxValueMapType> {
+    if (this._disposed) throw new Error('NetworkModel: disposed');
+    return this._session.run(this._feeds);
+  }
+
+  /**
+   * One streaming step: tracker poses now and one model step ago (head, left wrist, right
+   * wrist; positions 9, rotations 12 numbers), the body scale (reference head height / the
+   * user's). Writes `out` and advances the recurrent state.
+   */
+  async step(positions: ArrayLike<number>, rotations: ArrayLike<number>, prevPositions: ArrayLike<number>, prevRotations: ArrayLike<number>, scale: number, out: NetworkOutput): Promise<NetworkOutput> {
+    this._pos.set(positions);
+    this._rot.set(rotations);
+    this._prevPos.set(prevPositions);
+    this._prevRot.set(prevRotations);
+    this._scale[0] = scale;
+    const r = await this._runStep();
+    this._state.set(r.state_out!.data as Float32Array);
+    this._decode(r, 0, out);
+    return out;
+  }
+
+  private _decode(r: OrtNamespace.InferenceSession.OnnxValueMapType, t: number, out: NetworkOutput): void {
+    const root = r.root_rotation!.data as Float32Array;
+    matrixToQuat(root, 9 * t, out.rootRotation, 0);
+    if (this.info.kind === 'direct') {
+      const loc = r.local_rotations!.data as Float32Array;
+      for (let j = 0; j < DIRECT_JOINTS; j++) matrixToQuat(loc, 9 * (DIRECT_JOINTS * t + j), out.localRotations, 4 * j);
+      return;
+    }
+    const torso = r.torso_rotations!.data as Float32Array;
+    for (let j = 0; j < TORSO_COUNT; j++) matrixToQuat(torso, 9 * (TORSO_COUNT * t + j), out.torsoRotations, 4 * j);
+    out.swivelCosSin.set((r.swivel_cos_sin!.data as Float32Array).subarray(8 * t, 8 * t + 8));
+    out.ankleTargets.set((r.ankle_targets!.data as Float32Array).subarray(6 * t, 6 * t + 6));
+    out.toeDirections.set((r.toe_directions!.data as Float32Array).subarray(6 * t, 6 * t + 6));
+    out.contacts.set((r.contacts!.data as Float32Array).subarray(2 * t, 2 * t + 2));
+  }
+
+  /**
+   * A whole sequence in one call (offline), from a zero state: positions (T x 9) and rotations
+   * (T x 12) at the model's rate. The first frame serves as its own previous frame.
+   */
+  async runSequence(frames: number, positions: Float32Array, rotations: Float32Array, scale: number): Promise<SequenceOutputs> {
+    if (frames < 1) throw new RangeError('NetworkModel.runSequence: no frames');
+    const T = this._ort.Tensor;
+    const feeds = {
+      tracker_positions: new T('float32', positions.subarray(0, 9 * frames), [1, frames, 3, 3]),
+      tracker_rotations: new T('float32', rotations.subarray(0, 12 * frames), [1, frames, 3, 4]),
+      prev_positions: new T('float32', positions.slice(0, 9), [1, 3, 3]),
+      prev_rotations: new T('float32', rotations.slice(0, 12), [1, 3, 4]),
+      scale: new T('float32', new Float32Array([scale]), [1]),
+      state: new T('float32', new Float32Array(this.info.layers * this.info.hidden), [this.info.layers, 1, this.info.hidden]),
+    };
+    const r = await this._session.run(feeds);
+    const out: SequenceOutputs = {
+      frames,
+      rootRotations: new Float32Array(4 * frames),
+      torsoRotations: new Float32Array(4 * TORSO_COUNT * frames),
+      swivelCosSin: new Float32Array(8 * frames),
+      ankleTargets: new Float32Array(6 * frames),
+      toeDirections: new Float32Array(6 * frames),
+      contacts: new Float32Array(2 * frames),
+      localRotations: new Float32Array(this.info.kind === 'direct' ? 4 * DIRECT_JOINTS * frames : 0),
+    };
+    const step = new NetworkOutput();
+    for (let t = 0; t < frames; t++) {
+      this._decode(r, t, step);
+      out.rootRotations.set(step.rootRotation, 4 * t);
+      if (this.info.kind === 'direct') {
+        out.localRotations.set(step.localRotations, 4 * DIRECT_JOINTS * t);
+        continue;
+      }
+      out.torsoRotations.set(step.torsoRotations, 4 * TORSO_COUNT * t);
+      out.swivelCosSin.set(step.swivelCosSin, 8 * t);
+      out.ankleTargets.set(step.ankleTargets, 6 * t);
+      out.toeDirections.set(step.toeDirections, 6 * t);
+      out.contacts.set(step.contacts, 2 * t);
+    }
+    return out;
+  }
+
+  async dispose(): Promise<void> {
+    if (this._disposed) return;
+    this._disposed = true;
+    await this._session.release();
+  }
+}

@@ -1,0 +1,36 @@
+/** A track's recorded tracker poses as the runtime's frames (`Manikin.update`, `solveFrames`). */
+import type { HandInput, HeadInput, TrackerFrame } from '../runtime/manikin.js';
+import type { Track } from './track-format.js';
+import { createBody, defaultBody, type Body } from '../body/body-model.js';
+
+/** One TrackerFrame per recorded frame; an invalid (lost) tracker becomes null. */
+export function trackFrames(track: Track): TrackerFrame[] {
+  const out: TrackerFrame[] = [];
+  for (let i = 0; i < track.frames; i++) {
+    const pick = (k: 'head' | 'left' | 'right') => {
+      const t = track[k];
+      if (t.valid && t.valid[i] === false) return null;
+      return {
+        position: t.positions.slice(3 * i, 3 * i + 3),
+        orientation: t.rotations.slice(4 * i, 4 * i + 4),
+        device: t.device,
+        ...(t.profile ? { profile: t.profile } : {}),
+      };
+    };
+    out.push({ time: track.times[i]!, head: pick('head') as HeadInput | null, left: pick('left') as HandInput | null, right: pick('right') as HandInput | null });
+  }
+  return out;
+}
+
+/**
+ * The track's body as the runtime's Body: its rest offsets when it has them, else the default
+ * body made to its height and bone lengths (createBody).
+ */
+export function trackBody(track: Track): Body {
+  const b = track.body;
+  if (b.offsets && b.offsets.length === 66) {
+    const d = defaultBody();
+    return { offsets: Float64Array.from(b.offsets), ankleHeight: b.ankleHeight ?? d.ankleHeight, headTop: b.headTop ?? d.headTop };
+  }
+  return createBody({ height: b.height, ...(b.boneLengths ?? {}) });
+}

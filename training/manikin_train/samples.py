@@ -1,0 +1,49 @@
+"""The sample tracks the demo and the tests bundle (`public/tracks/`): a few clips of the Bandai
+test split and of CMU subject 02, converted with ground truth, each with its licence.
+
+`python -m manikin_train samples [--out public/tracks]` writes them and `index.json` from the
+built cache (`data build`), so they are the corrected clips the evaluation scores.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .dataset import BANDAI_LICENCE, CMU_TRACK_LICENCE, clip_to_track
+from .track_format import write_track
+from .training_data import clips_from_npz
+
+#: (dataset-split cache file, clip file name, title) of each sample, in picker order.
+SAMPLE_CLIPS: tuple[tuple[str, str, str], ...] = (
+    ("bandai-test", "dataset-1_walk_active_001.bvh", "Walk (Bandai, active)"),
+    ("bandai-test", "dataset-1_run_happy_001.bvh", "Run (Bandai, happy)"),
+    ("bandai-test", "dataset-2_wave-both-hands_active_007.bvh", "Wave both hands (Bandai)"),
+    ("bandai-test", "dataset-2_raise-up-both-hands_active_003.bvh", "Raise both hands (Bandai)"),
+    ("cmu-02-test", "02_01.amc", "Walk (CMU subject 02, 02_01)"),
+    ("cmu-02-test", "02_03.amc", "Run (CMU subject 02, 02_03)"),
+)
+DECIMALS = 5
+
+
+def write_samples(cache: Path, out: Path) -> list[dict]:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    by_file: dict[str, dict] = {}
+    index = []
+    for split, name, title in SAMPLE_CLIPS:
+        if split not in by_file:
+            by_file[split] = {c.source: c for c in clips_from_npz(Path(cache) / f"{split}.npz")}
+        clips = by_file[split]
+        if name not in clips:
+            # Bandai clip names carry a style; take the first of the content if the exact one is absent.
+            raise KeyError(f"samples: {name} is not in {split} (available: {sorted(clips)[:8]}...)")
+        clip = clips[name]
+        licence = CMU_TRACK_LICENCE if split.startswith("cmu") else BANDAI_LICENCE
+        clip.licence = licence[0]
+        file = Path(name).stem + ".track.json"
+        write_track(out / file, clip_to_track(clip, licence), decimals=DECIMALS)
+        index.append({"file": file, "title": title, "dataset": split, "frames": clip.frames, "fps": clip.fps,
+                      "content": clip.labels.get("content", ""), "licence": licence[0], "attribution": licence[1]})
+    (out / "index.json").write_text(json.dumps({"tracks": index}, indent=1) + "\n")
+    return index
