@@ -1,8 +1,10 @@
 #!/usr/bin/env node
-// The manikin command line. Later issues add `solve` and `eval`; `body` prints the body model.
+// The manikin command line: `solve` (track -> motion JSON or BVH), `eval` (metrics on tracks with
+// ground truth, the same JSON as `python -m manikin_train eval`), `body` (the body model).
 import { Command, InvalidArgumentError } from 'commander';
 import { readFileSync } from 'node:fs';
 import { JOINT_NAMES, LIMB_NAMES, LimbSolver, createBody, standingHeight } from '../dist/index.js';
+import { evalTrackFiles, solveTrackFile } from '../dist/cli/commands.js';
 
 const pkg = JSON.parse(readFileSync(new URL('../package.json', import.meta.url), 'utf8'));
 
@@ -42,6 +44,40 @@ program
       console.log(`standing height ${out.standingHeight.toFixed(4)} m`);
       for (const [n, r] of Object.entries(limbs)) console.log(`${n.padEnd(10)} reach ${r.minDistance.toFixed(4)}..${r.maxDistance.toFixed(4)} m, flexion ${(r.minFlexion * 180 / Math.PI).toFixed(0)}..${(r.maxFlexion * 180 / Math.PI).toFixed(0)} deg`);
     }
+  });
+
+program
+  .command('solve')
+  .description('solve a track (tracker poses) into full-body motion')
+  .argument('<track>', 'a track file (docs/track-format.md)')
+  .requiredOption('--out <file>', 'motion.json (joint rotations and positions per frame) or motion.bvh')
+  .option('--model <file.onnx>', 'the network (default: the bundled manikin-s)')
+  .option('--quiet', 'no progress on stderr')
+  .action(async (track, o) => {
+    let last = 0;
+    const onProgress = o.quiet ? undefined : (done, total) => {
+      const now = Date.now();
+      if (now - last > 250 || done === total) {
+        process.stderr.write(`\rmanikin solve: ${done}/${total} frames`);
+        last = now;
+      }
+      if (done === total) process.stderr.write('\n');
+    };
+    const r = await solveTrackFile(track, o.out, { model: o.model, onProgress });
+    console.log(JSON.stringify({ out: r.out, frames: r.frames, rejected: r.rejected, framesPerSecond: Math.round(r.frames / r.seconds) }));
+  });
+
+program
+  .command('eval')
+  .description("metrics of the shipped runtime on tracks with ground truth (METHOD.md section 5)")
+  .argument('<tracks...>', 'track files with groundTruth')
+  .option('--models <names>', 'comma-separated: manikin-s, direct, or .onnx paths', 'manikin-s')
+  .option('--model-dir <dir>', 'where named models are (default: the bundled ones)')
+  .option('--json', 'print JSON (the same shape as the Python eval)')
+  .action(async (tracks, o) => {
+    const r = await evalTrackFiles(tracks, o.models.split(','), o.modelDir);
+    if (o.json) console.log(JSON.stringify(r, null, 1));
+    else for (const [name, m] of Object.entries(r.models)) console.log(`${name.padEnd(12)} ` + Object.entries(m).map(([k, v]) => `${k} ${v.toFixed(3)}`).join(' '));
   });
 
 program.parseAsync().catch((err) => {

@@ -100,7 +100,7 @@ export interface ManikinOptions {
 }
 
 /** Largest collar turn (rad) of the reach assist, and how far inside full reach it aims. */
-export const REACH_MAX_TURN = (25 * Math.PI) / 180;
+export const REACH_MAX_TURN = (35 * Math.PI) / 180;
 export const REACH_MARGIN = 1e-4;
 
 /** Seconds by which a network tick may fall after a frame and still run on it. */
@@ -112,6 +112,9 @@ export const MAX_POSITION = 1e4;
 const TORSO_JOINTS = [Joint.spine1, Joint.spine2, Joint.spine3, Joint.neck, Joint.head, Joint.left_collar, Joint.right_collar] as const;
 const SIDES: readonly Side[] = ['left', 'right'];
 const Z_AXIS = vec3.fromValues(0, 0, 1);
+const IDENTITY_Q = quat.create();
+/** A found hand blends back no faster than this (m/s), however short recoverSeconds is. */
+const RECOVER_SPEED = 1.2;
 
 function smoothstep(x: number): number {
   const t = x <= 0 ? 0 : x >= 1 ? 1 : x;
@@ -154,6 +157,7 @@ class HandState {
   readonly heldLocal = new Float64Array(3); // wrist - head, in the heading frame
   readonly heldLocalRot = new Float64Array(4); // heading^-1 * wrist rotation
   recoverAt = -Infinity;
+  recoverFor = 0.25;
   readonly fromPos = new Float64Array(3);
   readonly fromRot = new Float64Array(4);
   readonly pos = new Float64Array(3); // effective wrist pose this frame
@@ -242,7 +246,8 @@ export class Manikin {
 
   /** Load the model and the solver (errors name the file at fault) and make a pipeline. */
   static async create(options: ManikinOptions = {}): Promise<Manikin> {
-    const model = options.model ?? new URL('../../public/models/manikin-s.onnx', import.meta.url);
+    // Bundled next to the compiled library (dist/models/, copied from public/models/ at build).
+    const model = options.model ?? new URL('../models/manikin-s.onnx', import.meta.url);
     const [network, solver] = await Promise.all([NetworkModel.load(model, options.network), LimbSolver.load(options.solver)]);
     return new Manikin(network, solver, options);
   }
@@ -273,8 +278,22 @@ export class Manikin {
     }
   }
 
-  /** Back to a fresh stream: the network's state, the schedule and the solver's continuity. */
-  resetStream(): void {
+  /**
+   * Start over, as for a new session: forget the last frame's time, the hands' tracking state
+   * and the network's state (the body stays).
+   */
+  reset(): void {
+    this._resetStream();
+    this._lastTime = Number.NaN;
+    for (let s = 0; s < 2; s++) {
+      const fresh = new HandState();
+      Object.assign(this._hands[s]!, { status: fresh.status, device: null, lostAt: -Infinity, recoverAt: -Infinity, everTracked: false });
+    }
+    this.pose.valid = false;
+  }
+
+  /** A fresh stream inside a session: the network's state, the schedule and the solver's continuity. */
+  private _resetStream(): void {
     this._epoch++;
     this.network.reset();
     this._nextTick = Number.NaN;
@@ -337,7 +356,7 @@ export class Manikin {
       const turn = 2 * Math.acos(Math.min(1, dot));
       fresh = jump > this._teleport || turn > this._teleportTurn;
     }
-    if (fresh) this.resetStream();
+    if (fresh) this._resetStream();
     for (let s = 0; s < 2; s++) this._hand(s, frame[SIDES[s]!], t, fresh);
     // Effective tracker poses for the network.
     this._curPos.set(this._head, 0);
@@ -386,9 +405,15 @@ export class Manikin {
       applyOffset(input.position, input.orientation, handOffset(device, SIDES[s]!, input.profile), this._raw, this._rawRot);
       const switched = h.device !== null && h.device !== device;
       if (!fresh && h.everTracked && (h.status !== 'tracked' && h.status !== 'recovering' || switched)) {
+        // Blend back: the difference between the substitute (or the other device's) pose and
+        // the tracker decays to zero, so the hand follows the tracker's motion meanwhile.
         h.recoverAt = t;
-        h.fromPos.set(h.pos);
-        h.fromRot.set(h.rot);
+        for (let k = 0; k < 3; k++) h.fromPos[k] = h.pos[k]! - this._raw[k]!;
+        quat.invert(this._q, this._rawRot as unknown as quat);
+        quat.multiply(this._q, h.rot as unknown as quat, this._q);
+        for (let k = 0; k < 4; k++) h.fromRot[k] = this._q[k]!;
+        const gap = Math.hypot(h.fromPos[0]!, h.fromPos[1]!, h.fromPos[2]!);
+        h.recoverFor = Math.max(this._recover, gap / RECOVER_SPEED);
         h.status = 'recovering';
       } else if (fresh || !h.everTracked) {
         h.status = 'tracked';
@@ -396,9 +421,11 @@ export class Manikin {
       h.device = device;
       h.everTracked = true;
       if (h.status === 'recovering') {
-        const a = smoothstep((t - h.recoverAt) / this._recover);
-        for (let k = 0; k < 3; k++) h.pos[k] = h.fromPos[k]! + (this._raw[k]! - h.fromPos[k]!) * a;
-        quat.slerp(this._q, h.fromRot as unknown as quat, this._rawRot as unknown as quat, a);
+        const a = smoothstep((t - h.recoverAt) / h.recoverFor);
+        for (let k = 0; k < 3; k++) h.pos[k] = this._raw[k]! + h.fromPos[k]! * (1 - a);
+        quat.slerp(this._q, h.fromRot as unknown as quat, IDENTITY_Q, a);
+        quat.multiply(this._q, this._q, this._rawRot as unknown as quat);
+        quat.normalize(this._q, this._q);
         for (let k = 0; k < 4; k++) h.rot[k] = this._q[k]!;
         if (a >= 1) h.status = 'tracked';
       } else {
@@ -413,20 +440,23 @@ export class Manikin {
         if (h.status === 'tracked' || h.status === 'recovering') {
           h.status = 'held';
           h.lostAt = t;
-          // Remember the hand relative to the head's heading, so it moves with the body.
-          vec3.set(this._v, h.pos[0]! - this._head[0]!, h.pos[1]! - this._head[1]!, h.pos[2]! - this._head[2]!);
-          vec3.transformQuat(this._v, this._v, this._hInv);
+          // Remember the hand relative to the head's heading when it was last seen (the
+          // previous frame's head), so it moves with the body from there.
+          headingOf(this._q2, this._lastHeadRot);
+          quat.invert(this._q2, this._q2);
+          vec3.set(this._v, h.pos[0]! - this._lastHead[0]!, h.pos[1]! - this._lastHead[1]!, h.pos[2]! - this._lastHead[2]!);
+          vec3.transformQuat(this._v, this._v, this._q2);
           for (let k = 0; k < 3; k++) h.heldLocal[k] = this._v[k]!;
-          quat.multiply(this._q, this._hInv, h.rot as unknown as quat);
+          quat.multiply(this._q, this._q2, h.rot as unknown as quat);
           for (let k = 0; k < 4; k++) h.heldLocalRot[k] = this._q[k]!;
         }
+        this._relaxed(s, h.fromPos, h.fromRot); // the relaxed pose (scratch; uses _v and _q)
         // Held pose in the world, from the current head.
         vec3.transformQuat(this._v, h.heldLocal as unknown as vec3, this._h);
         quat.multiply(this._q, this._h, h.heldLocalRot as unknown as quat);
         const since = t - h.lostAt;
         const a = smoothstep((since - this._hold) / this._relax);
         h.status = since < this._hold ? 'held' : a < 1 ? 'easing' : 'relaxed';
-        this._relaxed(s, h.fromPos, h.fromRot); // the relaxed pose (scratch)
         for (let k = 0; k < 3; k++) h.pos[k] = this._head[k]! + this._v[k]! + (h.fromPos[k]! - this._head[k]! - this._v[k]!) * a;
         quat.slerp(this._q2, this._q, h.fromRot as unknown as quat, a);
         for (let k = 0; k < 4; k++) h.rot[k] = this._q2[k]!;
@@ -588,7 +618,7 @@ export class Manikin {
   private readonly _vn = vec3.create();
   /**
    * Reach assist (Python `torch_kinematics.reach_collar`): where the torso leaves a wrist target
-   * beyond the arm's reach, the collar turns (about its joint, at most 25 deg) in the plane of
+   * beyond the arm's reach, the collar turns (about its joint, at most 35 deg) in the plane of
    * collar, shoulder and target until the shoulder is within reach, as a reaching person's
    * shoulder girdle does. Uses the FK of `_placeRoot` (root at the origin).
    */
@@ -645,8 +675,7 @@ export class Manikin {
   async solveFrames(frames: readonly TrackerFrame[], onProgress?: (done: number, total: number) => void): Promise<SolvedMotion> {
     const n = frames.length;
     const out = new SolvedMotion(n);
-    this.resetStream();
-    this._lastTime = Number.NaN;
+    this.reset();
     // Pass 1: tracker poses after offsets and the lost-hand rules, and the network's ticks.
     const ticks = new TickCollector();
     const eff = new Float64Array(21 * n);
@@ -675,7 +704,7 @@ export class Manikin {
     // Pass 3: each accepted frame solved with the outputs due by its time.
     let next = 0;
     let epochStart = 0;
-    this.resetStream();
+    this._resetStream();
     for (let i = 0; i < n; i++) {
       if (ok[i]) {
         if (out.resets[i]) {
@@ -702,8 +731,7 @@ export class Manikin {
       out.store(i, frames[i]!.time, this.pose, ok[i] === 1);
       if (onProgress && (i % 500 === 0 || i === n - 1)) onProgress(i + 1, n);
     }
-    this.resetStream();
-    this._lastTime = Number.NaN;
+    this.reset();
     return out;
   }
 

@@ -98,6 +98,13 @@ def _eval(a: argparse.Namespace) -> int:
     result = evaluate(a.models.split(","), fs, progress=not a.json)
     if not a.by_content:
         result.pop("by_content")
+    if a.save:
+        # A fixture for the TypeScript eval's agreement test: the tracks (relative to the
+        # repository), the models and what this evaluation printed.
+        repo = Path(__file__).resolve().parent.parent.parent
+        rel = [str(Path(t).resolve().relative_to(repo)) for t in a.target]
+        a.save.parent.mkdir(parents=True, exist_ok=True)
+        a.save.write_text(json.dumps({"tracks": rel, "models": a.models.split(","), "result": result}, indent=1) + "\n")
     if a.json:
         print(json.dumps(result, indent=1))
     else:
@@ -157,6 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     ev.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
     ev.add_argument("--by-content", action="store_true", help="add the per-content breakdown")
     ev.add_argument("--json", action="store_true")
+    ev.add_argument("--save", type=Path, help="also write {tracks, models, result} to this file (tests/fixtures/eval/python-eval.json)")
     ev.set_defaults(run=_eval)
     sa = sub.add_parser("samples", help="the bundled sample tracks (public/tracks) from the cache")
     sa.add_argument("--cache", type=Path, default=DEFAULT_CACHE)

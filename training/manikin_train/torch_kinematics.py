@@ -406,7 +406,7 @@ def forward_kinematics(offsets, root_position, local_rotations):
 
 
 #: Largest turn (rad) of a collar to bring an out-of-reach wrist target into reach.
-REACH_MAX_TURN = math.radians(25.0)
+REACH_MAX_TURN = math.radians(35.0)
 #: The reach assist aims this far inside the arm's full reach (a fraction of it).
 REACH_MARGIN = 1e-4
 COLLARS = (13, 14)  # left_collar, right_collar (body.Joint)

@@ -1,0 +1,91 @@
+/**
+ * The `manikin` command line's work (bin/manikin.js parses the arguments): `solve` turns a track
+ * into solved motion (JSON, BVH), `eval` scores the shipped runtime on tracks with ground truth.
+ * Runs in Node with the same runtime code as the browser.
+ */
+import { readFile, writeFile } from 'node:fs/promises';
+import { extname } from 'node:path';
+import { JOINT_NAMES } from '../body/skeleton.js';
+import { evaluateTracks, type EvalResult } from '../eval/evaluate.js';
+import { motionToBvh } from '../io/bvh-writer.js';
+import { createManikin, type ManikinOptions, type SolvedMotion } from '../runtime/manikin.js';
+import { parseTrack, type Track } from '../tracks/track-format.js';
+import { trackBody, trackFrames } from '../tracks/track-frames.js';
+
+export const MOTION_FORMAT = 'manikin-motion';
+export const MOTION_VERSION = 1;
+
+export async function readTrackFile(path: string): Promise<Track> {
+  let text: string;
+  try {
+    text = await readFile(path, 'utf8');
+  } catch (e) {
+    throw new Error(`${path}: cannot be read (${(e as NodeJS.ErrnoException).code ?? (e as Error).message})`);
+  }
+  try {
+    return parseTrack(text);
+  } catch (e) {
+    throw new Error(`${path}: ${(e as Error).message}`);
+  }
+}
+
+export interface SolveOptions {
+  model?: string;
+  onProgress?: (done: number, total: number) => void;
+}
+
+/** The motion JSON `solve --out x.json` writes. */
+export function motionJson(track: Track, solved: SolvedMotion, model: string) {
+  const rejected: { frame: number; reason: string }[] = [];
+  solved.reasons.forEach((r, i) => {
+    if (r) rejected.push({ frame: i, reason: r });
+  });
+  const round = (a: ArrayLike<number>) => Array.from(a, (x) => Math.round(x * 1e6) / 1e6);
+  return {
+    format: MOTION_FORMAT,
+    version: MOTION_VERSION,
+    model,
+    source: track.source,
+    licence: track.licence,
+    fps: track.fps ?? null,
+    frames: solved.frames,
+    jointNames: [...JOINT_NAMES],
+    times: Array.from(solved.times),
+    rootPositions: round(solved.rootPositions),
+    localRotations: round(solved.localRotations),
+    worldPositions: round(solved.worldPositions),
+    rejected,
+    body: track.body,
+  };
+}
+
+export async function solveTrackFile(trackPath: string, outPath: string, options: SolveOptions = {}): Promise<{ frames: number; rejected: number; seconds: number; out: string }> {
+  const ext = extname(outPath).toLowerCase();
+  if (!['.json', '.bvh'].includes(ext)) throw new Error(`--out ${outPath}: unsupported output; use .json (motion) or .bvh`);
+  const track = await readTrackFile(trackPath);
+  const body = trackBody(track);
+  const mopts: ManikinOptions = { body, outputTiming: 'latest' };
+  if (options.model) mopts.model = new URL(options.model, `file://${process.cwd()}/`);
+  const m = await createManikin(mopts);
+  const start = performance.now();
+  const solved = await m.solveFrames(trackFrames(track), options.onProgress);
+  const seconds = (performance.now() - start) / 1000;
+  const modelName = m.network.info.name;
+  await m.dispose();
+  if (ext === '.json') await writeFile(outPath, JSON.stringify(motionJson(track, solved, modelName)) + '\n');
+  else {
+    const fps = track.fps ?? (track.frames > 1 ? (track.frames - 1) / (track.times[track.frames - 1]! - track.times[0]!) : 30);
+    await writeFile(outPath, motionToBvh(body, { frames: solved.frames, fps, rootPositions: solved.rootPositions, localRotations: solved.localRotations }));
+  }
+  return { frames: solved.frames, rejected: solved.reasons.filter((r) => r).length, seconds, out: outPath };
+}
+
+export async function evalTrackFiles(paths: readonly string[], models: readonly string[], modelDir?: string): Promise<EvalResult> {
+  const tracks = await Promise.all(paths.map(readTrackFile));
+  const sources: Record<string, URL> = {};
+  for (const name of models) {
+    if (name.endsWith('.onnx')) sources[name] = new URL(name, `file://${process.cwd()}/`);
+    else sources[name] = modelDir ? new URL(`${name}.onnx`, `file://${modelDir.replace(/\/?$/, '/')}`) : new URL(`../models/${name}.onnx`, import.meta.url);
+  }
+  return evaluateTracks(tracks, sources);
+}

@@ -1,0 +1,93 @@
+import { execFileSync, spawnSync } from 'node:child_process';
+import { mkdtempSync, readFileSync, writeFileSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { join } from 'node:path';
+import { Bone, Vector3 } from 'three';
+import { BVHLoader } from 'three/examples/jsm/loaders/BVHLoader.js';
+import { describe, expect, it } from 'vitest';
+import { JOINT_NAMES } from '../src/index.js';
+
+const ROOT = new URL('..', import.meta.url).pathname;
+const CLI = join(ROOT, 'bin/manikin.js');
+const TRACK = join(ROOT, 'public/tracks/dataset-1_walk_active_001.track.json');
+const dir = mkdtempSync(join(tmpdir(), 'manikin-cli-'));
+
+function manikin(...args: string[]): string {
+  return execFileSync(process.execPath, [CLI, ...args], { cwd: ROOT, encoding: 'utf8', stdio: ['ignore', 'pipe', 'pipe'] });
+}
+
+describe('manikin solve', () => {
+  const jsonOut = join(dir, 'walk.json');
+  const bvhOut = join(dir, 'walk.bvh');
+
+  it('writes the solved motion as JSON with the hands on the trackers', () => {
+    const r = JSON.parse(manikin('solve', TRACK, '--out', jsonOut, '--quiet'));
+    expect(r.frames).toBe(146);
+    const motion = JSON.parse(readFileSync(jsonOut, 'utf8'));
+    const track = JSON.parse(readFileSync(TRACK, 'utf8'));
+    expect(motion.format).toBe('manikin-motion');
+    expect(motion.jointNames).toEqual([...JOINT_NAMES]);
+    expect(motion.worldPositions).toHaveLength(146 * 66);
+    expect(motion.licence.id).toBe('CC-BY-NC-4.0');
+    for (let i = 0; i < 146; i++) {
+      const w = motion.worldPositions.slice(66 * i + 60, 66 * i + 63);
+      const t = track.left.positions.slice(3 * i, 3 * i + 3);
+      expect(Math.hypot(w[0] - t[0], w[1] - t[1], w[2] - t[2])).toBeLessThan(1e-4);
+    }
+  });
+
+  it('writes BVH that re-imports (three.js BVHLoader) with the same joint positions', () => {
+    manikin('solve', TRACK, '--out', bvhOut, '--quiet');
+    const motion = JSON.parse(readFileSync(jsonOut, 'utf8'));
+    const bvh = new BVHLoader().parse(readFileSync(bvhOut, 'utf8'));
+    const root = bvh.skeleton.bones[0]!;
+    const byName = new Map<string, Bone>(bvh.skeleton.bones.map((b) => [b.name, b]));
+    const v = new Vector3();
+    let worst = 0;
+    for (const i of [0, 1, 37, 100, 145]) {
+      // Pose the loaded skeleton at frame i from the clip's keyframes (no mixer: one frame each).
+      for (const track of bvh.clip.tracks) {
+        const [name, prop] = track.name.split('.') as [string, 'position' | 'quaternion'];
+        const bone = byName.get(name)!;
+        const n = prop === 'position' ? 3 : 4;
+        (bone[prop] as { fromArray(a: ArrayLike<number>, o: number): unknown }).fromArray(track.values, n * i);
+      }
+      root.updateMatrixWorld(true);
+      JOINT_NAMES.forEach((name, j) => {
+        byName.get(name)!.getWorldPosition(v);
+        const e = Math.hypot(v.x - motion.worldPositions[66 * i + 3 * j], v.y - motion.worldPositions[66 * i + 3 * j + 1], v.z - motion.worldPositions[66 * i + 3 * j + 2]);
+        worst = Math.max(worst, e);
+      });
+    }
+    expect(worst).toBeLessThan(1e-4);
+  });
+
+  it('refuses a malformed track with the file and the reason, and an unknown output type', () => {
+    const bad = join(dir, 'bad.json');
+    writeFileSync(bad, '{"format": "manikin-track", "version": 1, "frames": 2}');
+    const r = spawnSync(process.execPath, [CLI, 'solve', bad, '--out', join(dir, 'x.json')], { encoding: 'utf8' });
+    expect(r.status).toBe(1);
+    expect(r.stderr).toMatch(/bad\.json: .*(required|missing)/);
+    const r2 = spawnSync(process.execPath, [CLI, 'solve', TRACK, '--out', join(dir, 'x.fbx')], { encoding: 'utf8' });
+    expect(r2.status).toBe(1);
+    expect(r2.stderr).toMatch(/unsupported output/);
+  });
+});
+
+describe('manikin eval', () => {
+  it('prints the Python eval JSON shape and agrees with the Python eval within 0.1 cm', () => {
+    const expected = JSON.parse(readFileSync(new URL('./fixtures/eval/python-eval.json', import.meta.url), 'utf8'));
+    const tracks = expected.tracks.map((t: string) => join(ROOT, t));
+    const got = JSON.parse(manikin('eval', ...tracks, '--models', expected.models.join(','), '--json'));
+    expect(got.sequences).toBe(expected.result.sequences);
+    expect(got.frames).toBe(expected.result.frames);
+    for (const name of expected.models) {
+      const a = got.models[name];
+      const b = expected.result.models[name];
+      expect(Object.keys(a).sort()).toEqual(Object.keys(b).sort());
+      for (const k of ['MPJPE', 'U-PE', 'L-PE', 'H-PE', 'F-PE', 'GP']) expect(Math.abs(a[k] - b[k]), `${name} ${k}`).toBeLessThan(0.1);
+      for (const k of ['MPJVE', 'FootSkate']) expect(Math.abs(a[k] - b[k]), `${name} ${k}`).toBeLessThan(0.1 * 30);
+      expect(Math.abs(a.ROMViolationPct - b.ROMViolationPct)).toBeLessThan(1);
+    }
+  });
+});
