@@ -12,3 +12,5 @@ const models = `${root}public/models`;
 if (existsSync(models)) {
   for (const f of readdirSync(models)) if (f.endsWith('.onnx') || f.endsWith('.md')) copyFileSync(`${models}/${f}`, `${root}dist/models/${f}`);
 }
+mkdirSync(`${root}dist/avatar`, { recursive: true });
+if (existsSync(`${root}public/avatar/manikin-avatar.glb`)) copyFileSync(`${root}public/avatar/manikin-avatar.glb`, `${root}dist/avatar/manikin-avatar.glb`);
