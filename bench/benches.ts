@@ -4,6 +4,7 @@
  * `pipeline`) as one more entry of BENCHES.
  */
 import { runIkBench, type BenchEnv } from './ik.js';
+import { runPipelineBench } from './pipeline.js';
 
 export type { BenchEnv } from './ik.js';
 
@@ -60,6 +61,22 @@ export const BENCHES: Readonly<Record<string, Bench>> = Object.freeze({
         ['  CCDIK reset + update', rate(d.ccdikWithResetPerS)],
         ['  CCDIK reset alone (subtracted)', rate(d.ccdikResetOnlyPerS)],
         ['env / samples', `${f.env} / ${f.samples} arm solves`],
+      ];
+      return { json: { ...f }, rows };
+    },
+  },
+  pipeline: {
+    description: 'network step, display update (solver + avatar), allocations, offline solve',
+    async run(o: BenchOptions): Promise<BenchOutput> {
+      const f = await runPipelineBench({ env: o.env, samples: o.samples, log: o.log });
+      const ms = (x: number) => `${x.toFixed(3)} ms`;
+      const rows: [string, string][] = [
+        ['network step p50 / p99', `${ms(f.network_step_ms_p50)} / ${ms(f.network_step_ms_p99)}`],
+        ['display update p50 / p99 (solver + avatar pose)', `${ms(f.display_update_ms_p50)} / ${ms(f.display_update_ms_p99)}`],
+        ['update starting a network step p50 / p99', `${ms(f.update_with_network_ms_p50)} / ${ms(f.update_with_network_ms_p99)}`],
+        ['allocated per display frame (10,000 frames)', `${f.allocated_bytes_per_frame.toFixed(2)} bytes`],
+        ['offline solve', `${f.offline_frames_per_s.toFixed(0)} frames/s`],
+        ['model', `${f.model} (${f.model_parameters_note})`],
       ];
       return { json: { ...f }, rows };
     },

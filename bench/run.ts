@@ -74,7 +74,7 @@ async function runInChromium(selected: readonly string[], options: RunOptions): 
     browser = await chromium.launch({
       executablePath: CHROMIUM,
       headless: true,
-      args: ['--no-sandbox', '--disable-background-networking', '--disable-component-update', '--disable-gpu'],
+      args: ['--no-sandbox', '--disable-background-networking', '--disable-component-update', '--disable-gpu', '--enable-precise-memory-info'],
     });
     log(`bench: Chromium ${browser.version()}`);
     const page = await browser.newPage();

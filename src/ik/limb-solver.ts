@@ -34,6 +34,14 @@ const REQUIRED_EXPORTS = [
 /** Where to load the module from: a URL (http(s), file or relative), its bytes, or a compiled module. */
 export type SolverSource = URL | string | ArrayBuffer | ArrayBufferView | WebAssembly.Module;
 
+/**
+ * dst[0..n) = src[at..at+n): an element loop, since `dst.set(src.subarray(...))` makes a view
+ * object on every call (allocation on the per-frame path).
+ */
+function copyFrom(dst: Float64Array, src: Float64Array, at: number, n: number): void {
+  for (let i = 0; i < n; i++) dst[i] = src[at + i]!;
+}
+
 /** The batch item (frame, limb) named by the module's error index, if any. */
 function batchItem(x: Exports): string | undefined {
   const i = x.ik_error_index();
@@ -323,8 +331,8 @@ export class LimbSolver {
       throw new SolverError('solveLimb', r);
     }
     const m2 = this._mem();
-    out.data.set(m2.subarray(this._out / 8, this._out / 8 + OUTPUT.LEN));
-    if (state) state.data.set(m2.subarray(this._state / 8, this._state / 8 + STATE.LEN));
+    copyFrom(out.data, m2, this._out / 8, OUTPUT.LEN);
+    if (state) copyFrom(state.data, m2, this._state / 8, STATE.LEN);
     return out;
   }
 
@@ -358,7 +366,7 @@ export class LimbSolver {
     this._live('solveBody');
     const m = this._mem();
     m.set(input.data, this._body / 8);
-    if (states) states.forEach((s, i) => m.set(s.data, this._bodyState / 8 + i * STATE.LEN));
+    if (states) for (let i = 0; i < 4; i++) m.set(states[i]!.data, this._bodyState / 8 + i * STATE.LEN);
     const r = this._x.ik_solve_body(this._body, this._bodyOut, states ? this._bodyState : 0);
     if (r < 0) {
       const at = this._x.ik_error_index();
@@ -367,8 +375,8 @@ export class LimbSolver {
       throw new SolverError('solveBody', r, item);
     }
     const m2 = this._mem();
-    out.data.set(m2.subarray(this._bodyOut / 8, this._bodyOut / 8 + BODY_OUTPUT.LEN));
-    if (states) states.forEach((s, i) => s.data.set(m2.subarray(this._bodyState / 8 + i * STATE.LEN, this._bodyState / 8 + (i + 1) * STATE.LEN)));
+    copyFrom(out.data, m2, this._bodyOut / 8, BODY_OUTPUT.LEN);
+    if (states) for (let i = 0; i < 4; i++) copyFrom(states[i]!.data, m2, this._bodyState / 8 + i * STATE.LEN, STATE.LEN);
     return out;
   }
 
@@ -402,8 +410,8 @@ export class LimbSolver {
     const r = this._x.ik_solve_batch(frames, pIn, pOut, state ? pState : 0);
     if (r < 0) throw new SolverError('solveBatch', r, batchItem(this._x));
     const m2 = this._mem();
-    output.set(m2.subarray(pOut / 8, pOut / 8 + nOut));
-    if (state) state.set(m2.subarray(pState / 8, pState / 8 + 4 * STATE.LEN));
+    copyFrom(output, m2, pOut / 8, nOut);
+    if (state) copyFrom(state, m2, pState / 8, 4 * STATE.LEN);
     return r;
   }
 

@@ -116,6 +116,20 @@ const IDENTITY_Q = quat.create();
 /** A found hand blends back no faster than this (m/s), however short recoverSeconds is. */
 const RECOVER_SPEED = 1.2;
 
+/**
+ * Number.isFinite without the call: V8 boxes a double passed to the Number.isFinite/isNaN
+ * builtins on the per-frame path (seen as allocation in the pipeline benchmark). `x !== x` is
+ * the NaN test used below for the same reason.
+ */
+function isFiniteNumber(x: unknown): x is number {
+  return typeof x === 'number' && x - x === 0;
+}
+
+/** dst[at..at+n) = src[0..n): an element loop (no view objects on the per-frame path). */
+function copy(dst: Float64Array | Float32Array, at: number, src: ArrayLike<number>, n: number): void {
+  for (let i = 0; i < n; i++) dst[at + i] = src[i]!;
+}
+
 function smoothstep(x: number): number {
   const t = x <= 0 ? 0 : x >= 1 ? 1 : x;
   return t * t * (3 - 2 * t);
@@ -125,7 +139,7 @@ function smoothstep(x: number): number {
 function headingOf(out: quat, q: ArrayLike<number>): quat {
   const y = q[1]!;
   const w = q[3]!;
-  const n = Math.hypot(y, w);
+  const n = Math.sqrt(y * y + w * w); // (Math.hypot allocates its arguments in V8)
   if (n < 1e-9) return quat.identity(out);
   return quat.set(out, 0, y / n, 0, w / n);
 }
@@ -136,13 +150,13 @@ function poseProblem(name: string, p: TrackerPoseInput): string | null {
   if (!pos || !q || pos.length < 3 || q.length < 4) return `${name}: needs a position (3 numbers) and an orientation (4 numbers)`;
   for (let k = 0; k < 3; k++) {
     const x = pos[k]!;
-    if (!Number.isFinite(x)) return `${name}: position[${k}] is ${x}`;
+    if (!isFiniteNumber(x)) return `${name}: position[${k}] is ${x}`;
     if (Math.abs(x) > MAX_POSITION) return `${name}: position[${k}] = ${x} m is beyond ${MAX_POSITION} m`;
   }
   let n2 = 0;
   for (let k = 0; k < 4; k++) {
     const x = q[k]!;
-    if (!Number.isFinite(x)) return `${name}: orientation[${k}] is ${x}`;
+    if (!isFiniteNumber(x)) return `${name}: orientation[${k}] is ${x}`;
     n2 += x * x;
   }
   if (Math.abs(Math.sqrt(n2) - 1) > 0.01) return `${name}: orientation is not a unit quaternion (length ${Math.sqrt(n2).toFixed(4)})`;
@@ -300,13 +314,18 @@ export class Manikin {
     this._haveLastTick = false;
     this._queued = 0;
     this._outputs = 0;
-    for (const s of this._states) s.reset();
+    for (let i = 0; i < 4; i++) this._states[i]!.reset();
     this.pose.reset = true;
   }
 
-  /** A display frame: solve with whatever network output is ready (never waits). */
-  update(frame: TrackerFrame): ManikinPose {
-    if (this._ingest(frame)) this._solve(frame.time);
+  /**
+   * A display frame: solve with whatever network output is ready (never waits). With
+   * `{ network: false }` no network step is started for this frame (the body is solved from the
+   * outputs at hand; the steps it skipped are not run later): for extra frames an app renders
+   * between network ticks, and for measuring the display path alone.
+   */
+  update(frame: TrackerFrame, options?: { network?: boolean }): ManikinPose {
+    if (this._ingest(frame, options?.network !== false)) this._solve(frame.time);
     return this.pose;
   }
 
@@ -339,19 +358,20 @@ export class Manikin {
     return false;
   }
 
-  private _ingest(frame: TrackerFrame): boolean {
+  private _ingest(frame: TrackerFrame, network = true): boolean {
     const t = frame?.time;
-    if (typeof t !== 'number' || !Number.isFinite(t)) return this._reject(`frame.time is ${String(t)}`);
-    if (!Number.isNaN(this._lastTime) && t <= this._lastTime) return this._reject(`frame at ${t} s is not after the last frame (${this._lastTime} s): late or out of order`);
+    if (!isFiniteNumber(t)) return this._reject(`frame.time is ${String(t)}`);
+    if (this._lastTime === this._lastTime && t <= this._lastTime) return this._reject(`frame at ${t} s is not after the last frame (${this._lastTime} s): late or out of order`);
     if (!frame.head) return this._reject('head not tracked: the pose is held');
     const bad = poseProblem('head', frame.head) ?? (frame.left ? poseProblem('left', frame.left) : null) ?? (frame.right ? poseProblem('right', frame.right) : null);
     if (bad) return this._reject(bad);
     this.pose.reset = false;
     applyOffset(frame.head.position, frame.head.orientation, headOffset(frame.head.device ?? 'headset'), this._head, this._headRot);
     // A new stream on the first frame, after a gap, a teleport or a recentre.
-    let fresh = Number.isNaN(this._lastTime) || t - this._lastTime > this._maxGap;
+    let fresh = this._lastTime !== this._lastTime || t - this._lastTime > this._maxGap;
     if (!fresh) {
-      const jump = Math.hypot(this._head[0]! - this._lastHead[0]!, this._head[1]! - this._lastHead[1]!, this._head[2]! - this._lastHead[2]!);
+      const dx = this._head[0]! - this._lastHead[0]!, dy = this._head[1]! - this._lastHead[1]!, dz = this._head[2]! - this._lastHead[2]!;
+      const jump = Math.sqrt(dx * dx + dy * dy + dz * dz);
       const dot = Math.abs(quat.dot(this._headRot as unknown as quat, this._lastHeadRot as unknown as quat));
       const turn = 2 * Math.acos(Math.min(1, dot));
       fresh = jump > this._teleport || turn > this._teleportTurn;
@@ -359,18 +379,20 @@ export class Manikin {
     if (fresh) this._resetStream();
     for (let s = 0; s < 2; s++) this._hand(s, frame[SIDES[s]!], t, fresh);
     // Effective tracker poses for the network.
-    this._curPos.set(this._head, 0);
-    this._curRot.set(this._headRot, 0);
+    copy(this._curPos, 0, this._head, 3);
+    copy(this._curRot, 0, this._headRot, 4);
     for (let s = 0; s < 2; s++) {
-      this._curPos.set(this._hands[s]!.pos, 3 + 3 * s);
-      this._curRot.set(this._hands[s]!.rot, 4 + 4 * s);
+      copy(this._curPos, 3 + 3 * s, this._hands[s]!.pos, 3);
+      copy(this._curRot, 4 + 4 * s, this._hands[s]!.rot, 4);
     }
-    this._schedule(t, fresh);
+    if (network) this._schedule(t, fresh);
+    else if (fresh || this._nextTick !== this._nextTick) this._nextTick = t;
+    else while (this._nextTick <= t + TICK_SLACK) this._nextTick += this._period;
     this._lastTime = t;
-    this._lastHead.set(this._head);
-    this._lastHeadRot.set(this._headRot);
-    this._prevPos.set(this._curPos);
-    this._prevRot.set(this._curRot);
+    copy(this._lastHead, 0, this._head, 3);
+    copy(this._lastHeadRot, 0, this._headRot, 4);
+    copy(this._prevPos, 0, this._curPos, 9);
+    copy(this._prevRot, 0, this._curRot, 12);
     this.pose.accepted = true;
     this.pose.reason = null;
     return true;
@@ -412,7 +434,7 @@ export class Manikin {
         quat.invert(this._q, this._rawRot as unknown as quat);
         quat.multiply(this._q, h.rot as unknown as quat, this._q);
         for (let k = 0; k < 4; k++) h.fromRot[k] = this._q[k]!;
-        const gap = Math.hypot(h.fromPos[0]!, h.fromPos[1]!, h.fromPos[2]!);
+        const gap = Math.sqrt(h.fromPos[0]! ** 2 + h.fromPos[1]! ** 2 + h.fromPos[2]! ** 2);
         h.recoverFor = Math.max(this._recover, gap / RECOVER_SPEED);
         h.status = 'recovering';
       } else if (fresh || !h.everTracked) {
@@ -429,8 +451,8 @@ export class Manikin {
         for (let k = 0; k < 4; k++) h.rot[k] = this._q[k]!;
         if (a >= 1) h.status = 'tracked';
       } else {
-        h.pos.set(this._raw);
-        h.rot.set(this._rawRot);
+        copy(h.pos, 0, this._raw, 3);
+        copy(h.rot, 0, this._rawRot, 4);
       }
     } else {
       if (!h.everTracked) {
@@ -469,11 +491,11 @@ export class Manikin {
   // The network, at its own rate.
 
   private _schedule(t: number, fresh: boolean): void {
-    if (fresh || Number.isNaN(this._nextTick)) this._nextTick = t;
+    if (fresh || this._nextTick !== this._nextTick) this._nextTick = t;
     const t0 = this._lastTime;
     // A tick up to TICK_SLACK after the frame counts as due (frame times in files are rounded).
     while (this._nextTick <= t + TICK_SLACK) {
-      const w = fresh || Number.isNaN(t0) || t <= t0 ? 1 : Math.min(1, (this._nextTick - t0) / (t - t0));
+      const w = fresh || t0 !== t0 || t <= t0 ? 1 : Math.min(1, (this._nextTick - t0) / (t - t0));
       for (let i = 0; i < 9; i++) this._tickPos[i] = this._prevPos[i]! + (this._curPos[i]! - this._prevPos[i]!) * w;
       for (let k = 0; k < 3; k++) {
         quat.slerp(this._q, this._prevRot.subarray(4 * k, 4 * k + 4) as unknown as quat, this._curRot.subarray(4 * k, 4 * k + 4) as unknown as quat, w);

@@ -1,0 +1,223 @@
+/**
+ * The pipeline benchmark: the network step (onnxruntime-web, wasm, one thread), the display
+ * update (tracker poses in, limbs solved, the avatar posed), its allocations in steady state,
+ * and the offline solve's throughput. Env-agnostic: run by bench/run.ts in Node and in Chromium.
+ *
+ * - network_step_ms: `NetworkModel.step` (one streaming step, awaited), over a sample track's
+ *   frames at the model's rate, looped.
+ * - display_update_ms: `Manikin.update(frame, { network: false })` + `ManikinAvatar.applyPose` +
+ *   the avatar's `updateMatrixWorld`, for a 90 Hz stream resampled from the track (the limbs solved
+ *   from the freshest tracker poses and the network outputs at hand). The 30 Hz network steps a
+ *   live stream starts on a third of the frames are measured apart: `update_with_network_ms_*`
+ *   (main-thread cost of a frame that starts a step, without proxy mode).
+ * - allocated_bytes_per_frame: JS heap growth over 10,000 display updates in steady state,
+ *   divided by the frames (Node: process.memoryUsage; Chromium: performance.memory with
+ *   --enable-precise-memory-info), with the GCs seen during the run reported beside it.
+ * - offline_frames_per_s: `Manikin.solveFrames` over the sample tracks (what `manikin solve` runs).
+ */
+import { ManikinAvatar } from '../src/avatar/manikin-avatar.js';
+import { createManikin, type TrackerFrame } from '../src/runtime/manikin.js';
+import { parseTrack, type Track } from '../src/tracks/track-format.js';
+import { trackBody, trackFrames } from '../src/tracks/track-frames.js';
+import { TrackPlayer, TrackSample } from '../src/tracks/track-player.js';
+import { median } from './harness.js';
+import type { BenchEnv } from './ik.js';
+
+const NO_NETWORK = Object.freeze({ network: false });
+
+interface SampleNode {
+  callFrame: { functionName: string; url: string; lineNumber: number };
+  selfSize: number;
+  children: SampleNode[];
+}
+
+export interface PipelineFigures {
+  env: BenchEnv;
+  network_step_ms_p50: number;
+  network_step_ms_p99: number;
+  display_update_ms_p50: number;
+  display_update_ms_p99: number;
+  allocated_bytes_per_frame: number;
+  offline_frames_per_s: number;
+  update_with_network_ms_p50: number;
+  update_with_network_ms_p99: number;
+  allocation_sites: string[];
+  model: string;
+  model_parameters_note: string;
+}
+
+function percentile(values: number[], p: number): number {
+  const s = [...values].sort((a, b) => a - b);
+  return s[Math.min(s.length - 1, Math.floor((p / 100) * s.length))]!;
+}
+
+async function asset(env: BenchEnv, path: string): Promise<Uint8Array> {
+  if (env === 'node') {
+    const { readFile } = await import('node:fs/promises');
+    return new Uint8Array(await readFile(new URL(`../public/${path}`, import.meta.url)));
+  }
+  const res = await fetch(`/${path}`);
+  if (!res.ok) throw new Error(`bench: /${path}: HTTP ${res.status}`);
+  return new Uint8Array(await res.arrayBuffer());
+}
+
+function heapUsed(env: BenchEnv): number {
+  if (env === 'node') return process.memoryUsage().heapUsed;
+  const m = (performance as unknown as { memory?: { usedJSHeapSize: number } }).memory;
+  return m ? m.usedJSHeapSize : Number.NaN;
+}
+
+/** A 90 Hz stream of frames resampled from a track, reusing one frame object per tracker. */
+function streamFrames(track: Track, rate: number, count: number): TrackerFrame[] {
+  const player = new TrackPlayer(track);
+  const s = new TrackSample();
+  const t0 = track.times[0]!;
+  const dur = track.times[track.frames - 1]! - t0;
+  const out: TrackerFrame[] = [];
+  for (let i = 0; i < count; i++) {
+    // Back and forth over the track (ping-pong), so the stream never jumps (a jump would reset).
+    const u = (i / rate) % (2 * dur);
+    const tt = t0 + (u <= dur ? u : 2 * dur - u);
+    player.sample(s, tt);
+    const pick = (k: 'head' | 'left' | 'right') => ({ position: Array.from(s.positions[k]), orientation: Array.from(s.rotations[k]), device: track[k].device } as never);
+    out.push({ time: i / rate, head: pick('head'), left: pick('left'), right: pick('right') });
+  }
+  return out;
+}
+
+export async function runPipelineBench(o: { env: BenchEnv; samples?: number | undefined; log: (l: string) => void }): Promise<PipelineFigures> {
+  const env = o.env;
+  const track = parseTrack(new TextDecoder().decode(await asset(env, 'tracks/dataset-1_walk_active_001.track.json')));
+  const cmu = parseTrack(new TextDecoder().decode(await asset(env, 'tracks/02_01.track.json')));
+  const model = await asset(env, 'models/manikin-s.onnx');
+  const m = await createManikin({ model, body: trackBody(track), ...(env === 'node' ? { solver: new URL('../src/ik/wasm-ik.wasm', import.meta.url) } : {}) });
+  const avatar = await ManikinAvatar.load((await asset(env, 'avatar/manikin-avatar.glb')).slice().buffer as ArrayBuffer);
+  avatar.setBody(m.body);
+
+  // 1. The network step.
+  o.log('bench: pipeline: network step');
+  const frames30 = trackFrames(track);
+  const pos = new Float32Array(9), rot = new Float32Array(12), ppos = new Float32Array(9), prot = new Float32Array(12);
+  const fill = (f: TrackerFrame, p: Float32Array, r: Float32Array) => {
+    p.set(f.head!.position as number[], 0); p.set(f.left!.position as number[], 3); p.set(f.right!.position as number[], 6);
+    r.set(f.head!.orientation as number[], 0); r.set(f.left!.orientation as number[], 4); r.set(f.right!.orientation as number[], 8);
+  };
+  const { NetworkOutput } = await import('../src/runtime/network-model.js');
+  const out = new NetworkOutput();
+  const steps = o.samples ?? 1000;
+  const stepMs: number[] = [];
+  for (let i = 0; i < steps + 100; i++) {
+    const f = frames30[i % frames30.length]!;
+    const g = frames30[Math.max(0, (i % frames30.length) - 1)]!;
+    fill(f, pos, rot);
+    fill(g, ppos, prot);
+    const t = performance.now();
+    await m.network.step(pos, rot, ppos, prot, m.scale, out);
+    if (i >= 100) stepMs.push(performance.now() - t);
+  }
+  m.network.reset();
+
+  // 2. The display update, 90 Hz.
+  o.log('bench: pipeline: display update');
+  const n = 10_000;
+  const stream = streamFrames(track, 90, n + 1000);
+  const warm = streamFrames(track, 90, 900);
+  for (const f of warm) {
+    await m.updateAsync(f);
+    avatar.applyPose(m.pose);
+    avatar.updateMatrixWorld(true);
+  }
+  // With the network: frames that start a step (a third of them) measured apart.
+  m.reset();
+  const withNet: number[] = [];
+  for (let i = 0; i < 900; i++) {
+    const f = stream[i]!;
+    const t = performance.now();
+    m.update(f);
+    avatar.applyPose(m.pose);
+    avatar.updateMatrixWorld(true);
+    withNet.push(performance.now() - t);
+    await m.settle();
+  }
+  const displayMs: number[] = [];
+  for (let i = 900; i < 3900; i++) {
+    const f = stream[i]!;
+    const t = performance.now();
+    m.update(f, NO_NETWORK);
+    avatar.applyPose(m.pose);
+    avatar.updateMatrixWorld(true);
+    displayMs.push(performance.now() - t);
+  }
+
+  // 3. Allocations over 10,000 display updates in steady state (no timing calls inside). In
+  // Node the V8 sampling heap profiler counts the bytes allocated (every 64 bytes sampled), so
+  // a collection during the run cannot hide them; Chromium reports its JS heap growth.
+  o.log('bench: pipeline: allocations');
+  m.reset();
+  for (let i = 0; i < 1000; i++) {
+    m.update(stream[i]!, NO_NETWORK);
+    avatar.applyPose(m.pose);
+    avatar.updateMatrixWorld(true);
+  }
+  const loop = () => {
+    for (let i = 1000; i < n + 1000; i++) {
+      m.update(stream[i]!, NO_NETWORK);
+      avatar.applyPose(m.pose);
+      avatar.updateMatrixWorld(true);
+    }
+  };
+  let allocated: number;
+  let sites: string[] = [];
+  if (env === 'node') {
+    const { Session } = await import('node:inspector/promises');
+    const session = new Session();
+    session.connect();
+    await session.post('HeapProfiler.startSampling', { samplingInterval: 64 });
+    loop();
+    const { profile } = (await session.post('HeapProfiler.stopSampling')) as unknown as { profile: { head: SampleNode } };
+    session.disconnect();
+    const found: [number, string][] = [];
+    const walk = (node: SampleNode, stack: string[]) => {
+      const here = [...stack, `${node.callFrame.functionName || '(anonymous)'} ${node.callFrame.url.split('/').pop()}:${node.callFrame.lineNumber + 1}`];
+      if (node.selfSize > 0 && here.some((f) => /manikin\.ts|manikin-avatar\.ts|limb-solver\.ts|three/.test(f)) && !here.some((f) => /inspector/.test(f))) found.push([node.selfSize, here.slice(-3).join(' < ')]);
+      for (const c of node.children) walk(c, here);
+    };
+    walk(profile.head, []);
+    allocated = found.reduce((a, [b]) => a + b, 0) / n;
+    sites = found.sort((a, b) => b[0] - a[0]).slice(0, 3).map(([b, st]) => `${b} B: ${st}`);
+    for (const line of sites) o.log(`bench: pipeline: allocation site ${line}`);
+  } else {
+    const before = heapUsed(env);
+    loop();
+    allocated = Math.max(0, (heapUsed(env) - before) / n);
+  }
+
+  // 4. Offline solve throughput.
+  o.log('bench: pipeline: offline solve');
+  let frames = 0;
+  const t0 = performance.now();
+  for (let rep = 0; rep < 3; rep++) {
+    for (const tr of [track, cmu]) {
+      m.setBody(trackBody(tr));
+      const solved = await m.solveFrames(trackFrames(tr));
+      frames += solved.frames;
+    }
+  }
+  const offline = frames / ((performance.now() - t0) / 1000);
+  const info = m.network.info;
+  await m.dispose();
+  return {
+    env,
+    network_step_ms_p50: median(stepMs),
+    network_step_ms_p99: percentile(stepMs, 99),
+    display_update_ms_p50: median(displayMs),
+    display_update_ms_p99: percentile(displayMs, 99),
+    allocated_bytes_per_frame: allocated,
+    offline_frames_per_s: offline,
+    update_with_network_ms_p50: median(withNet),
+    update_with_network_ms_p99: percentile(withNet, 99),
+    allocation_sites: sites,
+    model: info.name,
+    model_parameters_note: `${info.kind}, GRU ${info.layers} x ${info.hidden}, ${info.fps} Hz`,
+  };
+}
