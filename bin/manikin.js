@@ -50,7 +50,7 @@ program
   .command('solve')
   .description('solve a track (tracker poses) into full-body motion')
   .argument('<track>', 'a track file (docs/track-format.md)')
-  .requiredOption('--out <file>', 'motion.json (joint rotations and positions per frame) or motion.bvh')
+  .requiredOption('--out <file>', 'motion.json (joint rotations and positions per frame), motion.bvh, or motion.glb (the avatar with the motion as its animation)')
   .option('--model <file.onnx>', 'the network (default: the bundled manikin-s)')
   .option('--quiet', 'no progress on stderr')
   .action(async (track, o) => {

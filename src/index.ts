@@ -26,3 +26,4 @@ export { evaluateTracks, resampleTrack } from './eval/evaluate.js';
 export type { EvalResult } from './eval/evaluate.js';
 export { motionToBvh, quatToEulerZXY } from './io/bvh-writer.js';
 export type { BvhMotion } from './io/bvh-writer.js';
+export { XRFrameReader, XRTrackRecorder } from './runtime/webxr.js';

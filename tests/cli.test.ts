@@ -4,6 +4,7 @@ import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { Bone, Vector3 } from 'three';
 import { BVHLoader } from 'three/examples/jsm/loaders/BVHLoader.js';
+import { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
 import { describe, expect, it } from 'vitest';
 import { JOINT_NAMES } from '../src/index.js';
 
@@ -57,6 +58,35 @@ describe('manikin solve', () => {
         byName.get(name)!.getWorldPosition(v);
         const e = Math.hypot(v.x - motion.worldPositions[66 * i + 3 * j], v.y - motion.worldPositions[66 * i + 3 * j + 1], v.z - motion.worldPositions[66 * i + 3 * j + 2]);
         worst = Math.max(worst, e);
+      });
+    }
+    expect(worst).toBeLessThan(1e-4);
+  });
+
+  it('writes a glTF of the avatar whose animation re-imports (GLTFLoader) with the same joint positions', async () => {
+    const glbOut = join(dir, 'walk.glb');
+    manikin('solve', TRACK, '--out', glbOut, '--quiet');
+    const motion = JSON.parse(readFileSync(jsonOut, 'utf8'));
+    const bytes = readFileSync(glbOut);
+    const gltf = await new GLTFLoader().parseAsync(bytes.buffer.slice(bytes.byteOffset, bytes.byteOffset + bytes.byteLength), '');
+    expect(gltf.animations).toHaveLength(1);
+    const clip = gltf.animations[0]!;
+    expect(clip.tracks).toHaveLength(23);
+    let mesh = false;
+    gltf.scene.traverse((o) => void ((o as { isSkinnedMesh?: boolean }).isSkinnedMesh && (mesh = true)));
+    expect(mesh).toBe(true);
+    const v = new Vector3();
+    let worst = 0;
+    for (const i of [0, 50, 145]) {
+      for (const track of clip.tracks) {
+        const [name, prop] = track.name.split('.') as [string, 'position' | 'quaternion'];
+        const bone = gltf.scene.getObjectByName(name)!;
+        (bone[prop] as { fromArray(a: ArrayLike<number>, o: number): unknown }).fromArray(track.values, (prop === 'position' ? 3 : 4) * i);
+      }
+      gltf.scene.updateMatrixWorld(true);
+      JOINT_NAMES.forEach((name, j) => {
+        gltf.scene.getObjectByName(name)!.getWorldPosition(v);
+        worst = Math.max(worst, Math.hypot(v.x - motion.worldPositions[66 * i + 3 * j], v.y - motion.worldPositions[66 * i + 3 * j + 1], v.z - motion.worldPositions[66 * i + 3 * j + 2]));
       });
     }
     expect(worst).toBeLessThan(1e-4);

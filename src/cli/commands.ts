@@ -61,7 +61,7 @@ export function motionJson(track: Track, solved: SolvedMotion, model: string) {
 
 export async function solveTrackFile(trackPath: string, outPath: string, options: SolveOptions = {}): Promise<{ frames: number; rejected: number; seconds: number; out: string }> {
   const ext = extname(outPath).toLowerCase();
-  if (!['.json', '.bvh'].includes(ext)) throw new Error(`--out ${outPath}: unsupported output; use .json (motion) or .bvh`);
+  if (!['.json', '.bvh', '.glb'].includes(ext)) throw new Error(`--out ${outPath}: unsupported output; use .json (motion), .bvh or .glb (the avatar with the motion)`);
   const track = await readTrackFile(trackPath);
   const body = trackBody(track);
   const mopts: ManikinOptions = { body, outputTiming: 'latest' };
@@ -73,7 +73,10 @@ export async function solveTrackFile(trackPath: string, outPath: string, options
   const modelName = m.network.info.name;
   await m.dispose();
   if (ext === '.json') await writeFile(outPath, JSON.stringify(motionJson(track, solved, modelName)) + '\n');
-  else {
+  else if (ext === '.glb') {
+    const { motionToGlb } = await import('../io/gltf-writer.js');
+    await writeFile(outPath, new Uint8Array(await motionToGlb(body, solved)));
+  } else {
     const fps = track.fps ?? (track.frames > 1 ? (track.frames - 1) / (track.times[track.frames - 1]! - track.times[0]!) : 30);
     await writeFile(outPath, motionToBvh(body, { frames: solved.frames, fps, rootPositions: solved.rootPositions, localRotations: solved.localRotations }));
   }
