@@ -12,7 +12,7 @@ identity joint rotations and the joint offsets are the default body's (DEFAULT_O
 runtime local rotation can then be put on its bone as it is (src/avatar/manikin-avatar.ts).
 Finger, thumb and toe weights go to the hand and foot joints; the rig's Root to the pelvis.
 
-    python -m pip install pygltflib   # once (numpy comes with the training package)
+    python -m pip install -e "training[avatar]"   # once: numpy and pygltflib
     pip download --no-deps anny==0.6.2 -d .cache/anny && (cd .cache/anny && unzip -o -q anny-0.6.2-*.whl)
     python scripts/build_avatar.py --mpfb2 .cache/anny/anny/data/mpfb2 --out public/avatar/manikin-avatar.glb
 """

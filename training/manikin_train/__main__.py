@@ -7,6 +7,7 @@
   train --config configs/<name>.json [--cache DIR] [--run-dir DIR] [--epochs N] [--max-minutes M]
   export [--runs DIR] [--out public/models] [--models manikin-s,direct]
   samples [--out public/tracks]
+  plot-error --models manikin-s,direct,heuristic <track.json> --out docs/figures/<name>.svg
   eval --models manikin-s,direct,heuristic <bandai-test|bandai-validation|cmu-02|track.json ...> [--json]
 """
 
@@ -120,6 +121,13 @@ def _samples(a: argparse.Namespace) -> int:
     return 0
 
 
+def _plot(a: argparse.Namespace) -> int:
+    from .plots import error_over_time
+
+    print(json.dumps(error_over_time(a.models.split(","), a.track, a.out)))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m manikin_train", description="manikin-web training data tools")
     sub = p.add_subparsers(dest="command", required=True)
@@ -170,6 +178,11 @@ def main(argv: list[str] | None = None) -> int:
     sa.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
     sa.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent.parent / "public" / "tracks")
     sa.set_defaults(run=_samples)
+    pl = sub.add_parser("plot-error", help="error over time of one track per model (SVG)")
+    pl.add_argument("--models", default="manikin-s,direct,heuristic")
+    pl.add_argument("track", type=Path)
+    pl.add_argument("--out", type=Path, required=True)
+    pl.set_defaults(run=_plot)
     a = p.parse_args(argv)
     try:
         return a.run(a)
