@@ -85,9 +85,10 @@ export async function solveTrackFile(trackPath: string, outPath: string, options
 
 export async function evalTrackFiles(paths: readonly string[], models: readonly string[], modelDir?: string): Promise<EvalResult> {
   const tracks = await Promise.all(paths.map(readTrackFile));
-  const sources: Record<string, URL> = {};
+  const sources: Record<string, URL | null> = {};
   for (const name of models) {
-    if (name.endsWith('.onnx')) sources[name] = new URL(name, `file://${process.cwd()}/`);
+    if (name === 'heuristic') sources[name] = null;
+    else if (name.endsWith('.onnx')) sources[name] = new URL(name, `file://${process.cwd()}/`);
     else sources[name] = modelDir ? new URL(`${name}.onnx`, `file://${modelDir.replace(/\/?$/, '/')}`) : new URL(`../models/${name}.onnx`, import.meta.url);
   }
   return evaluateTracks(tracks, sources);

@@ -5,7 +5,7 @@
   data stats [--cache DIR] [--json]
   data splits [--bandai DIR] [--cmu DIR]
   train --config configs/<name>.json [--cache DIR] [--run-dir DIR] [--epochs N] [--max-minutes M]
-  export [--runs DIR] [--out public/models] [--models manikin-s,direct]
+  export [--runs DIR] [--out public/models] [--models manikin-s,direct] [--results docs/results] [--cards-only]
   samples [--out public/tracks]
   plot-error --models manikin-s,direct,heuristic <track.json> --out docs/figures/<name>.svg
   eval --models manikin-s,direct,heuristic <bandai-test|bandai-validation|cmu-02|track.json ...> [--json]
@@ -87,7 +87,7 @@ def _train(a: argparse.Namespace) -> int:
 def _export(a: argparse.Namespace) -> int:
     from .export import export_run
 
-    results = [export_run(name, a.runs / name, a.out) for name in a.models.split(",")]
+    results = [export_run(name, a.runs / name, a.out, results_dir=a.results, cards_only=a.cards_only) for name in a.models.split(",")]
     print(json.dumps(results))
     return 0
 
@@ -103,7 +103,9 @@ def _eval(a: argparse.Namespace) -> int:
         # A fixture for the TypeScript eval's agreement test: the tracks (relative to the
         # repository), the models and what this evaluation printed.
         repo = Path(__file__).resolve().parent.parent.parent
-        rel = [str(Path(t).resolve().relative_to(repo)) for t in a.target]
+        from .evaluate import SPLITS
+
+        rel = [t if t in SPLITS else str(Path(t).resolve().relative_to(repo)) for t in a.target]
         a.save.parent.mkdir(parents=True, exist_ok=True)
         a.save.write_text(json.dumps({"tracks": rel, "models": a.models.split(","), "result": result}, indent=1) + "\n")
     if a.json:
@@ -165,6 +167,8 @@ def main(argv: list[str] | None = None) -> int:
     ex.add_argument("--runs", type=Path, default=Path("runs"))
     ex.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent.parent / "public" / "models")
     ex.add_argument("--models", default="manikin-s,direct")
+    ex.add_argument("--results", type=Path, default=Path(__file__).resolve().parent.parent.parent / "docs" / "results", help="eval-*.json tables for the model cards")
+    ex.add_argument("--cards-only", action="store_true", help="rewrite the model cards only (after `eval --save`)")
     ex.set_defaults(run=_export)
     ev = sub.add_parser("eval", help="metrics of models on a split or on tracks with ground truth")
     ev.add_argument("--models", default="manikin-s,direct,heuristic")

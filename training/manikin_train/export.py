@@ -153,12 +153,27 @@ def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | 
     return "\n".join(lines)
 
 
-def export_run(name: str, run_dir: Path, out_dir: Path, *, metrics: dict | None = None) -> dict:
+def card_metrics(name: str, results_dir: Path) -> dict | None:
+    """The model's rows of every `eval-<set>.json` in `results_dir` (written by `eval --save`)."""
+    rows = {}
+    for f in sorted(Path(results_dir).glob("eval-*.json")):
+        doc = json.loads(f.read_text())
+        m = doc["result"]["models"].get(name)
+        if m:
+            rows[f"{f.stem[5:]} ({doc['result']['sequences']} sequences, {doc['result']['frames']} frames)"] = m
+    return rows or None
+
+
+def export_run(name: str, run_dir: Path, out_dir: Path, *, results_dir: Path | None = None, cards_only: bool = False) -> dict:
     ckpt = Path(run_dir) / "best.pt"
     model = load_model(ckpt)
     summary = json.loads((Path(run_dir) / "summary.json").read_text()) if (Path(run_dir) / "summary.json").exists() else {}
-    path = export_onnx(model, Path(out_dir) / f"{name}.onnx", metadata={"name": name, "licence": "CC-BY-NC-4.0",
-                       "training_minutes": summary.get("minutes"), "parameters": parameter_count(model), "flops_per_frame": flops_per_frame(model.config)})
-    worst = check_parity(model, path)
+    path = Path(out_dir) / f"{name}.onnx"
+    worst = None
+    if not cards_only:
+        path = export_onnx(model, path, metadata={"name": name, "licence": "CC-BY-NC-4.0",
+                           "training_minutes": summary.get("minutes"), "parameters": parameter_count(model), "flops_per_frame": flops_per_frame(model.config)})
+        worst = check_parity(model, path)
+    metrics = card_metrics(name, results_dir) if results_dir else None
     (Path(out_dir) / f"{name}.md").write_text(model_card(name, model, summary, metrics, path))
     return {"name": name, "onnx": str(path), "parity_max_abs": worst, "parameters": parameter_count(model)}

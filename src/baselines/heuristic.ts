@@ -1,0 +1,128 @@
+/**
+ * The `heuristic` baseline in TypeScript (the twin of training/manikin_train/heuristic.py), for the
+ * demo's side-by-side view: no learning, what a typical web avatar rig does with three trackers.
+ * Pelvis upright under the head, facing its heading; the pelvis-to-head bend spread over the
+ * spine; the head joint takes the headset's rotation; two-bone arms with a fixed elbow pole (down
+ * and back); ankles straight under the hips, knees toward a pole in front. Limbs are placed with
+ * the wasm solver (the swivel read off the pole-rule elbow).
+ */
+import { quat, vec3 } from 'gl-matrix';
+import type { Body } from '../body/body-model.js';
+import { forwardKinematics } from '../body/kinematics.js';
+import { JOINT_COUNT, Joint, LIMB_JOINTS, PARENTS } from '../body/skeleton.js';
+import { LimbInput, LimbResult, LimbSolver } from '../ik/limb-solver.js';
+
+const ARM_POLE = vec3.fromValues(0, -1, -0.6);
+const KNEE_POLE = vec3.fromValues(0, 0, 1);
+const TOE_AIM = vec3.fromValues(0, -0.45, 1);
+const SPINE = [Joint.spine1, Joint.spine2, Joint.spine3] as const;
+
+export class HeuristicRig {
+  readonly localRotations = new Float64Array(4 * JOINT_COUNT);
+  readonly worldPositions = new Float64Array(3 * JOINT_COUNT);
+  readonly rootPosition = new Float64Array(3);
+  private readonly _rot = new Float64Array(4 * JOINT_COUNT);
+  private readonly _rest = new Float64Array(3 * JOINT_COUNT);
+  private readonly _zero = new Float64Array(3);
+  private readonly _in = new LimbInput();
+  private readonly _out = new LimbResult();
+  private readonly _len: [number, number][] = [];
+  private _body!: Body;
+
+  constructor(readonly solver: LimbSolver, body: Body) {
+    this.setBody(body);
+  }
+
+  setBody(body: Body): void {
+    this._body = body;
+    this.solver.setBody(body);
+    const ident = new Float64Array(4 * JOINT_COUNT);
+    for (let j = 0; j < JOINT_COUNT; j++) ident[4 * j + 3] = 1;
+    forwardKinematics(body.offsets, this._zero, ident, this._rest, this._rot);
+    this._len.length = 0;
+    for (const [, m, e] of LIMB_JOINTS) {
+      const len = (j: number) => Math.sqrt(body.offsets[3 * j]! ** 2 + body.offsets[3 * j + 1]! ** 2 + body.offsets[3 * j + 2]! ** 2);
+      this._len.push([len(m), len(e)]);
+    }
+  }
+
+  /** Pose from the head joint and both wrists (positions 3, rotations 4 each). */
+  solve(head: ArrayLike<number>, headRot: ArrayLike<number>, wrists: readonly [ArrayLike<number>, ArrayLike<number>], wristRots: readonly [ArrayLike<number>, ArrayLike<number>]): this {
+    const rest = this._rest;
+    const local = this.localRotations;
+    local.fill(0);
+    for (let j = 0; j < JOINT_COUNT; j++) local[4 * j + 3] = 1;
+    const hq = quat.fromValues(0, headRot[1]!, 0, headRot[3]!);
+    quat.normalize(hq, hq);
+    const footY = Math.min(rest[3 * Joint.left_foot + 1]!, rest[3 * Joint.right_foot + 1]!);
+    const floorToPelvis = -footY;
+    const headRest = vec3.fromValues(rest[3 * Joint.head]!, rest[3 * Joint.head + 1]!, rest[3 * Joint.head + 2]!);
+    const pelvis = vec3.transformQuat(vec3.create(), headRest, hq);
+    vec3.set(pelvis, head[0]! - pelvis[0]!, Math.min(floorToPelvis, head[1]! - 0.75 * headRest[1]!), head[2]! - pelvis[2]!);
+    const want = vec3.fromValues(head[0]! - pelvis[0]!, head[1]! - pelvis[1]!, head[2]! - pelvis[2]!);
+    vec3.transformQuat(want, want, quat.invert(quat.create(), hq));
+    const bend = quat.rotationTo(quat.create(), vec3.normalize(vec3.create(), headRest), vec3.normalize(want, want));
+    const third = quat.slerp(quat.create(), quat.create(), bend, 1 / 3);
+    for (let k = 0; k < 4; k++) local[k] = hq[k]!;
+    for (const j of SPINE) for (let k = 0; k < 4; k++) local[4 * j + k] = third[k]!;
+    const wp = this.worldPositions;
+    const wr = this._rot;
+    forwardKinematics(this._body.offsets, this._zero, local, wp, wr, Joint.head);
+    const neck = quat.fromValues(wr[4 * Joint.neck]!, wr[4 * Joint.neck + 1]!, wr[4 * Joint.neck + 2]!, wr[4 * Joint.neck + 3]!);
+    const hl = quat.multiply(quat.create(), quat.invert(neck, neck), quat.fromValues(headRot[0]!, headRot[1]!, headRot[2]!, headRot[3]!));
+    for (let k = 0; k < 4; k++) local[4 * Joint.head + k] = hl[k]!;
+    forwardKinematics(this._body.offsets, this._zero, local, wp, wr, Joint.right_shoulder);
+    for (let k = 0; k < 3; k++) this.rootPosition[k] = head[k]! - wp[3 * Joint.head + k]!;
+    forwardKinematics(this._body.offsets, this.rootPosition, local, wp, wr);
+    const ankleY = floorToPelvis + rest[3 * Joint.left_ankle + 1]!;
+    const pole = vec3.create();
+    const target = vec3.create();
+    const elbow = vec3.create();
+    for (let l = 0; l < 4; l++) {
+      const [base, , end] = LIMB_JOINTS[l]!;
+      const parent = PARENTS[base]!;
+      const inp = this._in;
+      for (let k = 0; k < 4; k++) inp.parentRotation[k] = wr[4 * parent + k]!;
+      for (let k = 0; k < 3; k++) inp.basePosition[k] = wp[3 * base + k]!;
+      if (l < 2) {
+        vec3.set(target, wrists[l]![0]!, wrists[l]![1]!, wrists[l]![2]!);
+        for (let k = 0; k < 4; k++) inp.targetRotation[k] = wristRots[l]![k]!;
+        inp.aim.fill(0);
+        vec3.transformQuat(pole, ARM_POLE, hq);
+      } else {
+        vec3.set(target, wp[3 * base]!, ankleY, wp[3 * base + 2]!);
+        inp.targetRotation.fill(0);
+        inp.targetRotation[3] = 1;
+        const aim = vec3.transformQuat(vec3.create(), TOE_AIM, hq);
+        for (let k = 0; k < 3; k++) inp.aim[k] = aim[k]!;
+        vec3.transformQuat(pole, KNEE_POLE, hq);
+      }
+      for (let k = 0; k < 3; k++) inp.targetPosition[k] = target[k]!;
+      // The pole-rule elbow (law of cosines), then its swivel for the solver.
+      const [l1, l2] = this._len[l]!;
+      const b = vec3.fromValues(wp[3 * base]!, wp[3 * base + 1]!, wp[3 * base + 2]!);
+      const d = vec3.sub(vec3.create(), target, b);
+      const dist = vec3.length(d);
+      const dc = Math.min(Math.max(dist, Math.abs(l1 - l2) + 1e-6), l1 + l2 - 1e-6);
+      vec3.scale(d, d, 1 / Math.max(dist, 1e-9));
+      const a = (l1 * l1 - l2 * l2 + dc * dc) / (2 * dc);
+      const h = Math.sqrt(Math.max(l1 * l1 - a * a, 0));
+      const side = vec3.scaleAndAdd(vec3.create(), pole, d, -vec3.dot(pole, d));
+      vec3.normalize(side, side);
+      vec3.scaleAndAdd(elbow, b, d, a);
+      vec3.scaleAndAdd(elbow, elbow, side, h);
+      const { swivel } = this.solver.swivelFromPose(l, { parentRotation: inp.parentRotation, basePosition: inp.basePosition, midPosition: elbow, endPosition: target });
+      inp.swivel = swivel;
+      this.solver.solveLimb(l, inp, this._out);
+      const [bj, mj, ej] = LIMB_JOINTS[l]!;
+      for (let k = 0; k < 4; k++) {
+        local[4 * bj + k] = this._out.baseRotation[k]!;
+        local[4 * mj + k] = this._out.midRotation[k]!;
+        local[4 * ej + k] = this._out.endRotation[k]!;
+      }
+      void end;
+    }
+    forwardKinematics(this._body.offsets, this.rootPosition, local, wp, wr);
+    return this;
+  }
+}
