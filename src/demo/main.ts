@@ -1,114 +1,409 @@
 /**
- * A first demo of the kinematic core: a stick figure whose hands follow two moving targets and
- * whose feet stay planted, posed every frame by the wasm limb solver (torso at rest). The full
- * demo (network, skinned avatar, tracks, WebXR) replaces this page in later issues.
+ * The demo: playback of the bundled sample tracks on the CC0 avatar, solved by manikin-s (the
+ * network through onnxruntime-web and the wasm limb solver), with the `direct` and `heuristic`
+ * baselines side by side, the ground-truth skeleton, tracker gizmos, a live error readout and a
+ * HUD. Open your own track (drag and drop or pick); download the solved motion as BVH or glTF.
+ *
+ * Each track is solved once when chosen (`Manikin.solveFrames`, the pipeline `manikin solve`
+ * runs), then played back at any speed; `window.__manikinDemo` is the tests' debug hook.
  */
 import * as THREE from 'three';
-import { BodyInput, BodyResult, LIMB_JOINTS, LimbSolver, LimbState, PARENTS, createBody } from '../index.js';
+import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
+import { ManikinAvatar } from '../avatar/manikin-avatar.js';
+import { HeuristicRig } from '../baselines/heuristic.js';
+import { JOINT_COUNT, Joint, PARENTS } from '../body/skeleton.js';
+import { HANDS } from '../eval/metrics.js';
+import { LimbSolver } from '../ik/limb-solver.js';
+import { motionToBvh } from '../io/bvh-writer.js';
+import { applyOffset, handOffset, headOffset } from '../runtime/devices.js';
+import { createManikin, type Manikin, type SolvedMotion } from '../runtime/manikin.js';
+import { parseTrack, type Track } from '../tracks/track-format.js';
+import { trackBody, trackFrames } from '../tracks/track-frames.js';
 
-const app = document.getElementById('app')!;
-const hud = document.createElement('pre');
-hud.style.cssText = 'position:fixed;left:12px;top:8px;margin:0;font:13px/1.4 monospace;color:#223;background:#fffc;padding:6px 8px;border-radius:4px';
-document.body.style.margin = '0';
-app.append(hud);
+interface TrackEntry {
+  file: string;
+  title: string;
+  licence: string;
+  attribution: string;
+}
+interface Solved {
+  track: Track;
+  motions: Record<ModelName, { positions: Float64Array; rotations: Float64Array; roots: Float64Array }>;
+  networkMs: number;
+  solverUs: number;
+}
+type ModelName = 'manikin-s' | 'direct' | 'heuristic';
+const MODELS: readonly ModelName[] = ['manikin-s', 'direct', 'heuristic'];
+const OFFSET_X: Record<ModelName, number> = { 'manikin-s': 0, direct: -1.1, heuristic: 1.1 };
 
-const renderer = new THREE.WebGLRenderer({ antialias: true });
+const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
+const status = (text: string, error = false) => {
+  const el = $('status');
+  el.textContent = text;
+  el.className = error ? 'error' : '';
+};
+
+// ---------------------------------------------------------------------------------------------
+// Scene.
+
+const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
 renderer.setPixelRatio(Math.min(devicePixelRatio, 2));
 renderer.setSize(innerWidth, innerHeight);
 renderer.shadowMap.enabled = true;
-app.append(renderer.domElement);
+renderer.shadowMap.type = THREE.PCFSoftShadowMap;
+renderer.toneMapping = THREE.ACESFilmicToneMapping;
+renderer.outputColorSpace = THREE.SRGBColorSpace;
+$('app').append(renderer.domElement);
 
 const scene = new THREE.Scene();
-scene.background = new THREE.Color(0xe8edf2);
-const camera = new THREE.PerspectiveCamera(40, innerWidth / innerHeight, 0.05, 50);
-camera.position.set(0.9, 1.35, 2.9);
-camera.lookAt(0, 0.95, 0);
-scene.add(new THREE.HemisphereLight(0xffffff, 0x8090a0, 2.2));
-const sun = new THREE.DirectionalLight(0xffffff, 2);
-sun.position.set(2, 4, 3);
+scene.background = new THREE.Color(0xdfe6ee);
+scene.fog = new THREE.Fog(0xdfe6ee, 7, 16);
+const camera = new THREE.PerspectiveCamera(38, innerWidth / innerHeight, 0.05, 60);
+camera.position.set(0.4, 1.45, 3.6);
+const controls = new OrbitControls(camera, renderer.domElement);
+controls.target.set(0, 0.95, 0);
+controls.enableDamping = true;
+controls.update();
+
+scene.add(new THREE.HemisphereLight(0xf4f7ff, 0x9a8f84, 1.6));
+const sun = new THREE.DirectionalLight(0xfff4e8, 2.6);
+sun.position.set(2.5, 5, 3.5);
 sun.castShadow = true;
-scene.add(sun);
-const floor = new THREE.Mesh(new THREE.PlaneGeometry(8, 8), new THREE.MeshStandardMaterial({ color: 0xcfd6dd }));
+sun.shadow.mapSize.set(2048, 2048);
+sun.shadow.radius = 4;
+sun.shadow.camera.left = -3;
+sun.shadow.camera.right = 3;
+sun.shadow.camera.top = 3;
+sun.shadow.camera.bottom = -3;
+sun.shadow.bias = -0.0004;
+scene.add(sun, sun.target);
+const fill = new THREE.DirectionalLight(0xdde8ff, 0.6);
+fill.position.set(-3, 2, -2);
+scene.add(fill);
+const floor = new THREE.Mesh(new THREE.CircleGeometry(8, 64), new THREE.MeshStandardMaterial({ color: 0xc9d1d9, roughness: 0.95 }));
 floor.rotation.x = -Math.PI / 2;
 floor.receiveShadow = true;
-scene.add(floor, new THREE.GridHelper(8, 16, 0x9aa5b1, 0xb8c1ca));
+const grid = new THREE.GridHelper(16, 32, 0xa9b3bd, 0xbcc5ce);
+(grid.material as THREE.Material).opacity = 0.5;
+(grid.material as THREE.Material).transparent = true;
+scene.add(floor, grid);
 
-const body = createBody({ height: 1.75 });
-const solver = await LimbSolver.load();
-solver.setBody(body);
-const input = new BodyInput();
-const result = new BodyResult();
-const states = [new LimbState(), new LimbState(), new LimbState(), new LimbState()] as const;
-// Pelvis over the feet with the knees slightly bent.
-const leg = solver.reach(2).maxDistance;
-const pelvisHeight = body.ankleHeight + 0.97 * leg - body.offsets[3 * 1 + 1]!;
-input.rootPosition.set([0, pelvisHeight, 0]);
+// ---------------------------------------------------------------------------------------------
+// Avatars, overlays.
 
-const joints = new THREE.InstancedMesh(new THREE.SphereGeometry(0.025, 16, 12), new THREE.MeshStandardMaterial({ color: 0x2f4f6f }), 22);
-joints.castShadow = true;
-scene.add(joints);
-const bonePositions = new Float32Array(21 * 2 * 3);
-const boneGeometry = new THREE.BufferGeometry();
-boneGeometry.setAttribute('position', new THREE.BufferAttribute(bonePositions, 3));
-scene.add(new THREE.LineSegments(boneGeometry, new THREE.LineBasicMaterial({ color: 0x1b2a38 })));
-const targetMeshes = [0, 1].map(() => {
-  const m = new THREE.Mesh(new THREE.BoxGeometry(0.05, 0.05, 0.05), new THREE.MeshStandardMaterial({ color: 0xd0603a }));
-  scene.add(m);
-  return m;
+const avatarUrl = new URL('/avatar/manikin-avatar.glb', location.href);
+const avatars = {} as Record<ModelName, ManikinAvatar>;
+const tints: Record<ModelName, number> = { 'manikin-s': 0xc8957a, direct: 0x8fa6c8, heuristic: 0xb7b58a };
+for (const name of MODELS) {
+  const a = await ManikinAvatar.load(avatarUrl);
+  a.traverse((o) => {
+    if ((o as THREE.Mesh).isMesh) {
+      o.castShadow = true;
+      o.receiveShadow = true;
+    }
+  });
+  const skin = new THREE.MeshStandardMaterial({ color: tints[name], roughness: 0.55, metalness: 0.0 });
+  a.mesh.material = skin;
+  a.position.x = OFFSET_X[name];
+  a.visible = name === 'manikin-s';
+  avatars[name] = a;
+  scene.add(a);
+}
+
+const gtGeometry = new THREE.BufferGeometry();
+gtGeometry.setAttribute('position', new THREE.BufferAttribute(new Float32Array(6 * (JOINT_COUNT - 1)), 3));
+const gtLines = new THREE.LineSegments(gtGeometry, new THREE.LineBasicMaterial({ color: 0x1b9e4b, depthTest: false, transparent: true }));
+gtLines.renderOrder = 2;
+gtLines.frustumCulled = false;
+scene.add(gtLines);
+const gizmos = [0, 1, 2].map(() => {
+  const g = new THREE.Group();
+  g.add(new THREE.AxesHelper(0.09));
+  const box = new THREE.Mesh(new THREE.BoxGeometry(0.05, 0.03, 0.07), new THREE.MeshStandardMaterial({ color: 0x333944, transparent: true, opacity: 0.65 }));
+  g.add(box);
+  scene.add(g);
+  return g;
 });
 
-const m4 = new THREE.Matrix4();
-function setVec(v: Float64Array, x: number, y: number, z: number) {
-  v[0] = x;
-  v[1] = y;
-  v[2] = z;
-}
-let solveMs = 0;
-let hudAt = -1e9;
-function frame(t: number) {
-  const s = t / 1000;
-  // Hands trace circles in front of the body; feet stay under the hips, toes forward.
-  setVec(input.limbs[0]!.targetPosition, 0.25 + 0.15 * Math.cos(s * 1.3), 1.25 + 0.25 * Math.sin(s * 1.3), 0.3 + 0.1 * Math.sin(s * 0.7));
-  setVec(input.limbs[1]!.targetPosition, -0.3 + 0.1 * Math.sin(s * 0.9), 1.15 + 0.2 * Math.cos(s * 0.9), 0.3);
-  for (let l = 0; l < 2; l++) {
-    const h = input.limbs[l]!.targetPosition;
-    input.limbs[l]!.swivel = 0.5;
-    targetMeshes[l]!.position.set(h[0]!, h[1]!, h[2]!);
-  }
-  for (let l = 2; l < 4; l++) {
-    setVec(input.limbs[l]!.targetPosition, l === 2 ? 0.1 : -0.1, body.ankleHeight, 0.02 * Math.sin(s));
-    setVec(input.limbs[l]!.aim, 0, -0.4, 1);
-    input.limbs[l]!.swivel = 0.1;
-  }
+// ---------------------------------------------------------------------------------------------
+// The runtime.
+
+const modelUrl = (name: string) => new URL(`/models/${name}.onnx`, location.href);
+status('loading the network and the solver...');
+const manikin: Manikin = await createManikin({ model: modelUrl('manikin-s'), outputTiming: 'latest' });
+const direct: Manikin = await createManikin({ model: modelUrl('direct'), outputTiming: 'latest' });
+const heuristicSolver = await LimbSolver.load();
+
+async function solveTrack(track: Track): Promise<Solved> {
+  const body = trackBody(track);
+  const frames = trackFrames(track);
+  const out = {} as Solved['motions'];
   const t0 = performance.now();
-  solver.solveBody(input, result, states);
-  solveMs = 0.9 * solveMs + 0.1 * (performance.now() - t0);
-  const p = result.worldPositions;
-  for (let j = 0; j < 22; j++) {
-    m4.makeTranslation(p[3 * j]!, p[3 * j + 1]!, p[3 * j + 2]!);
-    joints.setMatrixAt(j, m4);
-  }
-  joints.instanceMatrix.needsUpdate = true;
-  for (let j = 1, k = 0; j < 22; j++, k += 6) {
-    const q = PARENTS[j]!;
-    for (let a = 0; a < 3; a++) {
-      bonePositions[k + a] = p[3 * q + a]!;
-      bonePositions[k + 3 + a] = p[3 * j + a]!;
+  manikin.setBody(body);
+  const a: SolvedMotion = await manikin.solveFrames(frames);
+  const t1 = performance.now();
+  out['manikin-s'] = { positions: a.worldPositions, rotations: a.localRotations, roots: a.rootPositions };
+  direct.setBody(body);
+  const d = await direct.solveFrames(frames);
+  out.direct = { positions: d.worldPositions, rotations: d.localRotations, roots: d.rootPositions };
+  const rig = new HeuristicRig(heuristicSolver, body);
+  const n = frames.length;
+  const h = { positions: new Float64Array(66 * n), rotations: new Float64Array(88 * n), roots: new Float64Array(3 * n) };
+  const head = new Float64Array(3), headRot = new Float64Array(4);
+  const w = [new Float64Array(3), new Float64Array(3)] as const;
+  const wr = [new Float64Array(4), new Float64Array(4)] as const;
+  let last = 0;
+  for (let i = 0; i < n; i++) {
+    const f = frames[i]!;
+    if (f.head && f.left && f.right) {
+      applyOffset(f.head.position, f.head.orientation, headOffset(f.head.device ?? 'headset'), head, headRot);
+      applyOffset(f.left.position, f.left.orientation, handOffset(f.left.device ?? 'controller', 'left', f.left.profile), w[0], wr[0]);
+      applyOffset(f.right.position, f.right.orientation, handOffset(f.right.device ?? 'controller', 'right', f.right.profile), w[1], wr[1]);
+      rig.solve(head, headRot, w, wr);
+      last = i;
     }
+    h.positions.set(rig.worldPositions, 66 * i);
+    h.rotations.set(rig.localRotations, 88 * i);
+    h.roots.set(rig.rootPosition, 3 * i);
   }
-  boneGeometry.attributes.position!.needsUpdate = true;
-  const e = LIMB_JOINTS[0]![2];
-  const h = input.limbs[0]!.targetPosition;
-  const err = Math.hypot(p[3 * e]! - h[0]!, p[3 * e + 1]! - h[1]!, p[3 * e + 2]! - h[2]!);
-  if (t - hudAt < 250) return renderer.render(scene, camera);
-  hudAt = t;
-  hud.textContent = `manikin-web - limb solver\nsolve (4 limbs) ${(solveMs * 1000).toFixed(1)} us\nleft hand error ${(err * 1000).toFixed(4)} mm\nflags ${Array.from(result.flags).join(' ')}`;
-  renderer.render(scene, camera);
+  void last;
+  out.heuristic = h;
+  return { track, motions: out, networkMs: (t1 - t0) / Math.max(1, n), solverUs: 0 };
 }
-renderer.setAnimationLoop(frame);
+
+// ---------------------------------------------------------------------------------------------
+// Playback state and UI.
+
+let current: Solved | null = null;
+let playing = true;
+let time = 0;
+let speed = 1;
+let frameIndex = 0;
+const show = { baselines: false, groundTruth: true, trackers: true };
+
+function duration(): number {
+  const t = current!.track.times;
+  return t[t.length - 1]! - t[0]!;
+}
+
+function frameAt(t: number): number {
+  const times = current!.track.times;
+  const target = times[0]! + t;
+  let lo = 0;
+  let hi = times.length - 1;
+  while (lo < hi) {
+    const mid = (lo + hi + 1) >> 1;
+    if (times[mid]! <= target) lo = mid;
+    else hi = mid - 1;
+  }
+  return lo;
+}
+
+const pose = { rootPosition: new Float64Array(3), localRotations: new Float64Array(88) };
+function showFrame(i: number): void {
+  if (!current) return;
+  frameIndex = i;
+  for (const name of MODELS) {
+    const m = current.motions[name];
+    pose.rootPosition.set(m.roots.subarray(3 * i, 3 * i + 3));
+    pose.localRotations.set(m.rotations.subarray(88 * i, 88 * i + 88));
+    avatars[name].applyPose(pose);
+    avatars[name].visible = name === 'manikin-s' || show.baselines;
+  }
+  const gt = current.track.groundTruth;
+  gtLines.visible = show.groundTruth && !!gt;
+  if (gt) {
+    const p = gtGeometry.attributes.position!.array as Float32Array;
+    for (let j = 1; j < JOINT_COUNT; j++) {
+      const q = PARENTS[j]!;
+      for (let k = 0; k < 3; k++) {
+        p[6 * (j - 1) + k] = gt.positions[66 * i + 3 * j + k]!;
+        p[6 * (j - 1) + 3 + k] = gt.positions[66 * i + 3 * q + k]!;
+      }
+    }
+    gtGeometry.attributes.position!.needsUpdate = true;
+  }
+  (['head', 'left', 'right'] as const).forEach((k, g) => {
+    const t = current!.track[k];
+    gizmos[g]!.visible = show.trackers;
+    gizmos[g]!.position.fromArray(t.positions, 3 * i);
+    gizmos[g]!.quaternion.fromArray(t.rotations, 4 * i);
+  });
+  // Error readout against the ground truth, this frame.
+  if (gt) {
+    const parts: string[] = [];
+    for (const name of show.baselines ? MODELS : (['manikin-s'] as const)) {
+      const m = current.motions[name].positions;
+      let all = 0;
+      let hands = 0;
+      for (let j = 0; j < JOINT_COUNT; j++) {
+        const e = Math.sqrt((m[66 * i + 3 * j]! - gt.positions[66 * i + 3 * j]!) ** 2 + (m[66 * i + 3 * j + 1]! - gt.positions[66 * i + 3 * j + 1]!) ** 2 + (m[66 * i + 3 * j + 2]! - gt.positions[66 * i + 3 * j + 2]!) ** 2);
+        all += e;
+        if ((HANDS as readonly number[]).includes(j)) hands += e;
+      }
+      parts.push(`${name}: MPJPE ${((100 * all) / JOINT_COUNT).toFixed(1)} cm, H-PE ${((100 * hands) / 2).toFixed(2)} cm`);
+    }
+    $('error').textContent = parts.join('\n');
+  } else $('error').textContent = 'no ground truth in this track';
+  ($('scrub') as HTMLInputElement).value = String(time / Math.max(duration(), 1e-9));
+}
+
+async function useTrack(track: Track, label: string, licence: string): Promise<void> {
+  status(`solving ${label}...`);
+  const solved = await solveTrack(track);
+  // The avatars take the track's body (bone lengths), as the solver did.
+  for (const name of MODELS) avatars[name].setBody(trackBody(track));
+  current = solved;
+  followInit = false;
+  time = 0;
+  $('licence').textContent = licence;
+  status(`${label}: ${track.frames} frames at ${(track.fps ?? 0).toFixed(0)} fps`);
+  $('hud-solve').textContent = `solve ${solved.networkMs.toFixed(2)} ms/frame (network + solver, offline)`;
+  showFrame(0);
+}
+
+const index = (await (await fetch('/tracks/index.json')).json()) as { tracks: TrackEntry[] };
+const picker = $('picker') as HTMLSelectElement;
+for (const t of index.tracks) picker.append(new Option(t.title, t.file));
+async function pick(file: string): Promise<void> {
+  const entry = index.tracks.find((t) => t.file === file)!;
+  const track = parseTrack(await (await fetch(`/tracks/${file}`)).text());
+  await useTrack(track, entry.title, `${entry.licence}: ${entry.attribution}`);
+}
+picker.onchange = () => void pick(picker.value);
+$('play').onclick = () => {
+  playing = !playing;
+  $('play').textContent = playing ? 'Pause' : 'Play';
+};
+($('scrub') as HTMLInputElement).oninput = (e) => {
+  if (!current) return;
+  time = Number((e.target as HTMLInputElement).value) * duration();
+  showFrame(frameAt(time));
+};
+($('speed') as HTMLSelectElement).onchange = (e) => void (speed = Number((e.target as HTMLSelectElement).value));
+for (const key of Object.keys(show) as (keyof typeof show)[]) {
+  const box = $(`show-${key}`) as HTMLInputElement;
+  box.checked = show[key];
+  box.onchange = () => {
+    show[key] = box.checked;
+    showFrame(frameIndex);
+  };
+}
+
+// Open your own track: drop it on the page or pick it.
+async function openFile(file: File): Promise<void> {
+  try {
+    if (/\.bvh$/i.test(file.name)) throw new Error('BVH files are not supported in this version of the demo: convert with `python -m manikin_train track <file.bvh> --out track.json`');
+    const track = parseTrack(await file.text());
+    await useTrack(track, file.name, `${track.licence.id}: ${track.licence.attribution ?? ''}`);
+  } catch (e) {
+    status(`${file.name}: ${(e as Error).message}`, true);
+  }
+}
+addEventListener('dragover', (e) => e.preventDefault());
+addEventListener('drop', (e) => {
+  e.preventDefault();
+  const f = e.dataTransfer?.files[0];
+  if (f) void openFile(f);
+});
+($('open') as HTMLInputElement).onchange = (e) => {
+  const f = (e.target as HTMLInputElement).files?.[0];
+  if (f) void openFile(f);
+};
+
+function download(name: string, data: BlobPart, type: string): void {
+  const a = document.createElement('a');
+  a.href = URL.createObjectURL(new Blob([data], { type }));
+  a.download = name;
+  a.click();
+  setTimeout(() => URL.revokeObjectURL(a.href), 1000);
+}
+$('download-bvh').onclick = () => {
+  if (!current) return;
+  const m = current.motions['manikin-s'];
+  const t = current.track;
+  download('manikin-motion.bvh', motionToBvh(trackBody(t), { frames: t.frames, fps: t.fps ?? 30, rootPositions: m.roots, localRotations: m.rotations }), 'text/plain');
+};
+$('download-glb').onclick = async () => {
+  if (!current) return;
+  const { motionToGlb } = await import('../io/gltf-writer.js');
+  const m = current.motions['manikin-s'];
+  const t = current.track;
+  const glb = await motionToGlb(trackBody(t), { frames: t.frames, times: t.times, rootPositions: m.roots, localRotations: m.rotations }, avatarUrl);
+  download('manikin-motion.glb', glb, 'model/gltf-binary');
+};
+
+// ---------------------------------------------------------------------------------------------
+// Frame loop.
+
+const follow = new THREE.Vector3();
+let followInit = false;
+let lastT = performance.now();
+let fpsFrames = 0;
+let fpsT = lastT;
+renderer.setAnimationLoop(() => {
+  const now = performance.now();
+  const dt = (now - lastT) / 1000;
+  lastT = now;
+  if (current && playing) {
+    time = (time + dt * speed) % Math.max(duration(), 1e-9);
+    showFrame(frameAt(time));
+  }
+  // The camera follows the body (the target glides to the pelvis; the view keeps its angle).
+  if (current) {
+    const p = current.motions['manikin-s'].roots;
+    follow.set(p[3 * frameIndex]!, 0.95, p[3 * frameIndex + 2]!);
+    if (!followInit) {
+      camera.position.add(follow.clone().sub(controls.target));
+      controls.target.copy(follow);
+      followInit = true;
+    }
+    const step = follow.clone().sub(controls.target).multiplyScalar(Math.min(1, 4 * dt));
+    controls.target.add(step);
+    camera.position.add(step);
+    sun.position.set(controls.target.x + 2.5, 5, controls.target.z + 3.5);
+    sun.target.position.copy(controls.target);
+  }
+  controls.update();
+  renderer.render(scene, camera);
+  fpsFrames++;
+  if (now - fpsT > 500) {
+    $('hud-fps').textContent = `${((1000 * fpsFrames) / (now - fpsT)).toFixed(0)} fps`;
+    fpsFrames = 0;
+    fpsT = now;
+  }
+});
 addEventListener('resize', () => {
   camera.aspect = innerWidth / innerHeight;
   camera.updateProjectionMatrix();
   renderer.setSize(innerWidth, innerHeight);
 });
-(globalThis as { __manikinDemo?: unknown }).__manikinDemo = { result };
+
+await pick(index.tracks[0]!.file);
+
+// The tests' debug hook.
+declare global {
+  interface Window {
+    __manikinDemo?: unknown;
+  }
+}
+window.__manikinDemo = {
+  ready: true,
+  tracks: index.tracks.map((t) => t.file),
+  pick,
+  pause: () => {
+    playing = false;
+  },
+  /** World joint positions (22 x 3) of a model at frame i of the current track. */
+  positions: (model: ModelName, i: number) => Array.from(current!.motions[model].positions.subarray(66 * i, 66 * i + 66)),
+  /** World joint positions of the shown avatar's bones (what is rendered). */
+  rendered: (model: ModelName, i: number) => {
+    showFrame(i);
+    avatars[model].updateMatrixWorld(true);
+    const v = new THREE.Vector3();
+    return avatars[model].bones.flatMap((b) => b.getWorldPosition(v).sub(avatars[model].position).toArray());
+  },
+  frames: () => current?.track.frames ?? 0,
+  status: () => $('status').textContent,
+};
+void Joint;

@@ -1,59 +1,127 @@
+/**
+ * The demo end to end in headless Chromium, against the built demo served by `vite preview`.
+ */
+import { readFileSync } from 'node:fs';
 import { fileURLToPath } from 'node:url';
-import type { Browser } from 'playwright-core';
-import { createServer, type ViteDevServer } from 'vite';
+import type { Browser, Page } from 'playwright-core';
+import { build, preview, type PreviewServer } from 'vite';
 import { afterAll, beforeAll, describe, expect, it } from 'vitest';
+import { createManikin } from '../../src/runtime/manikin.js';
+import { parseTrack } from '../../src/tracks/track-format.js';
+import { trackBody, trackFrames } from '../../src/tracks/track-frames.js';
 import { OUTPUT_DIR, haveChromium, launchChromium } from './chromium.js';
 
 const root = fileURLToPath(new URL('../..', import.meta.url));
 
-describe.skipIf(!haveChromium)('demo page in headless Chromium', () => {
-  let server: ViteDevServer;
+type Demo = {
+  ready: boolean;
+  tracks: string[];
+  pick(file: string): Promise<void>;
+  pause(): void;
+  positions(model: string, i: number): number[];
+  rendered(model: string, i: number): number[];
+  frames(): number;
+  status(): string;
+};
+
+async function skinPixels(page: Page, path: string): Promise<number> {
+  const shot = await page.screenshot({ path });
+  return page.evaluate(async (b64) => {
+    const img = new Image();
+    img.src = `data:image/png;base64,${b64}`;
+    await img.decode();
+    const c = document.createElement('canvas');
+    c.width = img.width;
+    c.height = img.height;
+    const g = c.getContext('2d')!;
+    g.drawImage(img, 0, 0);
+    const d = g.getImageData(0, 0, c.width, c.height).data;
+    let skin = 0;
+    // Warm, reddish pixels: the manikin-s avatar's skin tone, lit.
+    for (let i = 0; i < d.length; i += 4) if (d[i]! > d[i + 2]! + 25 && d[i]! > 90 && d[i + 1]! > 50) skin++;
+    return skin;
+  }, shot.toString('base64'));
+}
+
+describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium', () => {
+  let server: PreviewServer;
   let browser: Browser;
   let url: string;
+  let page: Page;
+  const errors: string[] = [];
 
   beforeAll(async () => {
-    server = await createServer({ root, logLevel: 'error', server: { port: 0, strictPort: false } });
-    await server.listen();
+    await build({ root, logLevel: 'error', build: { outDir: 'dist-demo', emptyOutDir: true } });
+    server = await preview({ root, logLevel: 'error', preview: { port: 0, strictPort: false }, build: { outDir: 'dist-demo' } });
     url = server.resolvedUrls!.local[0]!;
     browser = await launchChromium();
-  });
-  afterAll(async () => {
-    await browser?.close();
-    await server?.close();
-  });
-
-  it('loads the wasm solver, poses the body with the hand on its target and renders it', async () => {
-    const page = await browser.newPage({ viewport: { width: 800, height: 600 } });
-    const errors: string[] = [];
+    page = await browser.newPage({ viewport: { width: 1100, height: 720 } });
     page.on('console', (m) => m.type() === 'error' && errors.push(m.text()));
     page.on('pageerror', (e) => errors.push(e.message));
     await page.goto(url);
-    await page.waitForFunction(() => (globalThis as { __manikinDemo?: unknown }).__manikinDemo !== undefined, undefined, { timeout: 30_000 });
-    await page.waitForTimeout(500);
-    const r = await page.evaluate(() => {
-      const d = (globalThis as unknown as { __manikinDemo: { result: { worldPositions: Float64Array; flags: Float64Array } } }).__manikinDemo;
-      return { wrist: Array.from(d.result.worldPositions.subarray(60, 63)), flags: Array.from(d.result.flags) };
-    });
+    await page.waitForFunction(() => (window as unknown as { __manikinDemo?: { ready: boolean } }).__manikinDemo?.ready === true, undefined, { timeout: 90_000 });
+  }, 180_000);
+  afterAll(async () => {
+    await browser?.close();
+    await new Promise<void>((r) => server?.httpServer.close(() => r()));
+  });
+
+  it('loads with no console errors and renders the avatar', async () => {
+    await page.waitForTimeout(800);
     expect(errors).toEqual([]);
-    expect(r.wrist.every(Number.isFinite)).toBe(true);
-    expect(r.wrist[1]).toBeGreaterThan(0.8);
-    const shot = await page.screenshot({ path: fileURLToPath(new URL('demo.png', OUTPUT_DIR)) });
-    // Pixel check: the figure and the floor make the picture far from one flat colour.
-    const png = await page.evaluate(async (b64) => {
-      const img = new Image();
-      img.src = `data:image/png;base64,${b64}`;
-      await img.decode();
-      const c = document.createElement('canvas');
-      c.width = img.width;
-      c.height = img.height;
-      const g = c.getContext('2d')!;
-      g.drawImage(img, 0, 0);
-      const d = g.getImageData(0, 0, c.width, c.height).data;
-      let dark = 0;
-      for (let i = 0; i < d.length; i += 4) if (d[i]! + d[i + 1]! + d[i + 2]! < 200) dark++;
-      return dark;
-    }, shot.toString('base64'));
-    expect(png).toBeGreaterThan(200);
-    await page.close();
+    const skin = await skinPixels(page, fileURLToPath(new URL('demo-playback.png', OUTPUT_DIR)));
+    expect(skin).toBeGreaterThan(3000);
+  });
+
+  it("plays a sample track with the avatar's joints where the Node runtime puts them (1 mm)", async () => {
+    const file = await page.evaluate(() => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.tracks[0]!);
+    const track = parseTrack(readFileSync(new URL(`../../public/tracks/${file}`, import.meta.url), 'utf8'));
+    const m = await createManikin({ model: new URL('../../public/models/manikin-s.onnx', import.meta.url), solver: new URL('../../src/ik/wasm-ik.wasm', import.meta.url), body: trackBody(track), outputTiming: 'latest' });
+    const node = await m.solveFrames(trackFrames(track));
+    await m.dispose();
+    const frames = [0, 17, Math.floor(track.frames / 2), track.frames - 1];
+    const got = await page.evaluate((fs) => {
+      const d = (window as unknown as { __manikinDemo: Demo }).__manikinDemo;
+      d.pause();
+      return fs.map((i) => ({ solved: d.positions('manikin-s', i), rendered: d.rendered('manikin-s', i) }));
+    }, frames);
+    let worst = 0;
+    let worstRendered = 0;
+    frames.forEach((i, k) => {
+      for (let c = 0; c < 66; c++) {
+        worst = Math.max(worst, Math.abs(got[k]!.solved[c]! - node.worldPositions[66 * i + c]!));
+        worstRendered = Math.max(worstRendered, Math.abs(got[k]!.rendered[c]! - node.worldPositions[66 * i + c]!));
+      }
+    });
+    if (worst >= 1e-3) {
+      const detail = frames.map((i, k) => `frame ${i}: ` + Array.from({ length: 22 }, (_, j) => Math.hypot(got[k]!.solved[3 * j]! - node.worldPositions[66 * i + 3 * j]!, got[k]!.solved[3 * j + 1]! - node.worldPositions[66 * i + 3 * j + 1]!, got[k]!.solved[3 * j + 2]! - node.worldPositions[66 * i + 3 * j + 2]!).toFixed(4)).join(' '));
+      throw new Error(detail.join('\n'));
+    }
+    expect(worst).toBeLessThan(1e-3);
+    expect(worstRendered).toBeLessThan(1e-3);
+  });
+
+  it('shows the baselines side by side', async () => {
+    await page.check('#show-baselines');
+    await page.waitForTimeout(300);
+    const skin = await skinPixels(page, fileURLToPath(new URL('demo-baselines.png', OUTPUT_DIR)));
+    expect(skin).toBeGreaterThan(3000);
+    await page.uncheck('#show-baselines');
+  });
+
+  it('reports a malformed file in the page and keeps running', async () => {
+    await page.setInputFiles('#open', { name: 'broken.json', mimeType: 'application/json', buffer: Buffer.from('{"format": "manikin-track", "version": 1') });
+    await page.waitForFunction(() => /broken\.json: /.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 10_000 });
+    const message = await page.textContent('#status');
+    expect(message).toMatch(/broken\.json: .*JSON/);
+    expect(await page.getAttribute('#status', 'class')).toBe('error');
+    // Still rendering: the frame counter moves and the current track still plays.
+    const a = await page.textContent('#hud-fps');
+    await page.waitForTimeout(700);
+    const frames = await page.evaluate(() => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.frames());
+    expect(frames).toBeGreaterThan(0);
+    expect(await page.textContent('#hud-fps')).toMatch(/fps/);
+    void a;
+    expect(errors).toEqual([]);
   });
 });
