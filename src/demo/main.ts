@@ -19,6 +19,8 @@ import { applyOffset, handOffset, headOffset } from '../runtime/devices.js';
 import { createManikin, type Manikin, type SolvedMotion } from '../runtime/manikin.js';
 import { parseTrack, type Track } from '../tracks/track-format.js';
 import { trackBody, trackFrames } from '../tracks/track-frames.js';
+import { stringifyTrack } from '../tracks/track-format.js';
+import { setupXR } from './xr.js';
 
 interface TrackEntry {
   file: string;
@@ -133,6 +135,8 @@ status('loading the network and the solver...');
 const manikin: Manikin = await createManikin({ model: modelUrl('manikin-s'), outputTiming: 'latest' });
 const direct: Manikin = await createManikin({ model: modelUrl('direct'), outputTiming: 'latest' });
 const heuristicSolver = await LimbSolver.load();
+// The live pipeline for WebXR (display-rate solve, smooth network outputs).
+const live: Manikin = await createManikin({ model: modelUrl('manikin-s') });
 
 async function solveTrack(track: Track): Promise<Solved> {
   const body = trackBody(track);
@@ -341,8 +345,34 @@ let followInit = false;
 let lastT = performance.now();
 let fpsFrames = 0;
 let fpsT = lastT;
-renderer.setAnimationLoop(() => {
+const xrMode = await setupXR(renderer, scene, live, avatars['manikin-s'], status);
+const xrFrameHook = (renderer.xr as unknown as { manikinOnFrame: (t: number, f: XRFrame | undefined) => boolean }).manikinOnFrame;
+const enterButton = $('enter-vr') as HTMLButtonElement;
+enterButton.disabled = !xrMode.supported;
+enterButton.textContent = xrMode.supported ? 'Enter VR' : 'VR not available';
+enterButton.onclick = () => void xrMode.enter().catch((e: Error) => status(e.message, true));
+let recordedTrack: Track | null = null;
+$('record').onclick = () => {
+  if ($('record').textContent === 'Record') {
+    xrMode.startRecording();
+    $('record').textContent = 'Stop';
+    return;
+  }
+  $('record').textContent = 'Record';
+  recordedTrack = xrMode.stopRecording();
+  if (!recordedTrack) return status('nothing recorded (record while in VR)', true);
+  download('manikin-recording.track.json', stringifyTrack(recordedTrack), 'application/json');
+  void useTrack(recordedTrack, 'your recording', 'CC0-1.0: recorded with the manikin-web demo');
+};
+$('calibrate').onclick = () => status(xrMode.calibrate());
+
+renderer.setAnimationLoop((xrTime: number, xrFrame?: XRFrame) => {
   const now = performance.now();
+  if (xrFrameHook(xrTime, xrFrame)) {
+    renderer.render(scene, camera);
+    lastT = now;
+    return;
+  }
   const dt = (now - lastT) / 1000;
   lastT = now;
   if (current && playing) {
@@ -405,5 +435,14 @@ window.__manikinDemo = {
   },
   frames: () => current?.track.frames ?? 0,
   status: () => $('status').textContent,
+  xr: {
+    supported: xrMode.supported,
+    device: xrMode.device,
+    enter: () => xrMode.enter(),
+    calibrate: () => xrMode.calibrate(),
+    last: () => xrMode.last(),
+    record: () => $('record').click(),
+    recorded: () => (recordedTrack ? stringifyTrack(recordedTrack) : null),
+  },
 };
 void Joint;

@@ -228,6 +228,11 @@ export class Manikin {
   private readonly _outB = new NetworkOutput();
   private _outputs = 0;
   private _collect: TickCollector | null = null;
+  private _primeNext = true;
+  private readonly _firstPos = new Float32Array(9);
+  private readonly _firstRot = new Float32Array(12);
+  private readonly _firstPrevPos = new Float32Array(9);
+  private readonly _firstPrevRot = new Float32Array(12);
 
   // Solve buffers.
   private readonly _in = new BodyInput();
@@ -310,6 +315,7 @@ export class Manikin {
   private _resetStream(): void {
     this._epoch++;
     this.network.reset();
+    this._primeNext = true;
     this._nextTick = Number.NaN;
     this._haveLastTick = false;
     this._queued = 0;
@@ -534,7 +540,20 @@ export class Manikin {
     if (this._busy || this._queued === 0) return;
     const epoch = this._epoch;
     const time = this._queueTime[0]!;
-    const run = this.network.step(this._queuePos[0]!, this._queueRot[0]!, this._queuePrevPos[0]!, this._queuePrevRot[0]!, this._scale, this._stepOut);
+    // A stream's first step is preceded by the model's priming steps on that frame.
+    // (The queue shifts below, before the priming ends: the first step's inputs are copied.)
+    let run: Promise<NetworkOutput>;
+    if (this._primeNext && this.network.info.primeSteps > 0) {
+      this._firstPos.set(this._queuePos[0]!);
+      this._firstRot.set(this._queueRot[0]!);
+      this._firstPrevPos.set(this._queuePrevPos[0]!);
+      this._firstPrevRot.set(this._queuePrevRot[0]!);
+      const scale = this._scale;
+      run = this.network.prime(this._firstPos, this._firstRot, scale).then(() => this.network.step(this._firstPos, this._firstRot, this._firstPrevPos, this._firstPrevRot, scale, this._stepOut));
+    } else {
+      run = this.network.step(this._queuePos[0]!, this._queueRot[0]!, this._queuePrevPos[0]!, this._queuePrevRot[0]!, this._scale, this._stepOut);
+    }
+    this._primeNext = false;
     // Shift the queue (the step above copied its inputs already).
     if (this._queued === 2) {
       this._queuePos[0]!.set(this._queuePos[1]!);

@@ -29,6 +29,8 @@ export interface ModelInfo {
   readonly referenceHeight: number;
   readonly licence: string;
   readonly torsoJoints: readonly string[];
+  /** Steps run on a stream's first frame held still before its first output (ModelConfig.prime_steps). */
+  readonly primeSteps: number;
 }
 
 export class ModelLoadError extends Error {
@@ -232,6 +234,7 @@ export class NetworkModel {
       referenceHeight: num('reference_height'),
       licence: md['manikin.licence'] ?? 'unknown',
       torsoJoints: JSON.parse(md['manikin.torso_joints'] ?? '[]') as string[],
+      primeSteps: typeof cfg.prime_steps === 'number' && cfg.prime_steps >= 0 ? cfg.prime_steps : 0,
     };
   }
 
@@ -275,6 +278,16 @@ export class NetworkModel {
     return out;
   }
 
+  /**
+   * The start of a stream: `primeSteps` steps on one frame held still (it is its own previous
+   * frame), outputs discarded, so the recurrent state has settled when the first output is used.
+   */
+  async prime(positions: ArrayLike<number>, rotations: ArrayLike<number>, scale: number): Promise<void> {
+    for (let i = 0; i < this.info.primeSteps; i++) await this.step(positions, rotations, positions, rotations, scale, this._scratch);
+  }
+
+  private readonly _scratch = new NetworkOutput();
+
   private _decode(r: OrtNamespace.InferenceSession.OnnxValueMapType, t: number, out: NetworkOutput): void {
     const root = r.root_rotation!.data as Float32Array;
     matrixToQuat(root, 9 * t, out.rootRotation, 0);
@@ -298,9 +311,20 @@ export class NetworkModel {
   async runSequence(frames: number, positions: Float32Array, rotations: Float32Array, scale: number): Promise<SequenceOutputs> {
     if (frames < 1) throw new RangeError('NetworkModel.runSequence: no frames');
     const T = this._ort.Tensor;
+    // The stream's priming (see `prime`): the first frame repeated in front, outputs dropped.
+    const p = this.info.primeSteps;
+    const n = frames + p;
+    const pos = new Float32Array(9 * n);
+    const rot = new Float32Array(12 * n);
+    for (let i = 0; i < p; i++) {
+      pos.set(positions.subarray(0, 9), 9 * i);
+      rot.set(rotations.subarray(0, 12), 12 * i);
+    }
+    pos.set(positions.subarray(0, 9 * frames), 9 * p);
+    rot.set(rotations.subarray(0, 12 * frames), 12 * p);
     const feeds = {
-      tracker_positions: new T('float32', positions.subarray(0, 9 * frames), [1, frames, 3, 3]),
-      tracker_rotations: new T('float32', rotations.subarray(0, 12 * frames), [1, frames, 3, 4]),
+      tracker_positions: new T('float32', pos, [1, n, 3, 3]),
+      tracker_rotations: new T('float32', rot, [1, n, 3, 4]),
       prev_positions: new T('float32', positions.slice(0, 9), [1, 3, 3]),
       prev_rotations: new T('float32', rotations.slice(0, 12), [1, 3, 4]),
       scale: new T('float32', new Float32Array([scale]), [1]),
@@ -319,7 +343,7 @@ export class NetworkModel {
     };
     const step = new NetworkOutput();
     for (let t = 0; t < frames; t++) {
-      this._decode(r, t, step);
+      this._decode(r, t + p, step);
       out.rootRotations.set(step.rootRotation, 4 * t);
       if (this.info.kind === 'direct') {
         out.localRotations.set(step.localRotations, 4 * DIRECT_JOINTS * t);

@@ -56,10 +56,12 @@ class OnnxModel:
 
     def run(self, pos: np.ndarray, rot: np.ndarray, scale: float) -> dict:
         c = self.config
+        p = int(c.get("prime_steps", 0))
+        pos, rot = _prime_inputs(pos, rot, p)
         feeds = {"tracker_positions": pos[None].astype(np.float32), "tracker_rotations": rot[None].astype(np.float32), "prev_positions": pos[None, 0].astype(np.float32),
                  "prev_rotations": rot[None, 0].astype(np.float32), "scale": np.array([scale], np.float32), "state": np.zeros((c["layers"], 1, c["hidden"]), np.float32)}
         got = self.session.run(None, feeds)
-        return {n: torch.as_tensor(v, dtype=torch.float64) for n, v in zip(self.outputs, got) if n != "state_out"}
+        return {n: torch.as_tensor(v[:, p:], dtype=torch.float64) for n, v in zip(self.outputs, got) if n != "state_out"}
 
 
 class TorchModel:
@@ -72,10 +74,19 @@ class TorchModel:
 
     @torch.no_grad()
     def run(self, pos: np.ndarray, rot: np.ndarray, scale: float) -> dict:
+        steps = int(self.config.get("prime_steps", 0))
+        pos, rot = _prime_inputs(pos, rot, steps)
         p = torch.as_tensor(pos, dtype=torch.float32)[None]
         r = torch.as_tensor(rot, dtype=torch.float32)[None]
         out, _ = self.model(p, r, p[:, 0], r[:, 0], torch.tensor([scale], dtype=torch.float32), self.model.initial_state(1))
-        return {k: v.double() for k, v in out.items()}
+        return {k: v[:, steps:].double() for k, v in out.items()}
+
+
+def _prime_inputs(pos: np.ndarray, rot: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """`steps` copies of the first frame in front (the stream's priming, ModelConfig.prime_steps)."""
+    if steps <= 0:
+        return pos, rot
+    return np.concatenate([np.repeat(pos[:1], steps, axis=0), pos]), np.concatenate([np.repeat(rot[:1], steps, axis=0), rot])
 
 
 def resolve_model(name: str):

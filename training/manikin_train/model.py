@@ -45,6 +45,10 @@ class ModelConfig:
     fps: float = 30.0
     #: Standing height (m) of the body the network sees (inputs are scaled to it).
     reference_height: float = 1.6715
+    #: At a stream's start the runtime first runs this many steps on the first frame held still
+    #: (the recurrent state settles before the first output is used); training does the same at
+    #: the start of every window.
+    prime_steps: int = 0
 
     def __post_init__(self) -> None:
         if self.kind not in MODEL_KINDS:

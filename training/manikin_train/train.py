@@ -52,7 +52,7 @@ class TrainConfig:
     noise_position_m: float = 0.002
     noise_rotation_deg: float = 1.0
     weights: dict = field(default_factory=lambda: {"position": 1.0, "velocity": 1.0, "rotation": 2.0, "swivel": 2.0, "ankle": 1.0, "toe": 2.0,
-                                                   "contact": 0.5, "skate": 1.0, "floor": 1.0})
+                                                   "contact": 0.5, "skate": 1.0, "floor": 1.0, "swivel_angle": 1.0})
 
     @classmethod
     def load(cls, path: Path, **overrides) -> "TrainConfig":
@@ -82,6 +82,20 @@ def gather_windows(fs: FrameSet, clip_idx: np.ndarray, first: np.ndarray, length
     batch["prev_rotations"] = _tensor(fs.arrays["tracker_rotations"][first - 1])
     batch["scale"] = _tensor(fs.scale[clip_idx])
     return batch
+
+
+def primed(pos, rot, prev_pos, prev_rot, steps: int):
+    """Inputs with `steps` copies of the first frame in front (the first frame held still, its
+    own previous frame), as the runtime primes a stream; outputs of those steps are dropped."""
+    if steps <= 0:
+        return pos, rot, prev_pos, prev_rot
+    first_p = pos[:, :1].expand(-1, steps, -1, -1)
+    first_r = rot[:, :1].expand(-1, steps, -1, -1)
+    return torch.cat([first_p, pos], dim=1), torch.cat([first_r, rot], dim=1), pos[:, 0], rot[:, 0]
+
+
+def drop_primed(out: dict, steps: int) -> dict:
+    return {k: v[:, steps:] for k, v in out.items()} if steps > 0 else out
 
 
 def add_noise(batch: dict, rng: torch.Generator, pos_sigma: float, rot_sigma_deg: float) -> dict:
@@ -159,6 +173,11 @@ def losses(cfg: TrainConfig, out: dict, wp: torch.Tensor, batch: dict) -> dict:
     else:
         terms["rotation"] = rot_l1(out["root_rotation"], batch["root_rotation"]) + rot_l1(out["torso_rotations"], batch["torso_rotations"])
         terms["swivel"] = (out["swivel_cos_sin"] - batch["swivel_cos_sin"]).abs().mean()
+        # The wrapped angle too: its gradient does not vanish half a turn away, where (cos, sin)
+        # L1 alone lets a limb settle with its swivel flipped (the twist limit then hides it).
+        cs = out["swivel_cos_sin"]
+        d = torch.atan2(cs[..., 1], cs[..., 0]) - batch["swivel"]
+        terms["swivel_angle"] = torch.atan2(torch.sin(d), torch.cos(d)).abs().mean()
         terms["ankle"] = (out["ankle_targets"] - batch["ankle_targets"]).abs().mean() * cm
         terms["toe"] = (out["toe_directions"] - batch["toe_directions"]).abs().mean()
         c = batch["contacts"].float()
@@ -196,7 +215,9 @@ def validate(model: StreamingModel, fs: FrameSet, specs: list, clips: int) -> di
         ex = fs.clip(i)
         pos = _tensor(ex["tracker_positions"])[None]
         rot = _tensor(ex["tracker_rotations"])[None]
-        out, _ = model(pos, rot, pos[:, 0], rot[:, 0], _tensor(fs.scale[i : i + 1]), model.initial_state(1))
+        pin = primed(pos, rot, pos[:, 0], rot[:, 0], model.config.prime_steps)
+        out, _ = model(*pin, _tensor(fs.scale[i : i + 1]), model.initial_state(1))
+        out = drop_primed(out, model.config.prime_steps)
         wp, _ = predict_pose(model.config.kind, out, make_solver(specs, np.array([i]), fs.offsets), pos, rot)
         e = (wp[0] - _tensor(ex["joint_positions"])).norm(dim=-1) * 100
         errs.append(float(e.mean()))
@@ -255,6 +276,12 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
         log(f"resumed {run} at epoch {epoch} ({elapsed / 60:.1f} min so far)")
     else:
         feature_statistics(model, train_set, sampler)
+        if cfg.model.kind == "manikin":
+            # Swivel outputs start at the data's mean direction (the limb's usual side).
+            with torch.no_grad():
+                at = 6 * 8
+                mean_cs = torch.as_tensor(train_set.arrays["swivel_cos_sin"].reshape(-1, 8).mean(0))
+                model.head[-1].bias[at : at + 8] = mean_cs * 2.0
     log(f"{cfg.name}: {parameter_count(model):,} parameters, {train_set.clips} training clips ({int(train_set.lengths.sum()):,} frames)")
     best = min((h["val"]["MPJPE"] for h in history), default=math.inf)
     lr = cfg.lr
@@ -270,7 +297,9 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                 g["lr"] = lr
             c, first = sampler.sample(cfg.batch)
             batch = add_noise(gather_windows(train_set, c, first, cfg.window), gen, cfg.noise_position_m, cfg.noise_rotation_deg)
-            out, _ = model(batch["tracker_positions"], batch["tracker_rotations"], batch["prev_positions"], batch["prev_rotations"], batch["scale"], model.initial_state(cfg.batch))
+            pin = primed(batch["tracker_positions"], batch["tracker_rotations"], batch["prev_positions"], batch["prev_rotations"], cfg.model.prime_steps)
+            out, _ = model(*pin, batch["scale"], model.initial_state(cfg.batch))
+            out = drop_primed(out, cfg.model.prime_steps)
             wp, _ = predict_pose(cfg.model.kind, out, make_solver(specs, c, train_set.offsets), batch["tracker_positions"], batch["tracker_rotations"])
             ls = losses(cfg, out, wp, batch)
             opt.zero_grad(set_to_none=True)

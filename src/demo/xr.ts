@@ -1,0 +1,124 @@
+/**
+ * The demo's WebXR mode: "Enter VR" (immersive-vr, local-floor; webxr-polyfill where
+ * navigator.xr is missing), the user's own body from first person and in a mirror, the live
+ * pipeline driven by the headset and the controllers or tracked hands, a calibration step
+ * (squeeze a controller standing straight with the arms out), and recording the session as a
+ * track. `?emulate=quest3` installs IWER's Meta Quest 3 emulation (development and tests).
+ */
+import * as THREE from 'three';
+import { Reflector } from 'three/examples/jsm/objects/Reflector.js';
+import type { ManikinAvatar } from '../avatar/manikin-avatar.js';
+import type { Manikin } from '../runtime/manikin.js';
+import { XRFrameReader, XRTrackRecorder } from '../runtime/webxr.js';
+import type { Track } from '../tracks/track-format.js';
+
+export interface XRMode {
+  /** Whether an immersive-vr session can be offered. */
+  supported: boolean;
+  enter(): Promise<void>;
+  calibrate(): string;
+  startRecording(): void;
+  stopRecording(): Track | null;
+  /** The latest frame the reader produced and the pose solved from it (for the tests). */
+  last(): { frame: ReturnType<XRFrameReader['read']> | null; wrist: number[] | null };
+  device?: unknown;
+}
+
+export async function setupXR(renderer: THREE.WebGLRenderer, scene: THREE.Scene, manikin: Manikin, avatar: ManikinAvatar, onStatus: (s: string, error?: boolean) => void): Promise<XRMode> {
+  let device: unknown;
+  if (new URLSearchParams(location.search).get('emulate') === 'quest3') {
+    const iwer = await import('iwer');
+    const d = new iwer.XRDevice(iwer.metaQuest3);
+    d.installRuntime({ forceInstall: true } as never);
+    device = d;
+  } else if (!('xr' in navigator)) {
+    const { default: WebXRPolyfill } = (await import('webxr-polyfill')) as unknown as { default: new () => unknown };
+    new WebXRPolyfill();
+  }
+  const xr = (navigator as Navigator & { xr?: XRSystem }).xr;
+  const supported = !!xr && (await xr.isSessionSupported('immersive-vr').catch(() => false));
+  renderer.xr.enabled = true;
+  renderer.xr.setReferenceSpaceType('local-floor');
+
+  const mirror = new Reflector(new THREE.PlaneGeometry(1.6, 2.2), { textureWidth: 1024, textureHeight: 1408, color: 0xb8c4cc });
+  mirror.position.set(0, 1.1, -1.6);
+  mirror.visible = false;
+  scene.add(mirror);
+
+  const reader = new XRFrameReader();
+  let recorder: XRTrackRecorder | null = null;
+  let lastFrame: ReturnType<XRFrameReader['read']> | null = null;
+  let inXR = false;
+  const wrist = new THREE.Vector3();
+
+  renderer.xr.addEventListener('sessionstart', () => {
+    inXR = true;
+    mirror.visible = true;
+    avatar.position.set(0, 0, 0);
+    manikin.reset();
+    onStatus('in VR: squeeze a controller standing straight with the arms out to calibrate');
+    const session = renderer.xr.getSession()!;
+    session.addEventListener('squeeze', () => onStatus(calibrate()));
+  });
+  renderer.xr.addEventListener('sessionend', () => {
+    inXR = false;
+    mirror.visible = false;
+  });
+
+  function calibrate(): string {
+    const f = lastFrame;
+    if (!f?.head || !f.left || !f.right) return 'calibration needs the headset and both hands tracked';
+    try {
+      const body = manikin.calibrate({ head: f.head, left: f.left, right: f.right });
+      avatar.setBody(body);
+      return `calibrated: ${body.offsets.length / 3} joints, standing height from the head's height`;
+    } catch (e) {
+      return (e as Error).message;
+    }
+  }
+
+  /** Called from the demo's frame loop with the XR frame (when in VR). */
+  const onFrame = (time: number, frame: XRFrame | undefined): boolean => {
+    if (!inXR || !frame) return false;
+    const space = renderer.xr.getReferenceSpace();
+    if (!space) return false;
+    lastFrame = reader.read(frame, space, time);
+    const pose = manikin.update(lastFrame);
+    if (pose.valid) avatar.applyPose(pose);
+    recorder?.capture(lastFrame);
+    return true;
+  };
+  (renderer.xr as unknown as { manikinOnFrame?: typeof onFrame }).manikinOnFrame = onFrame;
+
+  return {
+    supported,
+    device,
+    async enter() {
+      if (!xr) throw new Error('WebXR is not available in this browser');
+      const session = await xr.requestSession('immersive-vr', { requiredFeatures: ['local-floor'], optionalFeatures: ['hand-tracking'] });
+      await renderer.xr.setSession(session as unknown as XRSession);
+    },
+    calibrate,
+    startRecording() {
+      recorder = new XRTrackRecorder();
+      onStatus('recording...');
+    },
+    stopRecording() {
+      if (!recorder || recorder.frames === 0) {
+        recorder = null;
+        return null;
+      }
+      const track = recorder.toTrack({
+        body: { height: 0, boneLengths: { upperArm: 0, forearm: 0, thigh: 0, shank: 0, torso: 0 }, offsets: Array.from(manikin.body.offsets), ankleHeight: manikin.body.ankleHeight, headTop: manikin.body.headTop },
+        source: { name: 'manikin-web demo recording' },
+        licence: { id: 'CC0-1.0', attribution: 'recorded with the manikin-web demo' },
+      });
+      recorder = null;
+      return track;
+    },
+    last: () => {
+      avatar.bones[21]!.getWorldPosition(wrist);
+      return { frame: lastFrame, wrist: lastFrame ? wrist.toArray() : null };
+    },
+  };
+}
