@@ -11,6 +11,8 @@ import type { ManikinAvatar } from '../avatar/manikin-avatar.js';
 import type { Manikin } from '../runtime/manikin.js';
 import { XRFrameReader, XRTrackRecorder } from '../runtime/webxr.js';
 import type { Track } from '../tracks/track-format.js';
+import { standingHeight, torsoLength, type Body } from '../body/body-model.js';
+import { Joint } from '../body/skeleton.js';
 
 export interface XRMode {
   /** Whether an immersive-vr session can be offered. */
@@ -20,8 +22,20 @@ export interface XRMode {
   startRecording(): void;
   stopRecording(): Track | null;
   /** The latest frame the reader produced and the pose solved from it (for the tests). */
-  last(): { frame: ReturnType<XRFrameReader['read']> | null; wrist: number[] | null };
+  last(): { frame: ReturnType<XRFrameReader['read']> | null; wrist: number[] | null; solved: number[]; accepted: boolean; reason: string | null; valid: boolean; debug: unknown };
   device?: unknown;
+}
+
+/** The track format's body fields of a runtime Body. */
+function trackBodyOf(b: Body) {
+  const len = (j: number) => Math.sqrt(b.offsets[3 * j]! ** 2 + b.offsets[3 * j + 1]! ** 2 + b.offsets[3 * j + 2]! ** 2);
+  return {
+    height: standingHeight(b),
+    boneLengths: { upperArm: len(Joint.left_elbow), forearm: len(Joint.left_wrist), thigh: len(Joint.left_knee), shank: len(Joint.left_ankle), torso: torsoLength(b) },
+    offsets: Array.from(b.offsets),
+    ankleHeight: b.ankleHeight,
+    headTop: b.headTop,
+  };
 }
 
 export async function setupXR(renderer: THREE.WebGLRenderer, scene: THREE.Scene, manikin: Manikin, avatar: ManikinAvatar, onStatus: (s: string, error?: boolean) => void): Promise<XRMode> {
@@ -53,8 +67,12 @@ export async function setupXR(renderer: THREE.WebGLRenderer, scene: THREE.Scene,
 
   renderer.xr.addEventListener('sessionstart', () => {
     inXR = true;
-    mirror.visible = true;
+    // Under IWER's emulation three's Reflector stops the emulated frame loop (seen in headless
+    // Chromium); the mirror is for real headsets. `?mirror=0` turns it off anywhere.
+    const q = new URLSearchParams(location.search);
+    mirror.visible = q.get('mirror') !== '0' && q.get('emulate') === null;
     avatar.position.set(0, 0, 0);
+    avatar.setBody(manikin.body); // the live body (playback may have left a track's)
     manikin.reset();
     onStatus('in VR: squeeze a controller standing straight with the arms out to calibrate');
     const session = renderer.xr.getSession()!;
@@ -109,7 +127,7 @@ export async function setupXR(renderer: THREE.WebGLRenderer, scene: THREE.Scene,
         return null;
       }
       const track = recorder.toTrack({
-        body: { height: 0, boneLengths: { upperArm: 0, forearm: 0, thigh: 0, shank: 0, torso: 0 }, offsets: Array.from(manikin.body.offsets), ankleHeight: manikin.body.ankleHeight, headTop: manikin.body.headTop },
+        body: trackBodyOf(manikin.body),
         source: { name: 'manikin-web demo recording' },
         licence: { id: 'CC0-1.0', attribution: 'recorded with the manikin-web demo' },
       });
@@ -117,8 +135,12 @@ export async function setupXR(renderer: THREE.WebGLRenderer, scene: THREE.Scene,
       return track;
     },
     last: () => {
+      avatar.updateMatrixWorld(true);
       avatar.bones[21]!.getWorldPosition(wrist);
-      return { frame: lastFrame, wrist: lastFrame ? wrist.toArray() : null };
+      const p = manikin.pose;
+      const internals = manikin as unknown as { _outputs: number; _queued: number; _busy: unknown; _nextTick: number; _lastTime: number };
+      return { frame: lastFrame, wrist: lastFrame ? wrist.toArray() : null, solved: Array.from(p.worldPositions.subarray(63, 66)), accepted: p.accepted, reason: p.reason, valid: p.valid,
+        debug: [internals._outputs, internals._queued, !!internals._busy, internals._nextTick, internals._lastTime, inXR, renderer.xr.isPresenting, performance.now() / 1000] };
     },
   };
 }

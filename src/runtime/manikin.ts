@@ -595,7 +595,7 @@ export class Manikin {
     pose.time = t;
     if (this._outputs === 0) {
       // No network output yet (the very first frames): keep the last pose, mark it.
-      pose.reason = pose.valid ? null : 'waiting for the first network output';
+      pose.reason = this._networkError ? `the network failed: ${this._networkError.message}` : pose.valid ? null : 'waiting for the first network output';
       return;
     }
     const a = this._blend(t);

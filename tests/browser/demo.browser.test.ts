@@ -125,3 +125,73 @@ describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium'
     expect(errors).toEqual([]);
   });
 });
+
+describe.skipIf(!haveChromium)('demo in WebXR, emulated Meta Quest 3 (IWER)', () => {
+  let server: PreviewServer;
+  let browser: Browser;
+  let page: Page;
+  const errors: string[] = [];
+
+  beforeAll(async () => {
+    // The build of the first describe block is reused (dist-demo).
+    server = await preview({ root, logLevel: 'error', preview: { port: 0, strictPort: false }, build: { outDir: 'dist-demo' } });
+    browser = await launchChromium();
+    page = await browser.newPage({ viewport: { width: 900, height: 600 } });
+    page.on('console', (m) => m.type() === 'error' && errors.push(m.text()));
+    page.on('pageerror', (e) => errors.push(e.message));
+    await page.goto(`${server.resolvedUrls!.local[0]!}?emulate=quest3`);
+    await page.waitForFunction(() => (window as unknown as { __manikinDemo?: { ready: boolean } }).__manikinDemo?.ready === true, undefined, { timeout: 90_000 });
+  }, 180_000);
+  afterAll(async () => {
+    await browser?.close();
+    await new Promise<void>((r) => server?.httpServer.close(() => r()));
+  });
+
+  it('enters VR; the avatar follows the emulated right controller to within 1 mm; the session records as a valid track', async () => {
+    const supported = await page.evaluate(() => (window as unknown as { __manikinDemo: { xr: { supported: boolean } } }).__manikinDemo.xr.supported);
+    expect(supported).toBe(true);
+    // (Clicked from the page: an emulated session may cover the panel.)
+    const click = (id: string) => page.evaluate((i) => document.getElementById(i)!.click(), id);
+    await click('enter-vr');
+    await page.waitForFunction(() => (window as unknown as { __manikinDemo: { xr: { last(): { frame: unknown } } } }).__manikinDemo.xr.last().frame !== null, undefined, { timeout: 20_000 });
+    await click('record');
+    // Move the right controller (and keep the headset standing) over a few frames.
+    // Comfortably within the default body's reach of the right shoulder.
+    const targets = [[0.16, 1.22, -0.22], [0.2, 1.3, -0.2], [0.12, 1.12, -0.26]];
+    let worst = 0;
+    for (const [x, y, z] of targets) {
+      await page.evaluate(([px, py, pz]) => {
+        const dev = (window as unknown as { __manikinDemo: { xr: { device: { position: { set(x: number, y: number, z: number): void }; controllers: { right: { position: { set(x: number, y: number, z: number): void } } } } } } }).__manikinDemo.xr.device;
+        dev.position.set(0, 1.6, 0);
+        dev.controllers.right.position.set(px!, py!, pz!);
+      }, [x, y, z]);
+      await page.waitForTimeout(400);
+      const { frame, wrist } = await page.evaluate(() => {
+        const l = (window as unknown as { __manikinDemo: { xr: { last(): { frame: { right: { position: ArrayLike<number>; orientation: ArrayLike<number>; profile: unknown } } | null; wrist: number[] } } } }).__manikinDemo.xr.last();
+        return { frame: { position: Array.from(l.frame!.right.position), orientation: Array.from(l.frame!.right.orientation), profile: l.frame!.right.profile as string[] }, wrist: l.wrist };
+      });
+      // The wrist the runtime must reach: the controller's grip pose through its profile's offset.
+      const { applyOffset, handOffset } = await import('../../src/runtime/devices.js');
+      const p = new Float64Array(3);
+      applyOffset(frame.position, frame.orientation, handOffset('controller', 'right', frame.profile), p, new Float64Array(4));
+      const e = Math.hypot(wrist[0]! - p[0]!, wrist[1]! - p[1]!, wrist[2]! - p[2]!);
+      if (e > 1e-3) {
+        const dbg = await page.evaluate(() => { const l = (window as unknown as { __manikinDemo: { xr: { last(): unknown } } }).__manikinDemo.xr.last(); return JSON.stringify(l); });
+        throw new Error(`wrist ${wrist} expected ${Array.from(p)}: ${dbg} errors: ${errors.join(" | ")}`);
+      }
+      worst = Math.max(worst, e);
+    }
+    expect(worst).toBeLessThan(1e-3);
+    const downloaded = page.waitForEvent('download');
+    await click('record');
+    const file = await downloaded;
+    const path = fileURLToPath(new URL('xr-recording.track.json', OUTPUT_DIR));
+    await file.saveAs(path);
+    const track = parseTrack(readFileSync(path, 'utf8'));
+    expect(track.frames).toBeGreaterThan(10);
+    expect(track.head.device).toBe('headset');
+    expect(track.right.device).toBe('controller');
+    await page.screenshot({ path: fileURLToPath(new URL('demo-xr.png', OUTPUT_DIR)) });
+    expect(errors).toEqual([]);
+  });
+});
