@@ -369,6 +369,11 @@ $('calibrate').onclick = () => status(xrMode.calibrate());
 renderer.setAnimationLoop((xrTime: number, xrFrame?: XRFrame) => {
   const now = performance.now();
   if (xrFrameHook(xrTime, xrFrame)) {
+    // In VR the user's own body only: no playback overlays or baselines.
+    for (const g of gizmos) g.visible = false;
+    gtLines.visible = false;
+    avatars.direct.visible = false;
+    avatars.heuristic.visible = false;
     renderer.render(scene, camera);
     lastT = now;
     return;
