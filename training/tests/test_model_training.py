@@ -139,9 +139,11 @@ def test_hands_are_on_the_trackers_for_manikin(trained):
     for k, shoulder in enumerate((int(Joint.LEFT_SHOULDER), int(Joint.RIGHT_SHOULDER))):
         d_max = limb_spec(fs.offsets[0], k).d_max
         reach = np.linalg.norm(ex["tracker_positions"][:, 1 + k] - wp[:, shoulder], axis=-1)
-        ok = reach < d_max - 1e-4
+        # (The reach assist brings a shoulder to 1e-4 inside full reach.)
+        ok = reach < d_max * (1 - 1e-5)
         miss = np.linalg.norm(wp[:, 20 + k] - ex["tracker_positions"][:, 1 + k], axis=-1)
-        assert miss[ok].max() < 1e-5
+        if ok.any():
+            assert miss[ok].max() < 1e-5
         checked += int(ok.sum())
     assert checked > 20
 

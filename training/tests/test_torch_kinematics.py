@@ -159,7 +159,7 @@ def test_body_solver_rebuilds_the_fixture_clip_like_pose_from_labels():
     clip, _ = load_clip(BANDAI)
     ex = make_example(clip, float_dtype=np.float64)
     ref, _ = pose_from_labels(ex)
-    solver = BodySolver(ex["offsets"], dtype=torch.float64)
+    solver = BodySolver(ex["offsets"], dtype=torch.float64, reach_assist=False)  # pose_from_labels has none
     t = lambda k: _t(ex[k])[None]  # noqa: E731
     wp, _, _ = solver.pose(t("root_position"), t("root_rotation"), t("torso_rotations"), TORSO_JOINTS,
                            t("tracker_positions")[:, :, 1:], t("tracker_rotations")[:, :, 1:], t("swivel"), t("ankle_targets"), t("toe_directions"))
