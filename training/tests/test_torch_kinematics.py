@@ -167,3 +167,34 @@ def test_body_solver_rebuilds_the_fixture_clip_like_pose_from_labels():
     # The clip itself is within 1e-5 (a toe 2e-6 off where an ankle swing limit acted).
     np.testing.assert_allclose(wp[0].numpy(), clip.positions, atol=1e-5)
     assert TRACKER_JOINTS[1:] == (LIMB_JOINTS[0][2], LIMB_JOINTS[1][2]) and PARENTS[0] == -1
+
+
+def test_reach_assist_turns_the_collar_to_a_wrist_target_just_out_of_reach():
+    """A wrist target 3 cm beyond the arm's reach: without the assist the hand falls short, with
+    it the collar turns (less than REACH_MAX_TURN) and the hand lands on the target."""
+    from manikin_train.torch_kinematics import REACH_MAX_TURN
+
+    off = np.asarray(Body.default().offsets)
+    solver = BodySolver(off, dtype=torch.float64)
+    ident = torch.zeros(1, 1, 22, 4, dtype=torch.float64)
+    ident[..., 3] = 1.0
+    from manikin_train.torch_kinematics import forward_kinematics as fk_t
+
+    root = torch.tensor([[[0.0, 1.0, 0.0]]], dtype=torch.float64)
+    wp, _ = fk_t(solver.offsets, root, ident)
+    shoulder = wp[0, 0, 16]
+    reach = float(limb_spec(off, 0).d_max)
+    target = shoulder + torch.tensor([0.2, -0.3, 0.5], dtype=torch.float64) / np.linalg.norm([0.2, -0.3, 0.5]) * (reach + 0.03)
+    wrists = torch.stack([target, wp[0, 0, 21]])[None, None]
+    rots = torch.zeros(1, 1, 2, 4, dtype=torch.float64)
+    rots[..., 3] = 1.0
+    args = (root, ident[..., 0, :], ident[..., [3, 6, 9, 12, 15, 13, 14], :], TORSO_JOINTS, wrists, rots, torch.zeros(1, 1, 4, dtype=torch.float64),
+            wp[..., [7, 8], :], torch.tensor([[[[0.0, -0.4, 1.0], [0.0, -0.4, 1.0]]]], dtype=torch.float64))
+    solver.reach_assist = False
+    far, _, _ = solver.pose(*args)
+    solver.reach_assist = True
+    near, _, local = solver.pose(*args)
+    assert float((far[0, 0, 20] - target).norm()) > 0.02
+    assert float((near[0, 0, 20] - target).norm()) < 1e-6
+    turn = 2 * np.arccos(min(1.0, abs(float(local[0, 0, 13, 3]))))
+    assert 0 < turn < REACH_MAX_TURN + 1e-9
