@@ -189,6 +189,8 @@ export class Manikin {
   private readonly _recover: number;
   private readonly _teleport: number;
   private readonly _teleportTurn: number;
+  /** cos(half the teleport turn): |q1 . q2| below it is a larger turn. */
+  private readonly _teleportCos: number;
   private readonly _maxGap: number;
   private readonly _period: number;
 
@@ -257,6 +259,7 @@ export class Manikin {
     this._recover = options.recoverSeconds ?? 0.25;
     this._teleport = options.teleportDistance ?? 0.5;
     this._teleportTurn = ((options.teleportTurnDegrees ?? 60) * Math.PI) / 180;
+    this._teleportCos = Math.cos(this._teleportTurn / 2);
     this._maxGap = options.maxGapSeconds ?? 0.5;
     this._period = 1 / network.info.fps;
     this._body = options.body ?? defaultBody();
@@ -376,11 +379,13 @@ export class Manikin {
     // A new stream on the first frame, after a gap, a teleport or a recentre.
     let fresh = this._lastTime !== this._lastTime || t - this._lastTime > this._maxGap;
     if (!fresh) {
+      // Squared distance and the quaternions' dot against precomputed bounds: no Math calls
+      // here (V8 boxes the doubles of builtin calls on this per-frame path).
       const dx = this._head[0]! - this._lastHead[0]!, dy = this._head[1]! - this._lastHead[1]!, dz = this._head[2]! - this._lastHead[2]!;
-      const jump = Math.sqrt(dx * dx + dy * dy + dz * dz);
-      const dot = Math.abs(quat.dot(this._headRot as unknown as quat, this._lastHeadRot as unknown as quat));
-      const turn = 2 * Math.acos(Math.min(1, dot));
-      fresh = jump > this._teleport || turn > this._teleportTurn;
+      const d = this._headRot, e = this._lastHeadRot;
+      let dot = d[0]! * e[0]! + d[1]! * e[1]! + d[2]! * e[2]! + d[3]! * e[3]!;
+      if (dot < 0) dot = -dot;
+      fresh = dx * dx + dy * dy + dz * dz > this._teleport * this._teleport || dot < this._teleportCos;
     }
     if (fresh) this._resetStream();
     for (let s = 0; s < 2; s++) this._hand(s, frame[SIDES[s]!], t, fresh);
