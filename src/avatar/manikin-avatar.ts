@@ -12,6 +12,7 @@ import { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
 import type { Body } from '../body/body-model.js';
 import { JOINT_COUNT, JOINT_NAMES } from '../body/skeleton.js';
 import type { PoseLike } from './retarget.js';
+import { readUrl } from '../io/read-url.js';
 
 export type AvatarSource = URL | string | ArrayBuffer;
 
@@ -22,19 +23,6 @@ export class AvatarLoadError extends Error {
   }
 }
 
-async function readBytes(source: AvatarSource): Promise<ArrayBuffer> {
-  if (source instanceof ArrayBuffer) return source;
-  const base = typeof location !== 'undefined' ? location.href : `file://${process.cwd()}/`;
-  const url = source instanceof URL ? source : new URL(source, base);
-  if (url.protocol === 'file:') {
-    const { readFile } = await import('node:fs/promises');
-    const b = await readFile(url);
-    return b.buffer.slice(b.byteOffset, b.byteOffset + b.byteLength) as ArrayBuffer;
-  }
-  const res = await fetch(url);
-  if (!res.ok) throw new Error(`HTTP ${res.status} ${res.statusText}`);
-  return res.arrayBuffer();
-}
 
 export class ManikinAvatar extends Object3D {
   /** The 22 bones in joint order. */
@@ -67,7 +55,7 @@ export class ManikinAvatar extends Object3D {
     const what = source instanceof ArrayBuffer ? `<${source.byteLength} bytes>` : String(source);
     let bytes: ArrayBuffer;
     try {
-      bytes = await readBytes(source);
+      bytes = source instanceof ArrayBuffer ? source : await readUrl(source);
     } catch (e) {
       throw new AvatarLoadError(what, `could not be read (${(e as Error).message})`);
     }

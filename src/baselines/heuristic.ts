@@ -11,6 +11,8 @@ import type { Body } from '../body/body-model.js';
 import { forwardKinematics } from '../body/kinematics.js';
 import { JOINT_COUNT, Joint, LIMB_JOINTS, PARENTS } from '../body/skeleton.js';
 import { LimbInput, LimbResult, LimbSolver } from '../ik/limb-solver.js';
+import { applyOffset, handOffset, headOffset } from '../runtime/devices.js';
+import type { TrackerFrame } from '../runtime/manikin.js';
 
 const ARM_POLE = vec3.fromValues(0, -1, -0.6);
 const KNEE_POLE = vec3.fromValues(0, 0, 1);
@@ -125,4 +127,39 @@ export class HeuristicRig {
     forwardKinematics(this._body.offsets, this.rootPosition, local, wp, wr);
     return this;
   }
+}
+
+/** Frame-major motion of `heuristicMotion`: positions T x 22 x 3, rotations T x 22 x 4, roots T x 3. */
+export interface HeuristicMotion {
+  positions: Float64Array;
+  rotations: Float64Array;
+  roots: Float64Array;
+}
+
+/**
+ * The heuristic rig over recorded frames (device offsets applied as the runtime does). A frame
+ * without all three trackers holds the previous pose with `missing: 'hold'`, or is an error.
+ */
+export function heuristicMotion(solver: LimbSolver, body: Body, frames: readonly TrackerFrame[], missing: 'hold' | 'throw' = 'throw'): HeuristicMotion {
+  const rig = new HeuristicRig(solver, body);
+  const n = frames.length;
+  const out = { positions: new Float64Array(66 * n), rotations: new Float64Array(88 * n), roots: new Float64Array(3 * n) };
+  const head = new Float64Array(3), headRot = new Float64Array(4);
+  const w = [new Float64Array(3), new Float64Array(3)] as const;
+  const wr = [new Float64Array(4), new Float64Array(4)] as const;
+  for (let i = 0; i < n; i++) {
+    const f = frames[i]!;
+    if (f.head && f.left && f.right) {
+      applyOffset(f.head.position, f.head.orientation, headOffset(f.head.device ?? 'headset'), head, headRot);
+      applyOffset(f.left.position, f.left.orientation, handOffset(f.left.device ?? 'controller', 'left', f.left.profile), w[0], wr[0]);
+      applyOffset(f.right.position, f.right.orientation, handOffset(f.right.device ?? 'controller', 'right', f.right.profile), w[1], wr[1]);
+      rig.solve(head, headRot, w, wr);
+    } else if (missing === 'throw') {
+      throw new Error(`heuristic: frame ${i} lacks a tracker (the heuristic needs all three)`);
+    }
+    out.positions.set(rig.worldPositions, 66 * i);
+    out.rotations.set(rig.localRotations, 88 * i);
+    out.roots.set(rig.rootPosition, 3 * i);
+  }
+  return out;
 }

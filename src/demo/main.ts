@@ -10,12 +10,11 @@
 import * as THREE from 'three';
 import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
 import { ManikinAvatar } from '../avatar/manikin-avatar.js';
-import { HeuristicRig } from '../baselines/heuristic.js';
-import { JOINT_COUNT, Joint, PARENTS } from '../body/skeleton.js';
+import { heuristicMotion } from '../baselines/heuristic.js';
+import { JOINT_COUNT, PARENTS } from '../body/skeleton.js';
 import { HANDS } from '../eval/metrics.js';
 import { LimbSolver } from '../ik/limb-solver.js';
 import { motionToBvh } from '../io/bvh-writer.js';
-import { applyOffset, handOffset, headOffset } from '../runtime/devices.js';
 import { createManikin, type Manikin, type SolvedMotion } from '../runtime/manikin.js';
 import { parseTrack, type Track } from '../tracks/track-format.js';
 import { trackBody, trackFrames } from '../tracks/track-frames.js';
@@ -32,7 +31,6 @@ interface Solved {
   track: Track;
   motions: Record<ModelName, { positions: Float64Array; rotations: Float64Array; roots: Float64Array }>;
   networkMs: number;
-  solverUs: number;
 }
 type ModelName = 'manikin-s' | 'direct' | 'heuristic';
 const MODELS: readonly ModelName[] = ['manikin-s', 'direct', 'heuristic'];
@@ -150,29 +148,8 @@ async function solveTrack(track: Track): Promise<Solved> {
   direct.setBody(body);
   const d = await direct.solveFrames(frames);
   out.direct = { positions: d.worldPositions, rotations: d.localRotations, roots: d.rootPositions };
-  const rig = new HeuristicRig(heuristicSolver, body);
-  const n = frames.length;
-  const h = { positions: new Float64Array(66 * n), rotations: new Float64Array(88 * n), roots: new Float64Array(3 * n) };
-  const head = new Float64Array(3), headRot = new Float64Array(4);
-  const w = [new Float64Array(3), new Float64Array(3)] as const;
-  const wr = [new Float64Array(4), new Float64Array(4)] as const;
-  let last = 0;
-  for (let i = 0; i < n; i++) {
-    const f = frames[i]!;
-    if (f.head && f.left && f.right) {
-      applyOffset(f.head.position, f.head.orientation, headOffset(f.head.device ?? 'headset'), head, headRot);
-      applyOffset(f.left.position, f.left.orientation, handOffset(f.left.device ?? 'controller', 'left', f.left.profile), w[0], wr[0]);
-      applyOffset(f.right.position, f.right.orientation, handOffset(f.right.device ?? 'controller', 'right', f.right.profile), w[1], wr[1]);
-      rig.solve(head, headRot, w, wr);
-      last = i;
-    }
-    h.positions.set(rig.worldPositions, 66 * i);
-    h.rotations.set(rig.localRotations, 88 * i);
-    h.roots.set(rig.rootPosition, 3 * i);
-  }
-  void last;
-  out.heuristic = h;
-  return { track, motions: out, networkMs: (t1 - t0) / Math.max(1, n), solverUs: 0 };
+  out.heuristic = heuristicMotion(heuristicSolver, body, frames, 'hold');
+  return { track, motions: out, networkMs: (t1 - t0) / Math.max(1, frames.length) };
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -450,4 +427,3 @@ window.__manikinDemo = {
     recorded: () => (recordedTrack ? stringifyTrack(recordedTrack) : null),
   },
 };
-void Joint;

@@ -12,9 +12,8 @@ import { trackBody, trackFrames } from '../tracks/track-frames.js';
 import type { Track } from '../tracks/track-format.js';
 import type { TrackerFrame } from '../runtime/manikin.js';
 import { romViolations, sequenceMetrics, summarize, type Metrics, type SequenceMetrics } from './metrics.js';
-import { HeuristicRig } from '../baselines/heuristic.js';
+import { heuristicMotion } from '../baselines/heuristic.js';
 import { LimbSolver } from '../ik/limb-solver.js';
-import { applyOffset, handOffset, headOffset } from '../runtime/devices.js';
 
 export interface EvalResult {
   models: Record<string, Metrics>;
@@ -70,28 +69,6 @@ export function resampleTrack(track: Track, fps: number): Resampled {
   return out;
 }
 
-/** The heuristic baseline over a resampled track: world positions and local rotations per frame. */
-async function heuristicMotion(solver: LimbSolver, track: Track, r: Resampled): Promise<{ positions: Float64Array; rotations: Float64Array }> {
-  const rig = new HeuristicRig(solver, trackBody(track));
-  const n = r.frames.length;
-  const positions = new Float64Array(66 * n);
-  const rotations = new Float64Array(88 * n);
-  const head = new Float64Array(3), headRot = new Float64Array(4);
-  const w = [new Float64Array(3), new Float64Array(3)] as const;
-  const wr = [new Float64Array(4), new Float64Array(4)] as const;
-  for (let i = 0; i < n; i++) {
-    const f = r.frames[i]!;
-    if (!f.head || !f.left || !f.right) throw new Error(`eval: heuristic needs all three trackers (frame ${i} of "${track.source.name}")`);
-    applyOffset(f.head.position, f.head.orientation, headOffset(f.head.device ?? 'headset'), head, headRot);
-    applyOffset(f.left.position, f.left.orientation, handOffset(f.left.device ?? 'controller', 'left', f.left.profile), w[0], wr[0]);
-    applyOffset(f.right.position, f.right.orientation, handOffset(f.right.device ?? 'controller', 'right', f.right.profile), w[1], wr[1]);
-    rig.solve(head, headRot, w, wr);
-    positions.set(rig.worldPositions, 66 * i);
-    rotations.set(rig.localRotations, 88 * i);
-  }
-  return { positions, rotations };
-}
-
 /**
  * Metrics of each model over the tracks (models: name -> ManikinOptions.model source; the name
  * `heuristic` with any value is the heuristic baseline).
@@ -105,7 +82,13 @@ export async function evaluateTracks(tracks: readonly Track[], models: Record<st
       let frames = 0;
       for (const track of tracks) {
         const r = resampleTrack(track, 30);
-        const { positions, rotations } = await heuristicMotion(solver, track, r);
+        let motion;
+        try {
+          motion = heuristicMotion(solver, trackBody(track), r.frames);
+        } catch (e) {
+          throw new Error(`eval: ${(e as Error).message} ("${track.source.name}")`);
+        }
+        const { positions, rotations } = motion;
         solver.setBody(trackBody(track));
         const rom = romViolations(solver, rotations, r.frames.length);
         seqs.push(sequenceMetrics(positions, r.gt, r.frames.length, 30, r.contacts, rom, track.floorHeight ?? 0));

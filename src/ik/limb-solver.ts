@@ -6,6 +6,7 @@
  */
 import { BODY_INPUT, BODY_OUTPUT, INPUT, LAYOUT_CHECK, OUTPUT, SLOTS, SPEC, STATE, SWIVEL_INPUT_LEN } from './abi.js';
 import { SolverError, SolverLoadError } from './solver-error.js';
+import { readUrl } from '../io/read-url.js';
 import type { Body } from '../body/body-model.js';
 import { JOINT_COUNT, JOINT_NAMES, LIMB_NAMES } from '../body/skeleton.js';
 
@@ -154,29 +155,15 @@ export interface LimbPoseInput {
 
 const SWIVEL_FIELDS = ['parentRotation', 'basePosition', 'midPosition', 'endPosition', 'baseRotation'] as const;
 
-async function readBytes(source: URL | string): Promise<ArrayBuffer | Response> {
-  const url = source instanceof URL ? source : new URL(source, globalThis.location?.href ?? `file://${process.cwd()}/`);
-  if (url.protocol === 'file:') {
-    const fsName = 'node:fs/promises';
-    const urlName = 'node:url';
-    const fs = (await import(/* @vite-ignore */ fsName)) as typeof import('node:fs/promises');
-    const { fileURLToPath } = (await import(/* @vite-ignore */ urlName)) as typeof import('node:url');
-    const buf = await fs.readFile(fileURLToPath(url));
-    return buf.buffer.slice(buf.byteOffset, buf.byteOffset + buf.byteLength) as ArrayBuffer;
-  }
-  const res = await fetch(url);
-  if (!res.ok) throw new SolverLoadError(`fetching ${url.href} gave HTTP ${res.status}`);
-  return res;
-}
 
 async function compile(source: SolverSource): Promise<WebAssembly.Module> {
   if (source instanceof WebAssembly.Module) return source;
-  let bytes: ArrayBuffer | ArrayBufferView | Response;
+  let bytes: ArrayBuffer | ArrayBufferView;
   let where = 'the given bytes';
   if (source instanceof URL || typeof source === 'string') {
     where = String(source);
     try {
-      bytes = await readBytes(source);
+      bytes = await readUrl(source);
     } catch (err) {
       if (err instanceof SolverLoadError) throw err;
       throw new SolverLoadError(`could not read the wasm module at ${where}: ${(err as Error).message}`, { cause: err });
@@ -185,9 +172,6 @@ async function compile(source: SolverSource): Promise<WebAssembly.Module> {
     bytes = source;
   }
   try {
-    if (bytes instanceof Response) {
-      bytes = await bytes.arrayBuffer();
-    }
     return await WebAssembly.compile(bytes as BufferSource);
   } catch (err) {
     throw new SolverLoadError(`${where} is not a valid WebAssembly module (${(err as Error).message})`, { cause: err });

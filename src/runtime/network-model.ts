@@ -11,6 +11,7 @@
 import { mat3, quat } from 'gl-matrix';
 import type * as OrtNamespace from 'onnxruntime-web';
 import { onnxMetadata } from './onnx-metadata.js';
+import { readUrl } from '../io/read-url.js';
 
 export type Ort = typeof OrtNamespace;
 export type ModelKind = 'manikin' | 'direct';
@@ -73,16 +74,8 @@ async function readSource(source: ModelSource): Promise<Uint8Array> {
   const what = describe(source);
   if (source instanceof ArrayBuffer) return new Uint8Array(source);
   if (ArrayBuffer.isView(source)) return new Uint8Array(source.buffer, source.byteOffset, source.byteLength);
-  const base = typeof location !== 'undefined' ? location.href : `file://${process.cwd()}/`;
-  const url = source instanceof URL ? source : new URL(source, base);
   try {
-    if (url.protocol === 'file:') {
-      const { readFile } = await import('node:fs/promises');
-      return new Uint8Array(await readFile(url));
-    }
-    const res = await fetch(url);
-    if (!res.ok) throw new Error(`HTTP ${res.status} ${res.statusText}`);
-    return new Uint8Array(await res.arrayBuffer());
+    return new Uint8Array(await readUrl(source));
   } catch (e) {
     throw new ModelLoadError(what, `could not be read (${(e as Error).message})`);
   }
