@@ -10,9 +10,11 @@
  *   from the freshest tracker poses and the network outputs at hand). The 30 Hz network steps a
  *   live stream starts on a third of the frames are measured apart: `update_with_network_ms_*`
  *   (main-thread cost of a frame that starts a step, without proxy mode).
- * - allocated_bytes_per_frame: JS heap growth over 10,000 display updates in steady state,
- *   divided by the frames (Node: process.memoryUsage; Chromium: performance.memory with
- *   --enable-precise-memory-info), with the GCs seen during the run reported beside it.
+ * - allocated_bytes_per_frame: bytes allocated on the JS heap over 10,000 display updates in
+ *   steady state, divided by the frames: the V8 sampling heap profiler's estimate (a sample every
+ *   64 bytes on average, objects a collection freed included), in Node through the inspector and
+ *   in Chromium through a DevTools session bench/run.ts opens on the page; `allocation_sites`
+ *   names the top three stacks.
  * - offline_frames_per_s: `Manikin.solveFrames` over the sample tracks (what `manikin solve` runs).
  */
 import { ManikinAvatar } from '../src/avatar/manikin-avatar.js';
@@ -60,6 +62,36 @@ async function asset(env: BenchEnv, path: string): Promise<Uint8Array> {
   if (!res.ok) throw new Error(`bench: /${path}: HTTP ${res.status}`);
   return new Uint8Array(await res.arrayBuffer());
 }
+
+type Sampling = (cmd: 'start' | 'stop') => Promise<unknown>;
+declare global {
+  interface Window {
+    /** Set by bench/run.ts in Chromium: the page's heap sampling through the DevTools protocol. */
+    __benchHeapSampling?: Sampling;
+  }
+}
+
+/**
+ * Start/stop of the V8 sampling heap profiler, including objects collected meanwhile (Node: the
+ * inspector; Chromium: bench/run.ts's DevTools session, exposed to the page); null without one.
+ */
+function samplingSession(env: BenchEnv): Sampling | null {
+  if (env === 'chromium') return typeof window !== 'undefined' && window.__benchHeapSampling ? window.__benchHeapSampling : null;
+  let session: import('node:inspector/promises').Session | null = null;
+  return async (cmd) => {
+    if (cmd === 'start') {
+      const { Session } = await import('node:inspector/promises');
+      session = new Session();
+      session.connect();
+      await session.post('HeapProfiler.startSampling', SAMPLING);
+      return null;
+    }
+    const { profile } = (await session!.post('HeapProfiler.stopSampling')) as unknown as { profile: { head: SampleNode } };
+    session!.disconnect();
+    return profile.head;
+  };
+}
+export const SAMPLING = { samplingInterval: 64, includeObjectsCollectedByMajorGC: true, includeObjectsCollectedByMinorGC: true } as const;
 
 function heapUsed(env: BenchEnv): number {
   if (env === 'node') return process.memoryUsage().heapUsed;
@@ -149,9 +181,8 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
     displayMs.push(performance.now() - t);
   }
 
-  // 3. Allocations over 10,000 display updates in steady state (no timing calls inside). In
-  // Node the V8 sampling heap profiler counts the bytes allocated (every 64 bytes sampled), so
-  // a collection during the run cannot hide them; Chromium reports its JS heap growth.
+  // 3. Allocations over 10,000 display updates in steady state (no timing calls inside), counted
+  // by the sampling heap profiler, so a collection during the run cannot hide them.
   o.log('bench: pipeline: allocations');
   m.reset();
   for (let i = 0; i < 1000; i++) {
@@ -168,21 +199,20 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
   };
   let allocated: number;
   let sites: string[] = [];
-  if (env === 'node') {
-    const { Session } = await import('node:inspector/promises');
-    const session = new Session();
-    session.connect();
-    await session.post('HeapProfiler.startSampling', { samplingInterval: 64 });
+  const sampling = samplingSession(env);
+  if (sampling) {
+    // The V8 sampling heap profiler (every 64 bytes on average), counting the objects a
+    // collection freed too (by default it reports only those still alive at the end).
+    await sampling('start');
     loop();
-    const { profile } = (await session.post('HeapProfiler.stopSampling')) as unknown as { profile: { head: SampleNode } };
-    session.disconnect();
+    const profile = (await sampling('stop')) as SampleNode;
     const found: [number, string][] = [];
     const walk = (node: SampleNode, stack: string[]) => {
       const here = [...stack, `${node.callFrame.functionName || '(anonymous)'} ${node.callFrame.url.split('/').pop()}:${node.callFrame.lineNumber + 1}`];
-      if (node.selfSize > 0 && here.some((f) => /manikin\.ts|manikin-avatar\.ts|limb-solver\.ts|three/.test(f)) && !here.some((f) => /inspector/.test(f))) found.push([node.selfSize, here.slice(-3).join(' < ')]);
+      if (node.selfSize > 0 && !here.some((f) => /inspector|HeapProfiler|__benchHeapSampling/.test(f))) found.push([node.selfSize, here.slice(-3).join(' < ')]);
       for (const c of node.children) walk(c, here);
     };
-    walk(profile.head, []);
+    walk(profile, []);
     allocated = found.reduce((a, [b]) => a + b, 0) / n;
     sites = found.sort((a, b) => b[0] - a[0]).slice(0, 3).map(([b, st]) => `${b} B: ${st}`);
     for (const line of sites) o.log(`bench: pipeline: allocation site ${line}`);

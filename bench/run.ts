@@ -2,8 +2,8 @@
  * Benchmark runner: `npm run bench -- [--only ik] [--json] [--env node|chromium]`.
  *
  * --env node (default) runs the benchmarks in this process (tsx loads the solver from src/).
- * --env chromium serves bench/bench.html with Vite (the repo's vite.config.ts) and runs the same
- * benchmarks in headless Chromium through playwright-core.
+ * --env chromium serves the demo page (index.html) with Vite (the repo's vite.config.ts) and runs
+ * the same benchmarks in it, in headless Chromium through playwright-core (`?bench=<names>`).
  *
  * With --json, stdout carries exactly one JSON object, `{"<name>": {...}, ...}`, on one line;
  * progress goes to stderr. Benchmarks are the entries of BENCHES in bench/benches.ts.
@@ -14,6 +14,7 @@ import { join } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { Command, InvalidArgumentError, Option } from 'commander';
 import { BENCH_NAMES, runBenches, unknownBenches, type BenchEnv, type BenchOptions, type BenchOutput } from './benches.js';
+import { SAMPLING } from './pipeline.js';
 
 const ROOT = fileURLToPath(new URL('..', import.meta.url));
 /** Debian's chromium package; BENCH_CHROMIUM overrides it. */
@@ -57,18 +58,18 @@ async function runInChromium(selected: readonly string[], options: RunOptions): 
     cacheDir: 'node_modules/.vite-bench',
     server: { port: 0, strictPort: false, host: '127.0.0.1', hmr: false, watch: null },
     // Pre-bundle up front so no dependency discovery reloads the page mid-run.
-    optimizeDeps: { entries: ['bench/bench.html'], include: ['three', 'three/addons/animation/CCDIKSolver.js'] },
+    optimizeDeps: { entries: ['index.html', 'bench/browser-entry.ts'], include: ['three', 'three/addons/animation/CCDIKSolver.js'] },
   });
   let browser: Awaited<ReturnType<typeof chromium.launch>> | undefined;
   try {
     await server.listen();
     const base = server.resolvedUrls?.local[0];
     if (!base) throw new Error('the Vite dev server did not report a local URL');
-    const query = new URLSearchParams({ only: selected.join(',') });
+    const query = new URLSearchParams({ bench: selected.join(',') });
     if (options.samples !== undefined) query.set('samples', String(options.samples));
     if (options.seed !== undefined) query.set('seed', String(options.seed));
     if (options.ccdikIterations !== undefined) query.set('ccdikIterations', String(options.ccdikIterations));
-    const url = new URL(`bench/bench.html?${query}`, base).href;
+    const url = new URL(`index.html?${query}`, base).href;
     log(`bench: serving ${url}`);
 
     browser = await chromium.launch({
@@ -96,6 +97,17 @@ async function runInChromium(selected: readonly string[], options: RunOptions): 
     });
     page.on('crash', () => fail(new Error('the Chromium page crashed')));
 
+    // The pipeline bench's allocation count: the V8 sampling heap profiler of the page.
+    const cdp = await page.context().newCDPSession(page);
+    await page.exposeFunction('__benchHeapSampling', async (cmd: 'start' | 'stop') => {
+      if (cmd === 'start') {
+        await cdp.send('HeapProfiler.enable');
+        await cdp.send('HeapProfiler.startSampling', SAMPLING);
+        return null;
+      }
+      const { profile } = await cdp.send('HeapProfiler.stopSampling');
+      return profile.head;
+    });
     await Promise.race([page.goto(url, { waitUntil: 'load' }), failed]);
     const done = page.waitForFunction(() => window.__benchResult !== undefined || window.__benchError !== undefined, null, {
       timeout: PAGE_TIMEOUT_MS,

@@ -3,3 +3,5 @@ export { ManikinAvatar, AvatarLoadError } from './manikin-avatar.js';
 export type { AvatarSource } from './manikin-avatar.js';
 export { MANIKIN_BONES, MIXAMO_BONES, VRM_BONES, Retargeter, retarget } from './retarget.js';
 export type { BoneMap, PoseLike, RetargetOptions } from './retarget.js';
+export { BVH_JOINT_MAPS, BvhTrackError, bvhToTrack } from './bvh-track.js';
+export type { BvhJointMap, BvhJointMapName, BvhTrackOptions } from './bvh-track.js';

@@ -9,6 +9,7 @@ import { JOINT_COUNT, Joint, PARENTS } from './skeleton.js';
 
 const v = vec3.create();
 const q = quat.create();
+const pr = quat.create();
 
 /**
  * World positions (22 x 3) and rotations (22 x 4) of `offsets` (22 x 3) for a root position and
@@ -27,7 +28,7 @@ export function forwardKinematics(
   for (let k = 0; k < 4; k++) outRotations[k] = localRotations[k]!;
   for (let j = 1; j <= upTo; j++) {
     const p = PARENTS[j]!;
-    const pr = outRotations.subarray(4 * p, 4 * p + 4) as unknown as quat;
+    quat.set(pr, outRotations[4 * p]!, outRotations[4 * p + 1]!, outRotations[4 * p + 2]!, outRotations[4 * p + 3]!);
     vec3.set(v, offsets[3 * j]!, offsets[3 * j + 1]!, offsets[3 * j + 2]!);
     vec3.transformQuat(v, v, pr);
     for (let k = 0; k < 3; k++) outPositions[3 * j + k] = outPositions[3 * p + k]! + v[k]!;

@@ -17,6 +17,7 @@ import { LimbSolver } from '../ik/limb-solver.js';
 import { motionToBvh } from '../io/bvh-writer.js';
 import { createManikin, type Manikin, type SolvedMotion } from '../runtime/manikin.js';
 import { parseTrack, type Track } from '../tracks/track-format.js';
+import { bvhToTrack, type BvhJointMapName } from '../avatar/bvh-track.js';
 import { trackBody, trackFrames } from '../tracks/track-frames.js';
 import { stringifyTrack } from '../tracks/track-format.js';
 import { setupXR } from './xr.js';
@@ -274,8 +275,14 @@ for (const key of Object.keys(show) as (keyof typeof show)[]) {
 // Open your own track: drop it on the page or pick it.
 async function openFile(file: File): Promise<void> {
   try {
-    if (/\.bvh$/i.test(file.name)) throw new Error('BVH files are not supported in this version of the demo: convert with `python -m manikin_train track <file.bvh> --out track.json`');
-    const track = parseTrack(await file.text());
+    const text = await file.text();
+    if (/\.bvh$/i.test(file.name)) {
+      const jointMap = ($('bvh-map') as HTMLSelectElement).value as BvhJointMapName | 'auto';
+      const track = bvhToTrack(text, { jointMap, name: file.name });
+      await useTrack(track, track.source.name, `${track.licence.id}: ${track.licence.attribution}`);
+      return;
+    }
+    const track = parseTrack(text);
     await useTrack(track, file.name, `${track.licence.id}: ${track.licence.attribution ?? ''}`);
   } catch (e) {
     status(`${file.name}: ${(e as Error).message}`, true);
@@ -427,3 +434,12 @@ window.__manikinDemo = {
     recorded: () => (recordedTrack ? stringifyTrack(recordedTrack) : null),
   },
 };
+
+// `npm run bench -- --env chromium` opens this page with ?bench=<names>: playback pauses and the
+// benchmarks run here, on the demo's own bundle, assets and render loop (bench/browser-entry.ts;
+// a chunk of its own, loaded only then).
+const benchNames = new URLSearchParams(location.search).get('bench');
+if (benchNames !== null) {
+  playing = false;
+  await import('../../bench/browser-entry.js');
+}

@@ -126,6 +126,14 @@ export class BodyInput {
     for (let j = 0; j < JOINT_COUNT; j++) this.localRotations[4 * j + 3] = 1;
     for (const l of this.limbs) l.targetRotation[3] = 1;
   }
+  /**
+   * Set limb `limb`'s swivel (radians). The same as `limbs[limb].swivel = v`, for per-frame code:
+   * V8 cannot inline the four limbs' accessor closures, and a double passed to a call it does not
+   * inline is boxed (a heap allocation per call).
+   */
+  setSwivel(limb: number, v: number): void {
+    this.data[BODY_INPUT.LIMBS + limb * BODY_INPUT.LIMB_LEN + BODY_INPUT.LIMB_SWIVEL] = v;
+  }
 }
 
 export class BodyResult {

@@ -106,7 +106,11 @@ export function applyOffset(
   outRotation: Float64Array,
 ): void {
   const q = outRotation as unknown as quat;
-  quat.set(q, rotation[0]!, rotation[1]!, rotation[2]!, rotation[3]!);
+  // Element writes, not quat.set (a call V8 may leave out of line boxes its double arguments).
+  q[0] = rotation[0]!;
+  q[1] = rotation[1]!;
+  q[2] = rotation[2]!;
+  q[3] = rotation[3]!;
   quat.normalize(q, q);
   vec3.transformQuat(tmp, offset.position as unknown as vec3, q);
   outPosition[0] = position[0]! + tmp[0]!;

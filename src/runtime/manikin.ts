@@ -102,6 +102,15 @@ export interface ManikinOptions {
 /** Largest collar turn (rad) of the reach assist, and how far inside full reach it aims. */
 export const REACH_MAX_TURN = (35 * Math.PI) / 180;
 export const REACH_MARGIN = 1e-4;
+/**
+ * Soft knees (Python `torch_kinematics.soften_reach`): an ankle target within KNEE_SOFTNESS (m)
+ * of the leg's full reach, or beyond it, is drawn toward the hip along
+ * d -> d_max - s exp(-(d - (d_max - s)) / s), and at most to KNEE_LEAST_GAP short of full reach.
+ * Near straight, the knee's distance from the hip-ankle line changes without bound per unit of
+ * target distance, so a hard stop turns a centimetre of target into a knee that snaps.
+ */
+export const KNEE_SOFTNESS = 0.01;
+export const KNEE_LEAST_GAP = 0.001;
 
 /** Seconds by which a network tick may fall after a frame and still run on it. */
 const TICK_SLACK = 1e-4;
@@ -141,7 +150,13 @@ function headingOf(out: quat, q: ArrayLike<number>): quat {
   const w = q[3]!;
   const n = Math.sqrt(y * y + w * w); // (Math.hypot allocates its arguments in V8)
   if (n < 1e-9) return quat.identity(out);
-  return quat.set(out, 0, y / n, 0, w / n);
+  // Element writes, not quat.set: deep in the inlined per-frame path V8 may not inline a call,
+  // and then boxes each double argument (a heap allocation).
+  out[0] = 0;
+  out[1] = y / n;
+  out[2] = 0;
+  out[3] = w / n;
+  return out;
 }
 
 function poseProblem(name: string, p: TrackerPoseInput): string | null {
@@ -201,6 +216,10 @@ export class Manikin {
   private readonly _raw = new Float64Array(3);
   private readonly _rawRot = new Float64Array(4);
   private _lastTime = Number.NaN;
+  // Times handed to the per-frame methods through fields, not arguments: V8 boxes a double passed
+  // to a call it does not inline (a heap allocation per call); a double field is stored in place.
+  private _frameTime = 0.5;
+  private _solveTime = 0.5;
   private readonly _lastHead = new Float64Array(3);
   private readonly _lastHeadRot = new Float64Array(4);
   // The previous frame's effective tracker poses (for resampling to network ticks).
@@ -246,7 +265,7 @@ export class Manikin {
   private readonly _zero = new Float64Array(3);
   private readonly _restShoulder = [new Float64Array(3), new Float64Array(3)];
   private _armLength = [0.55, 0.55];
-  private readonly _reach = [0.55, 0.55];
+  private readonly _reach = [0.55, 0.55, 0.8, 0.8];
 
   private constructor(
     readonly network: NetworkModel,
@@ -298,6 +317,7 @@ export class Manikin {
       this._armLength[s] = len(elbow) + len(wrist);
       this._reach[s] = this.solver.reach(s).maxDistance;
     }
+    for (let l = 2; l < 4; l++) this._reach[l] = this.solver.reach(l).maxDistance;
   }
 
   /**
@@ -334,7 +354,10 @@ export class Manikin {
    * between network ticks, and for measuring the display path alone.
    */
   update(frame: TrackerFrame, options?: { network?: boolean }): ManikinPose {
-    if (this._ingest(frame, options?.network !== false)) this._solve(frame.time);
+    if (this._ingest(frame, options?.network !== false)) {
+      this._solveTime = frame.time;
+      this._solve();
+    }
     return this.pose;
   }
 
@@ -342,7 +365,8 @@ export class Manikin {
   async updateAsync(frame: TrackerFrame): Promise<ManikinPose> {
     if (this._ingest(frame)) {
       await this.settle();
-      this._solve(frame.time);
+      this._solveTime = frame.time;
+      this._solve();
     }
     return this.pose;
   }
@@ -388,7 +412,8 @@ export class Manikin {
       fresh = dx * dx + dy * dy + dz * dz > this._teleport * this._teleport || dot < this._teleportCos;
     }
     if (fresh) this._resetStream();
-    for (let s = 0; s < 2; s++) this._hand(s, frame[SIDES[s]!], t, fresh);
+    this._frameTime = t;
+    for (let s = 0; s < 2; s++) this._hand(s, frame[SIDES[s]!], fresh);
     // Effective tracker poses for the network.
     copy(this._curPos, 0, this._head, 3);
     copy(this._curRot, 0, this._headRot, 4);
@@ -429,7 +454,8 @@ export class Manikin {
     for (let k = 0; k < 4; k++) outRot[k] = this._q[k]!;
   }
 
-  private _hand(s: number, input: HandInput | null | undefined, t: number, fresh: boolean): void {
+  private _hand(s: number, input: HandInput | null | undefined, fresh: boolean): void {
+    const t = this._frameTime;
     const h = this._hands[s]!;
     headingOf(this._h, this._headRot);
     quat.invert(this._hInv, this._h);
@@ -595,7 +621,9 @@ export class Manikin {
     return smoothstepLinear((t - this._outB.time) / this._period);
   }
 
-  private _solve(t: number): void {
+  /** The body at `_solveTime`. */
+  private _solve(): void {
+    const t = this._solveTime;
     const pose = this.pose;
     pose.time = t;
     if (this._outputs === 0) {
@@ -628,7 +656,7 @@ export class Manikin {
         const limb = inp.limbs[l]!;
         const c = A.swivelCosSin[2 * l]! + (B.swivelCosSin[2 * l]! - A.swivelCosSin[2 * l]!) * a;
         const s = A.swivelCosSin[2 * l + 1]! + (B.swivelCosSin[2 * l + 1]! - A.swivelCosSin[2 * l + 1]!) * a;
-        limb.swivel = Math.atan2(s, c);
+        inp.setSwivel(l, Math.atan2(s, c));
         if (l < 2) {
           const h = this._hands[l]!;
           limb.targetPosition.set(h.pos);
@@ -645,6 +673,7 @@ export class Manikin {
           }
           n = Math.sqrt(n) || 1;
           for (let c3 = 0; c3 < 3; c3++) limb.aim[c3] = limb.aim[c3]! / n;
+          this._softenReach(l, limb.targetPosition);
           limb.targetRotation.fill(0);
           limb.targetRotation[3] = 1;
         }
@@ -657,6 +686,22 @@ export class Manikin {
     }
     for (let k = 0; k < 4; k++) pose.rootRotation[k] = local[k]!;
     pose.valid = true;
+  }
+
+  /** Soft knees (KNEE_SOFTNESS) on the target of leg `l`, about its hip (FK of `_placeRoot`). */
+  private _softenReach(l: number, target: Float64Array): void {
+    const base = LIMB_JOINTS[l]![0];
+    const dMax = this._reach[l]!;
+    const root = this.pose.rootPosition;
+    const fp = this._fkPos;
+    const v = this._va;
+    for (let k = 0; k < 3; k++) v[k] = target[k]! - root[k]! - fp[3 * base + k]!;
+    const d = vec3.length(v);
+    const knee = dMax - KNEE_SOFTNESS;
+    if (!(d > knee) || !(d > 1e-12)) return;
+    const dn = Math.min(dMax - KNEE_SOFTNESS * Math.exp(-(d - knee) / KNEE_SOFTNESS), dMax - KNEE_LEAST_GAP);
+    const r = dn / d;
+    for (let k = 0; k < 3; k++) target[k] = root[k]! + fp[3 * base + k]! + v[k]! * r;
   }
 
   private readonly _va = vec3.create();
@@ -772,7 +817,8 @@ export class Manikin {
           this._hands[s2]!.pos.set(this._curPos.subarray(3 + 3 * s2, 6 + 3 * s2));
           this._hands[s2]!.rot.set(this._curRot.subarray(4 + 4 * s2, 8 + 4 * s2));
         }
-        this._solve(t);
+        this._solveTime = t;
+        this._solve();
       }
       out.store(i, frames[i]!.time, this.pose, ok[i] === 1);
       if (onProgress && (i % 500 === 0 || i === n - 1)) onProgress(i + 1, n);

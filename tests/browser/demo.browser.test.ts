@@ -109,6 +109,20 @@ describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium'
     await page.uncheck('#show-baselines');
   });
 
+  it('opens a BVH file (joint map auto), solves and plays it; a broken BVH gets its reason in the page', async () => {
+    const bvh = readFileSync(new URL('../../training/tests/fixtures/mocap/bandai_walk_normal_001_60f.bvh', import.meta.url));
+    await page.selectOption('#bvh-map', 'auto');
+    await page.setInputFiles('#open', { name: 'walk.bvh', mimeType: 'text/plain', buffer: bvh });
+    await page.waitForFunction(() => /walk\.bvh .*60 frames at 30 fps/.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 30_000 });
+    expect(await page.textContent('#status')).toMatch(/joint map bandai/);
+    expect(await page.evaluate(() => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.frames())).toBe(60);
+    await page.setInputFiles('#open', { name: 'cut.bvh', mimeType: 'text/plain', buffer: Buffer.from(bvh.toString('utf8').replace(/MOTION[\s\S]*$/, '')) });
+    await page.waitForFunction(() => /cut\.bvh: /.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 10_000 });
+    expect(await page.textContent('#status')).toMatch(/cut\.bvh: no MOTION section/);
+    expect(await page.evaluate(() => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.frames())).toBe(60);
+    expect(errors).toEqual([]);
+  });
+
   it('reports a malformed file in the page and keeps running', async () => {
     await page.setInputFiles('#open', { name: 'broken.json', mimeType: 'application/json', buffer: Buffer.from('{"format": "manikin-track", "version": 1') });
     await page.waitForFunction(() => /broken\.json: /.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 10_000 });

@@ -131,7 +131,8 @@ def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | 
         "",
         "- data: Bandai-Namco-Research-Motiondataset (sets 1 and 2), training split `training/splits/bandai.json`, "
         "corrected and augmented as in docs/data-pipeline.md",
-        f"- training time: {summary.get('minutes', '?')} minutes on a 2-core CPU ({summary.get('epochs', '?')} epochs, stopped by {summary.get('stopped_by', '?')})",
+        f"- training time: {summary.get('minutes', '?')} minutes on a 2-core CPU ({summary.get('epochs', '?')} epochs, stopped by {summary.get('stopped_by', '?')}"
+        + (f"; stages {' + '.join(f'{m:g}' for m in summary['stage_minutes'])} min: the main stage, then fine-tuning with the pop term" if len(summary.get("stage_minutes", [])) > 1 else "") + ")",
         f"- final training loss: {summary.get('final', {}).get('train', {}).get('total', float('nan')):.4f}; validation MPJPE {summary.get('final', {}).get('val', {}).get('MPJPE', float('nan')):.3f} cm",
         "- command: `python -m manikin_train train --config training/configs/" + f"{name}.json`",
         "",

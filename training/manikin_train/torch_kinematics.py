@@ -438,18 +438,48 @@ def reach_collar(collar_pos, collar_rot, parent_rot, collar_local, shoulder_pos,
     return torch.where(need[..., None], new_local, collar_local)
 
 
+#: Soft knees: a leg's ankle target within this distance (m) of the leg's full reach, or beyond it,
+#: is drawn toward the hip along a smooth curve (d -> d_max - s exp(-(d - (d_max - s)) / s)) that
+#: never quite straightens the knee. Near straight, the knee's distance from the hip-ankle line
+#: changes ever faster with the target distance (its derivative is unbounded at full reach), so
+#: a hard stop turns a centimetre of target into a knee that snaps several centimetres.
+KNEE_SOFTNESS = 0.01
+#: ...and the curve stops this far (m) short of full reach: a knee flexed a few degrees (about 2 cm
+#: off the hip-ankle line on an adult leg), where the solve's derivatives stay moderate (at full
+#: reach they are unbounded, and a gradient clipped to them stalls training).
+KNEE_LEAST_GAP = 0.001
+
+
+def soften_reach(base, target, d_max, softness: float = KNEE_SOFTNESS):
+    """`target` drawn toward `base` as KNEE_SOFTNESS says (rows broadcast; d_max per row)."""
+    if softness <= 0:
+        return target
+    v = target - base
+    d = safe_sqrt(dot(v, v))
+    knee = d_max - softness
+    over = torch.clamp(d - knee, min=0.0)
+    dn = torch.where(d > knee, torch.minimum(d_max - softness * torch.exp(-over / softness), d_max - KNEE_LEAST_GAP), d)
+    ratio = torch.where(d > 1e-12, dn / torch.where(d > 1e-12, d, torch.ones_like(d)), torch.ones_like(d))
+    return base + v * ratio[..., None]
+
+
 class BodySolver:
     """The whole body from network-style outputs, as the runtime builds it: torso by forward
     kinematics, each arm solved to its wrist target, each leg to its ankle target aimed along the
     toe direction. Built once per batch of bodies (`offsets` (B, 22, 3)); rows are (B, T).
     With `reach_assist` (the default, as the runtime) a collar turns toward a wrist target the
-    torso left out of the arm's reach (`reach_collar`)."""
+    torso left out of the arm's reach (`reach_collar`); with `knee_softness` (default
+    KNEE_SOFTNESS, as the runtime) leg targets are softened (`soften_reach`)."""
 
     reach_assist = True
 
-    def __init__(self, offsets: np.ndarray, *, dtype=torch.float32, device=None, reach_assist: bool | None = None) -> None:
+    knee_softness = KNEE_SOFTNESS
+
+    def __init__(self, offsets: np.ndarray, *, dtype=torch.float32, device=None, reach_assist: bool | None = None, knee_softness: float | None = None) -> None:
         if reach_assist is not None:
             self.reach_assist = reach_assist
+        if knee_softness is not None:
+            self.knee_softness = knee_softness
         off = np.asarray(offsets, dtype=np.float64)
         if off.ndim == 2:
             off = off[None]
@@ -483,11 +513,12 @@ class BodySolver:
             else:
                 k = limb - 2
                 tr = ident[..., 0, :]
-                r = solve_limb(self.limbs[limb], wq[..., parent, :], wp[..., base, :], ankle_targets[..., k, :], tr, swivel[..., limb], toe_directions[..., k, :])
+                target = soften_reach(wp[..., base, :], ankle_targets[..., k, :], self.limbs[limb].d_max, self.knee_softness)
+                r = solve_limb(self.limbs[limb], wq[..., parent, :], wp[..., base, :], target, tr, swivel[..., limb], toe_directions[..., k, :])
             parts[int(base)], parts[int(mid)], parts[int(end)] = r["base_rotation"], r["mid_rotation"], r["end_rotation"]
         local = torch.stack(parts, dim=-2)
         wp, wq = forward_kinematics(self.offsets, root_position, local)
         return wp, wq, local
 
 
-__all__ = ["BodySolver", "TorchLimbSpec", "forward_kinematics", "qmul", "qrot", "qconj", "safe_sqrt", "solve_limb"]
+__all__ = ["BodySolver", "KNEE_LEAST_GAP", "KNEE_SOFTNESS", "soften_reach", "TorchLimbSpec", "forward_kinematics", "qmul", "qrot", "qconj", "safe_sqrt", "solve_limb"]

@@ -10,6 +10,15 @@ directions, foot contact (binary cross-entropy on the predicted probability), fo
 predicted feet's horizontal motion while the ground-truth foot is planted, cm per frame) and floor
 penetration (cm below y = 0). `direct` predicts every local rotation and is trained on positions
 (by forward kinematics, root from the head), velocities, rotations and the foot terms.
+
+A `pop` term (weight 0 unless a config sets it) penalises an elbow or knee that moves more than
+POP_MARGIN_M farther between consecutive frames than the ground truth's does (a hinge, cm): the
+flips and snaps that eval's Pops counts at 5 cm, including the step out of a primed stream start.
+
+A config may add a `finetune` stage (its own minutes, learning rate, steps per epoch and loss
+weights over the main ones) that continues the same run, optimiser and log after the main stage
+ends; best.pt is then the best validation epoch of that last stage, and the summary's minutes are
+the whole run's.
 """
 
 from __future__ import annotations
@@ -31,6 +40,9 @@ from .training_data import FrameSet, WindowSampler, eval_set, limb_specs, traini
 
 FEET = [int(Joint.LEFT_ANKLE), int(Joint.RIGHT_ANKLE), int(Joint.LEFT_FOOT), int(Joint.RIGHT_FOOT)]
 TOES = [int(Joint.LEFT_FOOT), int(Joint.RIGHT_FOOT)]
+MIDS = [int(Joint.LEFT_ELBOW), int(Joint.RIGHT_ELBOW), int(Joint.LEFT_KNEE), int(Joint.RIGHT_KNEE)]
+#: Step excess (m) over the ground truth's that the `pop` term lets pass.
+POP_MARGIN_M = 0.02
 
 
 @dataclass
@@ -52,7 +64,9 @@ class TrainConfig:
     noise_position_m: float = 0.002
     noise_rotation_deg: float = 1.0
     weights: dict = field(default_factory=lambda: {"position": 1.0, "velocity": 1.0, "rotation": 2.0, "swivel": 2.0, "ankle": 1.0, "toe": 2.0,
-                                                   "contact": 0.5, "skate": 1.0, "floor": 1.0, "swivel_angle": 1.0})
+                                                   "contact": 0.5, "skate": 1.0, "floor": 1.0, "swivel_angle": 1.0, "pop": 0.0})
+    #: Optional second stage: {"minutes", "lr", "steps_per_epoch", "weights"} over the above.
+    finetune: dict = field(default_factory=dict)
 
     @classmethod
     def load(cls, path: Path, **overrides) -> "TrainConfig":
@@ -187,6 +201,11 @@ def losses(cfg: TrainConfig, out: dict, wp: torch.Tensor, batch: dict) -> dict:
     feet_v = (wp[:, 1:, TOES] - wp[:, :-1, TOES])[..., [0, 2]].norm(dim=-1)
     terms["skate"] = (feet_v * planted).sum() / planted.sum().clamp_min(1.0) * cm
     terms["floor"] = torch.relu(-wp[..., FEET, 1]).mean() * cm
+    if w.get("pop", 0.0):
+        dp, dg = wp[:, 1:, MIDS] - wp[:, :-1, MIDS], gt[:, 1:, MIDS] - gt[:, :-1, MIDS]
+        step_p = (dp * dp).sum(-1).clamp_min(1e-12).sqrt()
+        step_g = (dg * dg).sum(-1).clamp_min(1e-12).sqrt()
+        terms["pop"] = torch.relu(step_p - step_g - POP_MARGIN_M).mean() * cm
     total = sum(w.get(k, 0.0) * v for k, v in terms.items())
     return {"total": total, **{k: v.detach() for k, v in terms.items()}}
 
@@ -261,19 +280,20 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
     sampler = WindowSampler(train_set, cfg.window, rng)
     model = StreamingModel(cfg.model)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    total_steps = cfg.epochs * cfg.steps_per_epoch
     step = 0
     ckpt = run / "checkpoint.pt"
     epoch, elapsed, history = 0, 0.0, []
+    stage, stage_elapsed, stage_step = 0, 0.0, 0
     if ckpt.exists():
         state = torch.load(ckpt, weights_only=False)
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         epoch, elapsed, history, step = state["epoch"], state["elapsed"], state["history"], state["step"]
+        stage, stage_elapsed, stage_step = state.get("stage", 0), state.get("stage_elapsed", elapsed), state.get("stage_step", step)
         rng.bit_generator.state = state["numpy_rng"]
         gen.set_state(state["torch_rng"])
         sampler.rng = rng
-        log(f"resumed {run} at epoch {epoch} ({elapsed / 60:.1f} min so far)")
+        log(f"resumed {run} at epoch {epoch}, stage {stage} ({elapsed / 60:.1f} min so far)")
     else:
         feature_statistics(model, train_set, sampler)
         if cfg.model.kind == "manikin":
@@ -283,53 +303,96 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                 mean_cs = torch.as_tensor(train_set.arrays["swivel_cos_sin"].reshape(-1, 8).mean(0))
                 model.head[-1].bias[at : at + 8] = mean_cs * 2.0
     log(f"{cfg.name}: {parameter_count(model):,} parameters, {train_set.clips} training clips ({int(train_set.lengths.sum()):,} frames)")
-    best = min((h["val"]["MPJPE"] for h in history), default=math.inf)
+    stages = [cfg]
+    if cfg.finetune:
+        ft = dict(cfg.finetune)
+        stages.append(replace(cfg, lr=ft.pop("lr", cfg.lr), steps_per_epoch=ft.pop("steps_per_epoch", cfg.steps_per_epoch),
+                              max_minutes=ft.pop("minutes", cfg.max_minutes), epochs=ft.pop("epochs", cfg.epochs),
+                              weights={**cfg.weights, **ft.pop("weights", {})}))
+        if ft:
+            raise ValueError(f"TrainConfig: unknown finetune keys {sorted(ft)}")
     lr = cfg.lr
-    while epoch < cfg.epochs and elapsed < cfg.max_minutes * 60:
-        t0 = time.time()
-        sums: dict[str, float] = {}
-        bar = tqdm(range(cfg.steps_per_epoch), desc=f"epoch {epoch + 1}/{cfg.epochs}", unit="step", disable=not progress, leave=False)
-        for _ in bar:
-            # Warm-up, then cosine decay over whichever runs out first: the steps or the minutes.
-            progress = max(step / total_steps, (elapsed + time.time() - t0) / (cfg.max_minutes * 60))
-            lr = learning_rate(cfg.lr, progress)
-            for g in opt.param_groups:
-                g["lr"] = lr
-            c, first = sampler.sample(cfg.batch)
-            batch = add_noise(gather_windows(train_set, c, first, cfg.window), gen, cfg.noise_position_m, cfg.noise_rotation_deg)
-            pin = primed(batch["tracker_positions"], batch["tracker_rotations"], batch["prev_positions"], batch["prev_rotations"], cfg.model.prime_steps)
-            out, _ = model(*pin, batch["scale"], model.initial_state(cfg.batch))
-            out = drop_primed(out, cfg.model.prime_steps)
-            wp, _ = predict_pose(cfg.model.kind, out, make_solver(specs, c, train_set.offsets), batch["tracker_positions"], batch["tracker_rotations"])
-            ls = losses(cfg, out, wp, batch)
-            opt.zero_grad(set_to_none=True)
-            ls["total"].backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-            opt.step()
-            step += 1
-            for k, v in ls.items():
-                sums[k] = sums.get(k, 0.0) + float(v.detach())
-            bar.set_postfix(loss=f"{float(ls['total'].detach()):.3f}", pos=f"{float(ls['position']):.2f}cm")
-        epoch += 1
-        val = validate(model, val_set, val_specs, cfg.validation_clips)
-        elapsed += time.time() - t0
-        entry = {"epoch": epoch, "minutes": round(elapsed / 60, 2), "lr": lr, "step": step, "train": {k: v / cfg.steps_per_epoch for k, v in sums.items()}, "val": val}
-        history.append(entry)
-        with (run / "log.jsonl").open("a") as f:
-            f.write(json.dumps(entry) + "\n")
-        log(f"epoch {epoch}: loss {entry['train']['total']:.3f} train position {entry['train']['position']:.2f} cm, validation MPJPE {val['MPJPE']:.2f} cm H-PE {val['H-PE']:.3f} cm ({entry['minutes']:.1f} min)")
-        state = {"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "epoch": epoch, "elapsed": elapsed,
-                 "history": history, "numpy_rng": rng.bit_generator.state, "torch_rng": gen.get_state(), "config": cfg.as_dict()}
-        torch.save(state, run / "checkpoint.tmp")
-        (run / "checkpoint.tmp").replace(ckpt)
-        if val["MPJPE"] < best:
-            best = val["MPJPE"]
-            torch.save({"model": model.state_dict(), "config": cfg.as_dict(), "epoch": epoch, "elapsed": elapsed, "val": val}, run / "best.pt")
+    stage_stopped = "epochs" if epoch >= cfg.epochs else "time"
+    while stage < len(stages):
+        sc = stages[stage]
+        best = min((h["val"]["MPJPE"] for h in history if h.get("stage", 0) == stage), default=math.inf)
+        total_steps = sc.epochs * sc.steps_per_epoch
+        stage_epochs = sum(1 for h in history if h.get("stage", 0) == stage)
+        while stage_epochs < sc.epochs and stage_elapsed < sc.max_minutes * 60:
+            t0 = time.time()
+            sums: dict[str, float] = {}
+            bar = tqdm(range(sc.steps_per_epoch), desc=f"epoch {epoch + 1}" + (f" (stage {stage + 1})" if stage else f"/{sc.epochs}"), unit="step", disable=not progress, leave=False)
+            for _ in bar:
+                # Warm-up, then cosine decay over whichever runs out first: the steps or the minutes.
+                frac = max(stage_step / total_steps, (stage_elapsed + time.time() - t0) / (sc.max_minutes * 60))
+                lr = learning_rate(sc.lr, frac)
+                for g in opt.param_groups:
+                    g["lr"] = lr
+                c, first = sampler.sample(sc.batch)
+                batch = add_noise(gather_windows(train_set, c, first, sc.window), gen, sc.noise_position_m, sc.noise_rotation_deg)
+                pin = primed(batch["tracker_positions"], batch["tracker_rotations"], batch["prev_positions"], batch["prev_rotations"], sc.model.prime_steps)
+                out, _ = model(*pin, batch["scale"], model.initial_state(sc.batch))
+                out = drop_primed(out, sc.model.prime_steps)
+                wp, _ = predict_pose(sc.model.kind, out, make_solver(specs, c, train_set.offsets), batch["tracker_positions"], batch["tracker_rotations"])
+                ls = losses(sc, out, wp, batch)
+                opt.zero_grad(set_to_none=True)
+                ls["total"].backward()
+                torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+                opt.step()
+                step += 1
+                stage_step += 1
+                for k, v in ls.items():
+                    sums[k] = sums.get(k, 0.0) + float(v.detach())
+                bar.set_postfix(loss=f"{float(ls['total'].detach()):.3f}", pos=f"{float(ls['position']):.2f}cm")
+            epoch += 1
+            stage_epochs += 1
+            val = validate(model, val_set, val_specs, sc.validation_clips)
+            dt = time.time() - t0
+            elapsed += dt
+            stage_elapsed += dt
+            entry = {"epoch": epoch, "stage": stage, "minutes": round(elapsed / 60, 2), "lr": lr, "step": step,
+                     "train": {k: v / sc.steps_per_epoch for k, v in sums.items()}, "val": val}
+            history.append(entry)
+            with (run / "log.jsonl").open("a") as f:
+                f.write(json.dumps(entry) + "\n")
+            log(f"epoch {epoch}: loss {entry['train']['total']:.3f} train position {entry['train']['position']:.2f} cm, validation MPJPE {val['MPJPE']:.2f} cm H-PE {val['H-PE']:.3f} cm ({entry['minutes']:.1f} min)")
+            _save(run / "checkpoint.pt", {"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "epoch": epoch, "elapsed": elapsed,
+                                          "stage": stage, "stage_elapsed": stage_elapsed, "stage_step": stage_step,
+                                          "history": history, "numpy_rng": rng.bit_generator.state, "torch_rng": gen.get_state(), "config": cfg.as_dict()})
+            if val["MPJPE"] < best:
+                best = val["MPJPE"]
+                torch.save({"model": model.state_dict(), "config": cfg.as_dict(), "epoch": epoch, "elapsed": elapsed, "val": val}, run / "best.pt")
+        stage_stopped = "epochs" if stage_epochs >= sc.epochs else "time"
+        stage += 1
+        if stage < len(stages):
+            stage_elapsed, stage_step = 0.0, 0
+            log(f"{cfg.name}: stage {stage} stopped by {stage_stopped}; fine-tuning ({stages[stage].max_minutes:g} min)")
+            _save(run / "checkpoint.pt", {"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "epoch": epoch, "elapsed": elapsed,
+                                          "stage": stage, "stage_elapsed": 0.0, "stage_step": 0,
+                                          "history": history, "numpy_rng": rng.bit_generator.state, "torch_rng": gen.get_state(), "config": cfg.as_dict()})
+    best = min((h["val"]["MPJPE"] for h in history if h.get("stage", 0) == len(stages) - 1), default=math.inf)
     final = history[-1] if history else {}
-    summary = {"name": cfg.name, "epochs": epoch, "minutes": round(elapsed / 60, 2), "final": final, "best_val_MPJPE": best,
-               "stopped_by": "epochs" if epoch >= cfg.epochs else "time"}
+    stage_minutes = [round(sum(h["minutes"] - p for h, p in _stage_gaps(history, k)), 2) for k in range(len(stages))]
+    summary = {"name": cfg.name, "epochs": epoch, "minutes": round(elapsed / 60, 2), "stage_minutes": stage_minutes, "final": final, "best_val_MPJPE": best,
+               "stopped_by": stage_stopped}
     (run / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     return summary
+
+
+def _save(path: Path, state: dict) -> None:
+    """Write a checkpoint atomically (a crash mid-write leaves the previous one)."""
+    tmp = path.with_suffix(".tmp")
+    torch.save(state, tmp)
+    tmp.replace(path)
+
+
+def _stage_gaps(history: list, stage: int):
+    """(entry, minutes at the previous entry) for the epochs of `stage`."""
+    prev = 0.0
+    for h in history:
+        if h.get("stage", 0) == stage:
+            yield h, prev
+        prev = h["minutes"]
 
 
 def load_model(path: Path) -> StreamingModel:

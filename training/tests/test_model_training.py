@@ -107,6 +107,29 @@ def test_tiny_training_run_lowers_the_loss_and_resumes(trained):
     assert again["epochs"] == 4 and again["final"] == summary["final"]
 
 
+def test_a_finetune_stage_continues_the_run_with_its_own_weights(tmp_path, clip):
+    """The config's `finetune` stage runs after the main one in the same run folder: its epochs
+    are logged as stage 1 with the `pop` term, best.pt comes from it, the summary's minutes are
+    the whole run's, and resuming the finished run trains no more."""
+    import json
+
+    fs = frame_set([clip, clip], 1.6715)
+    cfg = TrainConfig(name="ft", model=ModelConfig(kind="manikin", hidden=16, layers=1), run_dir=str(tmp_path), window=12, batch=2,
+                      steps_per_epoch=4, epochs=2, validation_clips=1, seed=5, finetune={"epochs": 2, "lr": 1e-4, "weights": {"pop": 10.0}})
+    summary = train(cfg, train_set=fs, val_set=fs, progress=False, log=lambda *_: None)
+    log = [json.loads(line) for line in (tmp_path / "log.jsonl").read_text().splitlines()]
+    assert [e["stage"] for e in log] == [0, 0, 1, 1]
+    assert "pop" not in log[0]["train"] and "pop" in log[2]["train"]
+    assert summary["epochs"] == 4 and len(summary["stage_minutes"]) == 2
+    assert abs(sum(summary["stage_minutes"]) - summary["minutes"]) < 0.02
+    best = __import__("torch").load(tmp_path / "best.pt", weights_only=False)
+    assert best["epoch"] in (3, 4)
+    again = train(cfg, train_set=fs, val_set=fs, progress=False, log=lambda *_: None)
+    assert again["epochs"] == 4 and again["final"] == summary["final"]
+    with pytest.raises(ValueError, match="finetune"):
+        train(TrainConfig(**{**cfg.__dict__, "run_dir": str(tmp_path / "bad"), "finetune": {"speed": 1}}), train_set=fs, val_set=fs, progress=False, log=lambda *_: None)
+
+
 def test_onnx_export_matches_torch(trained, tmp_path):
     pytest.importorskip("onnxruntime")
     from manikin_train.export import check_parity, export_onnx

@@ -159,7 +159,7 @@ def test_body_solver_rebuilds_the_fixture_clip_like_pose_from_labels():
     clip, _ = load_clip(BANDAI)
     ex = make_example(clip, float_dtype=np.float64)
     ref, _ = pose_from_labels(ex)
-    solver = BodySolver(ex["offsets"], dtype=torch.float64, reach_assist=False)  # pose_from_labels has none
+    solver = BodySolver(ex["offsets"], dtype=torch.float64, reach_assist=False, knee_softness=0.0)  # pose_from_labels has neither
     t = lambda k: _t(ex[k])[None]  # noqa: E731
     wp, _, _ = solver.pose(t("root_position"), t("root_rotation"), t("torso_rotations"), TORSO_JOINTS,
                            t("tracker_positions")[:, :, 1:], t("tracker_rotations")[:, :, 1:], t("swivel"), t("ankle_targets"), t("toe_directions"))
@@ -198,3 +198,39 @@ def test_reach_assist_turns_the_collar_to_a_wrist_target_just_out_of_reach():
     assert float((near[0, 0, 20] - target).norm()) < 1e-6
     turn = 2 * np.arccos(min(1.0, abs(float(local[0, 0, 13, 3]))))
     assert 0 < turn < REACH_MAX_TURN + 1e-9
+
+
+def test_soft_knees_keep_a_leg_off_straight_and_move_the_knee_smoothly():
+    """Leg targets swept from well inside to beyond reach: with soft knees the ankle is on the
+    target until KNEE_SOFTNESS from full reach, the knee never comes within KNEE_LEAST_GAP of
+    straight, and the knee moves at most a few times the target's step (a hard stop moves it
+    tens of times the step near straight); gradients are finite throughout."""
+    from manikin_train.torch_kinematics import KNEE_LEAST_GAP, KNEE_SOFTNESS, soften_reach
+
+    off = np.asarray(Body.default().offsets)
+    spec = limb_spec(off, 2)
+    d_max = float(spec.d_max)
+    base = torch.zeros(1, 3, dtype=torch.float64)
+    dist = torch.linspace(d_max - 0.05, d_max + 0.05, 201, dtype=torch.float64)
+    direction = torch.tensor([0.1, -1.0, 0.2], dtype=torch.float64)
+    direction = direction / direction.norm()
+    targets = (dist[:, None] * direction).requires_grad_()
+    soft = soften_reach(base, targets, torch.tensor(d_max, dtype=torch.float64))
+    d_soft = soft.norm(dim=-1)
+    inside = dist < d_max - KNEE_SOFTNESS
+    assert torch.allclose(d_soft[inside], dist[inside], atol=1e-12)
+    assert float(d_soft.max()) <= d_max - KNEE_LEAST_GAP + 1e-12
+    assert bool((d_soft[1:] >= d_soft[:-1] - 1e-12).all())  # monotone
+    soft.sum().backward()
+    assert bool(torch.isfinite(targets.grad).all())
+    # Knee offset from the hip-ankle line (equal-ish bones: law of cosines) against the target step.
+    l1, l2 = float(np.linalg.norm(off[4])), float(np.linalg.norm(off[7]))
+
+    def knee_offset(d):
+        c = ((l1 * l1 + d * d - l2 * l2) / (2 * l1 * d)).clamp(-1, 1)
+        return l1 * torch.sqrt(1 - c * c)
+
+    step = float(dist[1] - dist[0])
+    soft_moves = (knee_offset(d_soft.detach())[1:] - knee_offset(d_soft.detach())[:-1]).abs().max() / step
+    hard_moves = (knee_offset(dist.clamp(max=d_max))[1:] - knee_offset(dist.clamp(max=d_max))[:-1]).abs().max() / step
+    assert soft_moves < 12 and hard_moves > 3 * soft_moves

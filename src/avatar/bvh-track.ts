@@ -1,0 +1,301 @@
+/**
+ * A BVH motion as a track (tracks/track-format.ts): the head and wrist joints become mocap
+ * trackers, so the runtime solves the body from them like any recorded session. three.js's
+ * BVHLoader parses the file; a joint map names the source joints.
+ *
+ * The conversion is the Python importer's (`training/manikin_train/mocap/bvh.py`, `retarget.py`)
+ * for the parts a track needs: position channels replace the offset (as the Python reader; three's
+ * BVHLoader adds them, which is undone here), positions scaled to metres (centimetres when the
+ * hips stand more than 20 units above the lowest joint in the first frame), y up, the floor under
+ * the toes (5th percentile less the foot clearance); each tracker's rotation is the source joint's
+ * world rotation times a constant correction that turns the canonical T-pose bone direction into
+ * the source's (the elbow->wrist bone for a wrist, neck->head for the head, averaged over the clip
+ * in the parent's frame, shortest arc), with the right side rolled half a turn about the bone where
+ * the rig mirrors its left side's frames (Bandai), and the head's times the rig's neutral torso
+ * posture. The trackers are the source joints themselves; the Python importer rebuilds them by
+ * forward kinematics of its canonical body (median bone lengths) after clamping the torso to its
+ * range of motion, so the two agree to about a centimetre (tests/bvh-track.test.ts). No ground truth.
+ */
+import { quat, vec3 } from 'gl-matrix';
+import * as THREE from 'three';
+import { BVHLoader } from 'three/addons/loaders/BVHLoader.js';
+import { createBody, defaultBody, standingHeight } from '../body/body-model.js';
+import { Joint } from '../body/skeleton.js';
+import { TRACK_FORMAT, TRACK_VERSION, validateTrack, type Track } from '../tracks/track-format.js';
+
+/** Source joint names for the joints a track needs (left side; `right` derives the right). */
+export interface BvhJointMap {
+  name: string;
+  head: string;
+  neck: string;
+  hips: string;
+  left: { shoulder: string; elbow: string; wrist: string; hip: string; knee: string; ankle: string; foot: string };
+  right: { shoulder: string; elbow: string; wrist: string; hip: string; knee: string; ankle: string; foot: string };
+  /** Degrees the right side's frames turn about their bones (`JointMap.right_side_roll`). */
+  rightSideRoll: number;
+  /**
+   * The rig's neutral torso posture (`JointMap.torso_neutral`): local rotations (x, y, z, w) of
+   * spine1, spine2, spine3, neck and head that the canonical frames take as identity.
+   */
+  torsoNeutral?: readonly (readonly [number, number, number, number])[];
+}
+
+function sided(
+  name: string,
+  centre: { head: string; neck: string; hips: string },
+  left: BvhJointMap['left'],
+  rightOf: (s: string) => string,
+  rightSideRoll = 0,
+  torsoNeutral?: BvhJointMap['torsoNeutral'],
+): BvhJointMap {
+  const right = Object.fromEntries(Object.entries(left).map(([k, v]) => [k, rightOf(v)])) as BvhJointMap['right'];
+  return { name, ...centre, left, right, rightSideRoll, ...(torsoNeutral ? { torsoNeutral } : {}) };
+}
+
+/** Python `joint_maps._BANDAI_TORSO_NEUTRAL` (spine1, spine2, spine3, neck, head). */
+const BANDAI_TORSO_NEUTRAL = [
+  [-0.113127, 0.113127, 0.012966, 0.987034],
+  [0.094077, 0.621877, 0.108643, 0.769815],
+  [0.043687, -0.714935, 0.048179, 0.696159],
+  [-0.094086, 0.799651, 0.173093, 0.567225],
+  [0.004713, -0.021146, 0.028908, 0.999347],
+] as const;
+/** Python `retarget.FOOT_CLEARANCE` and `FLOOR_PERCENTILE`. */
+const FOOT_CLEARANCE = 0.008;
+const FLOOR_PERCENTILE = 5;
+
+/** The presets of `training/manikin_train/mocap/joint_maps.py` that apply to BVH files. */
+export const BVH_JOINT_MAPS: Readonly<Record<'bandai' | 'cmu-bvh' | 'mixamo', BvhJointMap>> = Object.freeze({
+  bandai: sided(
+    'bandai',
+    { head: 'Head', neck: 'Neck', hips: 'Hips' },
+    { shoulder: 'UpperArm_L', elbow: 'LowerArm_L', wrist: 'Hand_L', hip: 'UpperLeg_L', knee: 'LowerLeg_L', ankle: 'Foot_L', foot: 'Toes_L' },
+    (s) => `${s.slice(0, -2)}_R`,
+    180,
+    BANDAI_TORSO_NEUTRAL,
+  ),
+  'cmu-bvh': sided(
+    'cmu-bvh',
+    { head: 'Head', neck: 'Neck1', hips: 'Hips' },
+    { shoulder: 'LeftArm', elbow: 'LeftForeArm', wrist: 'LeftHand', hip: 'LeftUpLeg', knee: 'LeftLeg', ankle: 'LeftFoot', foot: 'LeftToeBase' },
+    (s) => s.replace('Left', 'Right'),
+  ),
+  mixamo: sided(
+    'mixamo',
+    { head: 'mixamorig:Head', neck: 'mixamorig:Neck', hips: 'mixamorig:Hips' },
+    { shoulder: 'mixamorig:LeftArm', elbow: 'mixamorig:LeftForeArm', wrist: 'mixamorig:LeftHand', hip: 'mixamorig:LeftUpLeg', knee: 'mixamorig:LeftLeg', ankle: 'mixamorig:LeftFoot', foot: 'mixamorig:LeftToeBase' },
+    (s) => s.replace('Left', 'Right'),
+  ),
+});
+export type BvhJointMapName = keyof typeof BVH_JOINT_MAPS;
+
+export class BvhTrackError extends Error {
+  override readonly name = 'BvhTrackError';
+}
+
+export interface BvhTrackOptions {
+  /** A preset name, a map, or 'auto' (default): the first preset whose joints are all present. */
+  jointMap?: BvhJointMapName | BvhJointMap | 'auto';
+  /** The source's name (shown and stored in the track). */
+  name?: string;
+  licence?: { id: string; attribution: string };
+}
+
+function mapJoints(map: BvhJointMap): string[] {
+  return [map.head, map.neck, map.hips, ...Object.values(map.left), ...Object.values(map.right)];
+}
+
+const strip = (n: string) => n.slice(n.lastIndexOf(':') + 1);
+
+/** Find a bone: the exact name, else the one bone whose name matches after namespace prefixes. */
+function resolver(bones: THREE.Bone[]): (name: string) => THREE.Bone | null {
+  const exact = new Map(bones.map((b) => [b.name, b]));
+  return (name) => {
+    const e = exact.get(name);
+    if (e) return e;
+    const hits = bones.filter((b) => strip(b.name) === strip(name));
+    return hits.length === 1 ? hits[0]! : null;
+  };
+}
+
+/** Header checks BVHLoader does not make (it logs and goes on): a clear error instead. */
+function checkText(text: string, source: string): number {
+  const head = text.trimStart();
+  if (!/^HIERARCHY\b/.test(head)) throw new BvhTrackError(`${source}: not a BVH file (it must start with HIERARCHY)`);
+  const m = /\bMOTION\s+Frames:\s*(\S+)\s+Frame Time:\s*(\S+)/.exec(text);
+  if (!m) throw new BvhTrackError(`${source}: no MOTION section with "Frames:" and "Frame Time:"`);
+  const frames = Number(m[1]);
+  const dt = Number(m[2]);
+  if (!Number.isInteger(frames) || frames < 2) throw new BvhTrackError(`${source}: "Frames: ${m[1]}" must be a whole number of at least 2`);
+  if (!(dt > 0 && dt < 10)) throw new BvhTrackError(`${source}: "Frame Time: ${m[2]}" must be a positive number of seconds`);
+  return dt;
+}
+
+/** Convert BVH text to a track (no ground truth). Throws BvhTrackError with the reason. */
+export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
+  const source = options.name ?? 'BVH';
+  const dt = checkText(text, source);
+  // The rate as the Python reader snaps it (0.0333333 s -> 30 fps); times from it, not from
+  // BVHLoader's float32 key times.
+  const rate = 1 / dt;
+  const fps = Math.abs(rate - Math.round(rate)) < 0.01 ? Math.round(rate) : rate;
+  let parsed: { skeleton: THREE.Skeleton; clip: THREE.AnimationClip };
+  try {
+    parsed = new BVHLoader().parse(text);
+  } catch (e) {
+    throw new BvhTrackError(`${source}: the BVH file could not be parsed (${(e as Error).message})`);
+  }
+  const bones = parsed.skeleton.bones;
+  const find = resolver(bones);
+  const want = options.jointMap ?? 'auto';
+  let map: BvhJointMap | undefined;
+  if (want === 'auto') {
+    map = Object.values(BVH_JOINT_MAPS).find((m) => mapJoints(m).every((n) => find(n)));
+    if (!map) {
+      const near = Object.values(BVH_JOINT_MAPS).map((m) => `${m.name} (missing ${mapJoints(m).filter((n) => !find(n)).slice(0, 3).join(', ')})`);
+      throw new BvhTrackError(`${source}: no joint map fits this skeleton: ${near.join('; ')}`);
+    }
+  } else {
+    map = typeof want === 'string' ? BVH_JOINT_MAPS[want] : want;
+    const missing = mapJoints(map).filter((n) => !find(n));
+    if (missing.length) throw new BvhTrackError(`${source}: joint map "${map.name}" needs joints this file lacks: ${missing.join(', ')}`);
+  }
+  const bone = (n: string) => find(n)!;
+
+  // Per-frame local poses straight from the clip's tracks.
+  const tracks = new Map<string, THREE.KeyframeTrack>();
+  for (const t of parsed.clip.tracks) tracks.set(t.name, t);
+  const frames = parsed.clip.tracks[0]?.times.length ?? 0;
+  if (frames < 2) throw new BvhTrackError(`${source}: the BVH file has no frames`);
+  for (const t of parsed.clip.tracks) {
+    if (t.times.length !== frames) throw new BvhTrackError(`${source}: ${t.name} has ${t.times.length} frames, not ${frames}`);
+    for (const v of t.values) if (!Number.isFinite(v)) throw new BvhTrackError(`${source}: ${t.name} has a value that is not a number (a short or malformed frame line?)`);
+  }
+  const times = Array.from({ length: frames }, (_, i) => i / fps);
+  const root = bones[0]!;
+  // BVHLoader's position tracks are offset + channels, and its bones start at their offsets.
+  const rest = bones.map((b) => b.position.clone());
+  const pose = (i: number) => {
+    bones.forEach((b, k) => {
+      const p = tracks.get(`${b.name}.position`);
+      const q = tracks.get(`${b.name}.quaternion`);
+      if (p) b.position.fromArray(p.values, 3 * i).sub(rest[k]!);
+      if (q) b.quaternion.fromArray(q.values, 4 * i);
+    });
+    root.updateMatrixWorld(true);
+  };
+
+  // World positions and rotations of the mapped joints, every frame.
+  const names = { head: map.head, neck: map.neck, hips: map.hips, lw: map.left.wrist, rw: map.right.wrist, le: map.left.elbow, re: map.right.elbow };
+  const needed = [...new Set([...mapJoints(map)])];
+  const world = new Map(needed.map((n) => [n, { p: new Float64Array(3 * frames), q: new Float64Array(4 * frames) }]));
+  const v = new THREE.Vector3();
+  const q = new THREE.Quaternion();
+  const s = new THREE.Vector3();
+  for (let i = 0; i < frames; i++) {
+    pose(i);
+    for (const n of needed) {
+      bone(n).matrixWorld.decompose(v, q, s);
+      const w = world.get(n)!;
+      v.toArray(w.p, 3 * i);
+      q.toArray(w.q, 4 * i);
+    }
+  }
+  const at = (n: string, i: number) => world.get(n)!.p.subarray(3 * i, 3 * i + 3);
+
+  // Units: centimetres when the hips stand more than 20 units above the lowest joint (frame 0).
+  const pos0 = new THREE.Vector3();
+  pose(0);
+  let lowest0 = Infinity;
+  for (const b of bones) lowest0 = Math.min(lowest0, b.getWorldPosition(pos0).y);
+  const unit = at(map.hips, 0)[1]! - lowest0 > 20 ? 0.01 : 1;
+
+  // Corrections: canonical bone direction (the default body's offset) to the source's, in the
+  // parent joint's frame, averaged over the clip.
+  const def = defaultBody();
+  const dir = (j: number) => vec3.normalize(vec3.create(), vec3.fromValues(def.offsets[3 * j]!, def.offsets[3 * j + 1]!, def.offsets[3 * j + 2]!));
+  const correction = (parent: string, child: string, canonical: vec3, roll: number): quat => {
+    const mean = vec3.create();
+    const d = vec3.create();
+    const inv = quat.create();
+    const wp = world.get(parent)!;
+    for (let i = 0; i < frames; i++) {
+      const a = at(parent, i);
+      const b = at(child, i);
+      vec3.set(d, b[0]! - a[0]!, b[1]! - a[1]!, b[2]! - a[2]!);
+      quat.invert(inv, wp.q.subarray(4 * i, 4 * i + 4) as unknown as quat);
+      vec3.transformQuat(d, d, inv);
+      vec3.add(mean, mean, vec3.normalize(d, d));
+    }
+    if (vec3.length(mean) < 1e-9) throw new BvhTrackError(`${source}: the ${parent} -> ${child} bone has no direction`);
+    vec3.normalize(mean, mean);
+    const c = quat.rotationTo(quat.create(), canonical, mean);
+    if (roll) quat.multiply(c, c, quat.setAxisAngle(quat.create(), canonical, (roll * Math.PI) / 180));
+    return c;
+  };
+  const cHead = correction(names.neck, names.head, dir(Joint.head), 0);
+  // The head frame turned by the neutral torso (C_head = N_head^T ... N_spine1^T).
+  if (map.torsoNeutral) {
+    const n = quat.create();
+    for (let k = map.torsoNeutral.length - 1; k >= 0; k--) {
+      quat.conjugate(n, quat.normalize(n, map.torsoNeutral[k] as unknown as quat));
+      quat.multiply(cHead, cHead, n);
+    }
+  }
+  // Floor: the toes' 5th percentile low point less the foot clearance (scaled by the legs).
+  const lows: number[] = [];
+  for (let i = 0; i < frames; i++) lows.push(Math.min(at(map.left.foot, i)[1]!, at(map.right.foot, i)[1]!) * unit);
+  lows.sort((a, b) => a - b);
+  const pct = ((lows.length - 1) * FLOOR_PERCENTILE) / 100;
+  const lo = Math.floor(pct);
+  const percentile = lows[lo]! + (lows[Math.min(lo + 1, lows.length - 1)]! - lows[lo]!) * (pct - lo);
+  const cLeft = correction(names.le, names.lw, dir(Joint.left_wrist), 0);
+  const cRight = correction(names.re, names.rw, dir(Joint.right_wrist), map.rightSideRoll);
+
+  const tracker = (n: string, c: quat) => {
+    const w = world.get(n)!;
+    const positions: number[] = new Array(3 * frames);
+    const rotations: number[] = new Array(4 * frames);
+    const r = quat.create();
+    for (let i = 0; i < frames; i++) {
+      for (let k = 0; k < 3; k++) positions[3 * i + k] = w.p[3 * i + k]! * unit - (k === 1 ? floor : 0);
+      quat.multiply(r, w.q.subarray(4 * i, 4 * i + 4) as unknown as quat, c);
+      quat.normalize(r, r);
+      for (let k = 0; k < 4; k++) rotations[4 * i + k] = r[k]!;
+    }
+    return { positions, rotations };
+  };
+
+  // Body: the clip's mean segment lengths; height from the head's height above the lowest joint.
+  const meanLength = (a: string, b: string) => {
+    let sum = 0;
+    for (let i = 0; i < frames; i++) sum += vec3.distance(at(a, i) as unknown as vec3, at(b, i) as unknown as vec3);
+    return (sum / frames) * unit;
+  };
+  const both = (k: 'shoulder' | 'elbow' | 'hip' | 'knee', k2: 'elbow' | 'wrist' | 'knee' | 'ankle') => (meanLength(map.left[k], map.left[k2]) + meanLength(map.right[k], map.right[k2])) / 2;
+  const boneLengths = { upperArm: both('shoulder', 'elbow'), forearm: both('elbow', 'wrist'), thigh: both('hip', 'knee'), shank: both('knee', 'ankle'), torso: 0 };
+  const defLegs = Math.hypot(...def.offsets.subarray(3 * Joint.left_knee, 3 * Joint.left_knee + 3)) + Math.hypot(...def.offsets.subarray(3 * Joint.left_ankle, 3 * Joint.left_ankle + 3));
+  const floor = percentile - (FOOT_CLEARANCE * (boneLengths.thigh + boneLengths.shank)) / defLegs;
+  // Standing height: the default body's, scaled by the legs and the torso up to the head.
+  let headUp = 0;
+  for (let i = 0; i < frames; i++) headUp += at(map.head, i)[1]! * unit - floor;
+  const headAboveFloor = headUp / frames;
+  const height = (headAboveFloor * standingHeight(def)) / (standingHeight(def) - def.headTop);
+  boneLengths.torso = meanLength(map.hips, map.neck);
+  const body = createBody({ height, ...boneLengths });
+  const track = {
+    format: TRACK_FORMAT,
+    version: TRACK_VERSION,
+    frames,
+    fps,
+    times,
+    head: { device: 'mocap-head', ...tracker(names.head, cHead) },
+    left: { device: 'mocap-wrist', ...tracker(names.lw, cLeft) },
+    right: { device: 'mocap-wrist', ...tracker(names.rw, cRight) },
+    body: { height, boneLengths, offsets: Array.from(body.offsets), ankleHeight: body.ankleHeight, headTop: body.headTop },
+    floorHeight: 0, // positions are moved so that the floor is at y = 0
+    source: { name: `${source} (BVH, joint map ${map.name})` },
+    licence: options.licence ?? { id: 'unknown', attribution: `${source}: the file's own licence applies` },
+  };
+  return validateTrack(track);
+}
