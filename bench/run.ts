@@ -101,7 +101,6 @@ async function runInChromium(selected: readonly string[], options: RunOptions): 
     const cdp = await page.context().newCDPSession(page);
     await page.exposeFunction('__benchHeapSampling', async (cmd: 'start' | 'stop') => {
       if (cmd === 'start') {
-        await cdp.send('HeapProfiler.enable');
         await cdp.send('HeapProfiler.startSampling', SAMPLING);
         return null;
       }
