@@ -153,6 +153,29 @@ async function solveTrack(track: Track): Promise<Solved> {
   return { track, motions: out, networkMs: (t1 - t0) / Math.max(1, frames.length) };
 }
 
+
+/**
+ * The HUD's live figures, timed in this browser on the track's first frames with the live
+ * pipeline: the network step (ms; `updateAsync` on a 30 Hz track runs one step a frame, plus its
+ * display solve) and the display update without the network (solver and pose, us a frame).
+ */
+async function timeRuntime(track: Track): Promise<{ networkMs: number; solverUs: number }> {
+  const frames = trackFrames(track);
+  const half = Math.min(60, Math.floor(frames.length / 2));
+  const own = live.body; // the WebXR user's (default or calibrated): restored below
+  live.setBody(trackBody(track));
+  live.reset();
+  let t = performance.now();
+  for (let i = 0; i < half; i++) await live.updateAsync(frames[i]!);
+  const networkMs = (performance.now() - t) / Math.max(1, half);
+  t = performance.now();
+  for (let i = half; i < 2 * half; i++) live.update(frames[i]!, { network: false });
+  const solverUs = (1000 * (performance.now() - t)) / Math.max(1, half);
+  live.setBody(own);
+  live.reset();
+  return { networkMs, solverUs };
+}
+
 // ---------------------------------------------------------------------------------------------
 // Playback state and UI.
 
@@ -240,7 +263,8 @@ async function useTrack(track: Track, label: string, licence: string): Promise<v
   time = 0;
   $('licence').textContent = licence;
   status(`${label}: ${track.frames} frames at ${(track.fps ?? 0).toFixed(0)} fps`);
-  $('hud-solve').textContent = `solve ${solved.networkMs.toFixed(2)} ms/frame (network + solver, offline)`;
+  const timing = await timeRuntime(track);
+  $('hud-solve').textContent = `network ${timing.networkMs.toFixed(2)} ms/step, solver ${timing.solverUs.toFixed(0)} us/frame\noffline solve ${solved.networkMs.toFixed(2)} ms/frame`;
   showFrame(0);
 }
 

@@ -71,6 +71,13 @@ describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium'
     expect(errors).toEqual([]);
     const skin = await skinPixels(page, fileURLToPath(new URL('demo-playback.png', OUTPUT_DIR)));
     expect(skin).toBeGreaterThan(3000);
+    // The HUD: frame rate, the network step (ms) and the display solve (us), timed in the page.
+    expect(await page.textContent('#hud-fps')).toMatch(/^\d+ fps$/);
+    const hud = (await page.textContent('#hud-solve')) ?? '';
+    const m = /network (\d+\.\d+) ms\/step, solver (\d+) us\/frame/.exec(hud);
+    expect(m, hud).not.toBeNull();
+    expect(Number(m![1])).toBeGreaterThan(0);
+    expect(Number(m![2])).toBeGreaterThan(0);
   });
 
   it("plays a sample track with the avatar's joints where the Node runtime puts them (1 mm)", async () => {
