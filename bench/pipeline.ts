@@ -99,22 +99,51 @@ function heapUsed(env: BenchEnv): number {
   return m ? m.usedJSHeapSize : Number.NaN;
 }
 
-/** A 90 Hz stream of frames resampled from a track, reusing one frame object per tracker. */
-function streamFrames(track: Track, rate: number, count: number): TrackerFrame[] {
+/**
+ * A 90 Hz stream resampled from a track, delivered as WebXR input is (`XRFrameReader`): one
+ * frame object, its tracker poses in Float64Arrays overwritten for each frame (`frame(i)`), the
+ * poses themselves precomputed. (A fresh object per frame would charge the runtime for the first
+ * read of every new object, which a live session never pays.)
+ */
+function streamFrames(track: Track, rate: number, count: number): { count: number; frame(i: number): TrackerFrame } {
   const player = new TrackPlayer(track);
   const s = new TrackSample();
   const t0 = track.times[0]!;
   const dur = track.times[track.frames - 1]! - t0;
-  const out: TrackerFrame[] = [];
+  const poses = new Float64Array(21 * count);
+  const keys = ['head', 'left', 'right'] as const;
   for (let i = 0; i < count; i++) {
     // Back and forth over the track (ping-pong), so the stream never jumps (a jump would reset).
     const u = (i / rate) % (2 * dur);
     const tt = t0 + (u <= dur ? u : 2 * dur - u);
     player.sample(s, tt);
-    const pick = (k: 'head' | 'left' | 'right') => ({ position: Array.from(s.positions[k]), orientation: Array.from(s.rotations[k]), device: track[k].device } as never);
-    out.push({ time: i / rate, head: pick('head'), left: pick('left'), right: pick('right') });
+    keys.forEach((k, j) => {
+      poses.set(s.positions[k].subarray(0, 3), 21 * i + 7 * j);
+      poses.set(s.rotations[k].subarray(0, 4), 21 * i + 7 * j + 3);
+    });
   }
-  return out;
+  const pose = (k: (typeof keys)[number]) => ({ position: new Float64Array(3), orientation: new Float64Array([0, 0, 0, 1]), device: track[k].device }) as never;
+  const f: TrackerFrame = { time: 0, head: pose('head'), left: pose('left'), right: pose('right') };
+  const trackers = [f.head!, f.left!, f.right!];
+  return {
+    count,
+    frame(i: number): TrackerFrame {
+      f.time = i / rate;
+      for (let j = 0; j < 3; j++) {
+        const p = trackers[j]!.position as Float64Array;
+        const q = trackers[j]!.orientation as Float64Array;
+        const o = 21 * i + 7 * j;
+        p[0] = poses[o]!;
+        p[1] = poses[o + 1]!;
+        p[2] = poses[o + 2]!;
+        q[0] = poses[o + 3]!;
+        q[1] = poses[o + 4]!;
+        q[2] = poses[o + 5]!;
+        q[3] = poses[o + 6]!;
+      }
+      return f;
+    },
+  };
 }
 
 export async function runPipelineBench(o: { env: BenchEnv; samples?: number | undefined; log: (l: string) => void }): Promise<PipelineFigures> {
@@ -154,7 +183,8 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
   const n = 10_000;
   const stream = streamFrames(track, 90, n + 1000);
   const warm = streamFrames(track, 90, 900);
-  for (const f of warm) {
+  for (let i = 0; i < warm.count; i++) {
+    const f = warm.frame(i);
     await m.updateAsync(f);
     avatar.applyPose(m.pose);
     avatar.updateMatrixWorld(true);
@@ -163,7 +193,7 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
   m.reset();
   const withNet: number[] = [];
   for (let i = 0; i < 900; i++) {
-    const f = stream[i]!;
+    const f = stream.frame(i);
     const t = performance.now();
     m.update(f);
     avatar.applyPose(m.pose);
@@ -173,7 +203,7 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
   }
   const displayMs: number[] = [];
   for (let i = 900; i < 3900; i++) {
-    const f = stream[i]!;
+    const f = stream.frame(i);
     const t = performance.now();
     m.update(f, NO_NETWORK);
     avatar.applyPose(m.pose);
@@ -186,17 +216,17 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
   o.log('bench: pipeline: allocations');
   m.reset();
   for (let i = 0; i < 1000; i++) {
-    m.update(stream[i]!, NO_NETWORK);
+    m.update(stream.frame(i), NO_NETWORK);
     avatar.applyPose(m.pose);
     avatar.updateMatrixWorld(true);
   }
-  const loop = () => {
+  function loop(): void {
     for (let i = 1000; i < n + 1000; i++) {
-      m.update(stream[i]!, NO_NETWORK);
+      m.update(stream.frame(i), NO_NETWORK);
       avatar.applyPose(m.pose);
       avatar.updateMatrixWorld(true);
     }
-  };
+  }
   let allocated: number;
   let sites: string[] = [];
   const sampling = samplingSession(env);
@@ -209,7 +239,8 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
     const found: [number, string][] = [];
     const walk = (node: SampleNode, stack: string[]) => {
       const here = [...stack, `${node.callFrame.functionName || '(anonymous)'} ${node.callFrame.url.split('/').pop()}:${node.callFrame.lineNumber + 1}`];
-      if (node.selfSize > 0 && !here.some((f) => /inspector|HeapProfiler|__benchHeapSampling/.test(f))) found.push([node.selfSize, here.slice(-3).join(' < ')]);
+      // Only what the loop allocates (not the page's rendering between the profiler's calls).
+      if (node.selfSize > 0 && here.some((f) => f.startsWith('loop '))) found.push([node.selfSize, here.slice(-3).join(' < ')]);
       for (const c of node.children) walk(c, here);
     };
     walk(profile, []);

@@ -3,16 +3,27 @@ import type { HandInput, HeadInput, TrackerFrame } from '../runtime/manikin.js';
 import type { Track } from './track-format.js';
 import { createBody, defaultBody, type Body } from '../body/body-model.js';
 
-/** One TrackerFrame per recorded frame; an invalid (lost) tracker becomes null. */
+/**
+ * One TrackerFrame per recorded frame; an invalid (lost) tracker becomes null. Poses are
+ * Float64Array views (of one copy of each tracker's arrays), like the WebXR reader's: the
+ * runtime's per-frame code then reads one kind of array, which V8 compiles to direct loads (a
+ * load that meets several kinds of array can go generic and box every number it reads).
+ */
 export function trackFrames(track: Track): TrackerFrame[] {
   const out: TrackerFrame[] = [];
+  const arrays = {
+    head: [Float64Array.from(track.head.positions), Float64Array.from(track.head.rotations)],
+    left: [Float64Array.from(track.left.positions), Float64Array.from(track.left.rotations)],
+    right: [Float64Array.from(track.right.positions), Float64Array.from(track.right.rotations)],
+  } as const;
   for (let i = 0; i < track.frames; i++) {
     const pick = (k: 'head' | 'left' | 'right') => {
       const t = track[k];
       if (t.valid && t.valid[i] === false) return null;
+      const [p, r] = arrays[k];
       return {
-        position: t.positions.slice(3 * i, 3 * i + 3),
-        orientation: t.rotations.slice(4 * i, 4 * i + 4),
+        position: p.subarray(3 * i, 3 * i + 3),
+        orientation: r.subarray(4 * i, 4 * i + 4),
         device: t.device,
         ...(t.profile ? { profile: t.profile } : {}),
       };
