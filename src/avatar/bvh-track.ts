@@ -187,7 +187,7 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
 
   // World positions and rotations of the mapped joints, every frame.
   const names = { head: map.head, neck: map.neck, hips: map.hips, lw: map.left.wrist, rw: map.right.wrist, le: map.left.elbow, re: map.right.elbow };
-  const needed = [...new Set([...mapJoints(map)])];
+  const needed = [...new Set(mapJoints(map))];
   const world = new Map(needed.map((n) => [n, { p: new Float64Array(3 * frames), q: new Float64Array(4 * frames) }]));
   const v = new THREE.Vector3();
   const q = new THREE.Quaternion();
