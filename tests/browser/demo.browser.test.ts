@@ -212,6 +212,19 @@ describe.skipIf(!haveChromium)('demo in WebXR, emulated Meta Quest 3 (IWER)', ()
     expect(track.frames).toBeGreaterThan(10);
     expect(track.head.device).toBe('headset');
     expect(track.right.device).toBe('controller');
+    // The recording replays in Playback: the page solves it offline, and the solved right wrist is
+    // on the recorded controller's wrist pose on every frame.
+    await page.waitForFunction(() => /your recording: /.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 20_000 });
+    expect(await page.evaluate(() => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.frames())).toBe(track.frames);
+    const { applyOffset: offset, handOffset: hand } = await import('../../src/runtime/devices.js');
+    let replayWorst = 0;
+    for (let i = 0; i < track.frames; i += 5) {
+      const joints = await page.evaluate((k) => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.positions('manikin-s', k), i);
+      const p = new Float64Array(3);
+      offset(track.right.positions.slice(3 * i, 3 * i + 3), track.right.rotations.slice(4 * i, 4 * i + 4), hand('controller', 'right', track.right.profile), p, new Float64Array(4));
+      replayWorst = Math.max(replayWorst, Math.hypot(joints[63]! - p[0]!, joints[64]! - p[1]!, joints[65]! - p[2]!));
+    }
+    expect(replayWorst).toBeLessThan(1e-4);
     await page.screenshot({ path: fileURLToPath(new URL('demo-xr.png', OUTPUT_DIR)) });
     expect(errors).toEqual([]);
   });
