@@ -10,11 +10,12 @@
  *   from the freshest tracker poses and the network outputs at hand). The 30 Hz network steps a
  *   live stream starts on a third of the frames are measured apart: `update_with_network_ms_*`
  *   (main-thread cost of a frame that starts a step, without proxy mode).
- * - allocated_bytes_per_frame: bytes allocated on the JS heap over 10,000 display updates in
- *   steady state, divided by the frames: the V8 sampling heap profiler's estimate (a sample every
- *   64 bytes on average, objects a collection freed included), in Node through the inspector and
- *   in Chromium through a DevTools session bench/run.ts opens on the page; `allocation_sites`
- *   names the top three stacks.
+ * - allocated_bytes_per_frame: bytes allocated on the JS heap per display update in steady state:
+ *   the V8 sampling heap profiler's estimate (a sample every 64 bytes on average, objects a
+ *   collection freed included) over 10,000 frames, in a second profiling session (the first, whose
+ *   figure is `allocated_bytes_per_frame_first_session`, also counts the recompilation that
+ *   starting the profiler causes); in Node through the inspector, in Chromium through a DevTools
+ *   session bench/run.ts opens on the page; `allocation_sites` names the top three stacks.
  * - offline_frames_per_s: `Manikin.solveFrames` over the sample tracks (what `manikin solve` runs).
  */
 import { ManikinAvatar } from '../src/avatar/manikin-avatar.js';
@@ -40,6 +41,8 @@ export interface PipelineFigures {
   display_update_ms_p50: number;
   display_update_ms_p99: number;
   allocated_bytes_per_frame: number;
+  /** The same over the first profiling session (which includes the recompilation its start causes). */
+  allocated_bytes_per_frame_first_session: number;
   offline_frames_per_s: number;
   update_with_network_ms_p50: number;
   update_with_network_ms_p99: number;
@@ -181,7 +184,7 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
   // 2. The display update, 90 Hz.
   o.log('bench: pipeline: display update');
   const n = 10_000;
-  const stream = streamFrames(track, 90, n + 1000);
+  const stream = streamFrames(track, 90, 2 * n + 1000);
   const warm = streamFrames(track, 90, 900);
   for (let i = 0; i < warm.count; i++) {
     const f = warm.frame(i);
@@ -214,38 +217,47 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
   // 3. Allocations over 10,000 display updates in steady state (no timing calls inside), counted
   // by the sampling heap profiler, so a collection during the run cannot hide them.
   o.log('bench: pipeline: allocations');
+  // Steady state: the same loop function first runs 1,000 frames unmeasured, so that it and what
+  // it calls are compiled before the count (a function's first run boxes numbers while V8 has it
+  // in its interpreter).
   m.reset();
-  for (let i = 0; i < 1000; i++) {
-    m.update(stream.frame(i), NO_NETWORK);
-    avatar.applyPose(m.pose);
-    avatar.updateMatrixWorld(true);
-  }
-  function loop(): void {
-    for (let i = 1000; i < n + 1000; i++) {
+  function loop(from = 1000, to = n + 1000): void {
+    for (let i = from; i < to; i++) {
       m.update(stream.frame(i), NO_NETWORK);
       avatar.applyPose(m.pose);
       avatar.updateMatrixWorld(true);
     }
   }
+  loop(0, 1000);
   let allocated: number;
+  let firstSession = 0;
   let sites: string[] = [];
   const sampling = samplingSession(env);
   if (sampling) {
     // The V8 sampling heap profiler (every 64 bytes on average), counting the objects a
-    // collection freed too (by default it reports only those still alive at the end).
-    await sampling('start');
-    loop();
-    const profile = (await sampling('stop')) as SampleNode;
-    const found: [number, string][] = [];
-    const walk = (node: SampleNode, stack: string[]) => {
-      const here = [...stack, `${node.callFrame.functionName || '(anonymous)'} ${node.callFrame.url.split('/').pop()}:${node.callFrame.lineNumber + 1}`];
-      // Only what the loop allocates (not the page's rendering between the profiler's calls).
-      if (node.selfSize > 0 && here.some((f) => f.startsWith('loop '))) found.push([node.selfSize, here.slice(-3).join(' < ')]);
-      for (const c of node.children) walk(c, here);
+    // collection freed too (by default it reports only those still alive at the end). Two
+    // sessions of n frames: starting the first makes V8 recompile what runs (Node: some 400 KB
+    // of boxed numbers while it does), so the figure is the second's.
+    const session = async (from: number, to: number) => {
+      await sampling('start');
+      loop(from, to);
+      const profile = (await sampling('stop')) as SampleNode;
+      const found: [number, string][] = [];
+      const walk = (node: SampleNode, stack: string[]) => {
+        const here = [...stack, `${node.callFrame.functionName || '(anonymous)'} ${node.callFrame.url.split('/').pop()}:${node.callFrame.lineNumber + 1}`];
+        // Only what the loop allocates (not the page's rendering between the profiler's calls).
+        if (node.selfSize > 0 && here.some((f) => f.startsWith('loop '))) found.push([node.selfSize, here.slice(-3).join(' < ')]);
+        for (const c of node.children) walk(c, here);
+      };
+      walk(profile, []);
+      return found;
     };
-    walk(profile, []);
-    allocated = found.reduce((a, [b]) => a + b, 0) / n;
-    sites = found.sort((a, b) => b[0] - a[0]).slice(0, 3).map(([b, st]) => `${b} B: ${st}`);
+    const bytes = (f: [number, string][]) => f.reduce((a, [b]) => a + b, 0);
+    const first = await session(1000, 1000 + n);
+    const second = await session(1000 + n, 1000 + 2 * n);
+    allocated = bytes(second) / n;
+    firstSession = bytes(first) / n;
+    sites = second.sort((a, b) => b[0] - a[0]).slice(0, 3).map(([b, st]) => `${b} B: ${st}`);
     for (const line of sites) o.log(`bench: pipeline: allocation site ${line}`);
   } else {
     const before = heapUsed(env);
@@ -274,6 +286,7 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
     display_update_ms_p50: median(displayMs),
     display_update_ms_p99: percentile(displayMs, 99),
     allocated_bytes_per_frame: allocated,
+    allocated_bytes_per_frame_first_session: firstSession,
     offline_frames_per_s: offline,
     update_with_network_ms_p50: median(withNet),
     update_with_network_ms_p99: percentile(withNet, 99),

@@ -171,6 +171,8 @@ describe('robustness', () => {
       [{ ...base, right: { ...base.right!, orientation: [0, 0, 0, 2] } }, /right: orientation is not a unit quaternion/],
       [{ ...base, right: { ...base.right!, orientation: [0, 0, Number.POSITIVE_INFINITY, 1] } }, /right: orientation\[2\] is Infinity/],
       [{ ...base, time: Number.NaN }, /frame.time is NaN/],
+      [null as unknown as TrackerFrame, /no frame \(null or undefined\)/],
+      [{ ...base, time: '1' as unknown as number }, /frame.time is 1/],
     ];
     for (const [frame, reason] of cases) {
       const p = await m.updateAsync(frame);

@@ -87,9 +87,18 @@ export const HAND_WRIST: { readonly left: DeviceOffset; readonly right: DeviceOf
 export const HEADSET_TO_HEAD: DeviceOffset = Object.freeze({ position: [0, -0.07, 0.09] as const, rotation: [0, 1, 0, 0] as const });
 
 /** The profile for an input source's profile ids (the first that matches), else the generic one. */
+function profileOf(id: string): ControllerProfile | null {
+  for (let k = 0; k < CONTROLLER_PROFILES.length; k++) if (CONTROLLER_PROFILES[k]!.ids.includes(id)) return CONTROLLER_PROFILES[k]!;
+  return null;
+}
+
 export function controllerProfile(ids: readonly string[] | string | undefined): ControllerProfile {
-  const list = typeof ids === 'string' ? [ids] : (ids ?? []);
-  for (const id of list) for (const p of CONTROLLER_PROFILES) if (p.ids.includes(id)) return p;
+  // (No array made for a single id, nor an iterator: this runs every frame for each controller.)
+  if (typeof ids === 'string') return profileOf(ids) ?? GENERIC_CONTROLLER;
+  if (ids) for (let i = 0; i < ids.length; i++) {
+    const p = profileOf(ids[i]!);
+    if (p) return p;
+  }
   return GENERIC_CONTROLLER;
 }
 

@@ -354,7 +354,7 @@ export class Manikin {
    * between network ticks, and for measuring the display path alone.
    */
   update(frame: TrackerFrame, options?: { network?: boolean }): ManikinPose {
-    if (this._ingest(frame, options?.network !== false)) {
+    if (this._ingest(frame, options === undefined || options.network !== false)) {
       this._solveTime = frame.time;
       this._solve();
     }
@@ -392,7 +392,10 @@ export class Manikin {
   }
 
   private _ingest(frame: TrackerFrame, network = true): boolean {
-    const t = frame?.time;
+    // (No optional chaining here: V8 boxes the double that `frame?.time` reads, a heap
+    // allocation per frame: docs/RESULTS.md, Pipeline.)
+    if (frame === null || frame === undefined) return this._reject('no frame (null or undefined)');
+    const t = frame.time;
     if (!isFiniteNumber(t)) return this._reject(`frame.time is ${String(t)}`);
     if (this._lastTime === this._lastTime && t <= this._lastTime) return this._reject(`frame at ${t} s is not after the last frame (${this._lastTime} s): late or out of order`);
     if (!frame.head) return this._reject('head not tracked: the pose is held');
