@@ -16,7 +16,6 @@
  * The offsets are estimates from hand proportions (a fist's centre about 7.5 cm from the wrist
  * joint), not measurements of a particular user; `ControllerProfile` lets an app supply its own.
  */
-import { quat, vec3 } from 'gl-matrix';
 
 export type HeadDevice = 'headset' | 'mocap-head';
 export type HandDevice = 'controller' | 'hand' | 'mocap-wrist';
@@ -102,7 +101,6 @@ export function controllerProfile(ids: readonly string[] | string | undefined): 
   return GENERIC_CONTROLLER;
 }
 
-const tmp = vec3.create();
 /**
  * Joint pose from a device pose: position' = p + q * offset.position, rotation' = q *
  * offset.rotation. Writes (outPosition, outRotation) (any array types; float64 recommended).
@@ -114,19 +112,36 @@ export function applyOffset(
   outPosition: Float64Array,
   outRotation: Float64Array,
 ): void {
-  const q = outRotation as unknown as quat;
-  // Element writes, not quat.set (a call V8 may leave out of line boxes its double arguments).
-  q[0] = rotation[0]!;
-  q[1] = rotation[1]!;
-  q[2] = rotation[2]!;
-  q[3] = rotation[3]!;
-  quat.normalize(q, q);
-  vec3.transformQuat(tmp, offset.position as unknown as vec3, q);
-  outPosition[0] = position[0]! + tmp[0]!;
-  outPosition[1] = position[1]! + tmp[1]!;
-  outPosition[2] = position[2]! + tmp[2]!;
-  quat.multiply(q, q, offset.rotation as unknown as quat);
-  quat.normalize(q, q);
+  // Written out on locals rather than through gl-matrix: its functions are shared by every
+  // caller with every kind of array, so inlined here their element loads can be generic, and
+  // V8 boxes each number such a load reads (this runs for every tracker every frame).
+  // (The same operations, in the same order, as quat.normalize, vec3.transformQuat, quat.multiply.)
+  let len = rotation[0]! * rotation[0]! + rotation[1]! * rotation[1]! + rotation[2]! * rotation[2]! + rotation[3]! * rotation[3]!;
+  if (len > 0) len = 1 / Math.sqrt(len);
+  const x = rotation[0]! * len, y = rotation[1]! * len, z = rotation[2]! * len, w = rotation[3]! * len;
+  // position' = p + q * offset.position
+  const o = offset.position;
+  const vx = o[0]!, vy = o[1]!, vz = o[2]!;
+  let tx = y * vz - z * vy, ty = z * vx - x * vz, tz = x * vy - y * vx;
+  tx = tx + tx;
+  ty = ty + ty;
+  tz = tz + tz;
+  outPosition[0] = position[0]! + (vx + w * tx + y * tz - z * ty);
+  outPosition[1] = position[1]! + (vy + w * ty + z * tx - x * tz);
+  outPosition[2] = position[2]! + (vz + w * tz + x * ty - y * tx);
+  // rotation' = q * offset.rotation, normalized
+  const r = offset.rotation;
+  const bx = r[0]!, by = r[1]!, bz = r[2]!, bw = r[3]!;
+  const qx = x * bw + w * bx + y * bz - z * by;
+  const qy = y * bw + w * by + z * bx - x * bz;
+  const qz = z * bw + w * bz + x * by - y * bx;
+  const qw = w * bw - x * bx - y * by - z * bz;
+  let n = qx * qx + qy * qy + qz * qz + qw * qw;
+  if (n > 0) n = 1 / Math.sqrt(n);
+  outRotation[0] = qx * n;
+  outRotation[1] = qy * n;
+  outRotation[2] = qz * n;
+  outRotation[3] = qw * n;
 }
 
 const IDENTITY: DeviceOffset = Object.freeze({ position: [0, 0, 0] as const, rotation: [0, 0, 0, 1] as const });
