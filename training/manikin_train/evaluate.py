@@ -28,7 +28,7 @@ from .retarget import forward_kinematics as forward_kinematics_np
 from .rotations import matrix_to_quat as matrix_to_quat_np
 from .metrics import sequence_metrics, summarize
 from .model import matrix_to_quat
-from .torch_kinematics import KNEE_LEAST_GAP, BodySolver
+from .torch_kinematics import BodySolver, soften_reach
 from .train import predict_pose, root_from_head, torso_local
 from .training_data import FrameSet, eval_set, frame_set, rest_head_height
 
@@ -139,23 +139,12 @@ def predict_sequence(model, ex: dict, offsets: np.ndarray, scale: float) -> tupl
         if limb < 2:
             target, target_rot, aim = pos[:, 1 + limb], rot[:, 1 + limb], None
         else:
-            target = soften_reach_np(wp[:, base], ankles[:, limb - 2], spec.reach()[1], solver.knee_softness)
+            target = soften_reach(torch.as_tensor(wp[:, base]), torch.as_tensor(ankles[:, limb - 2]), torch.tensor(spec.reach()[1], dtype=torch.float64), solver.knee_softness).numpy()
             target_rot, aim = np.tile([0.0, 0.0, 0.0, 1.0], (len(pos), 1)), toes[:, limb - 2]
         res = ls_solve(spec, wq[:, parent], wp[:, base], target, target_rot, swivel[:, limb], aim, state=new_state())
         local[:, base], local[:, mid], local[:, end] = res["base_rotation"], res["mid_rotation"], res["end_rotation"]
     wp, _ = forward_kinematics_np(offsets, root, local)
     return wp, local
-
-
-def soften_reach_np(base: np.ndarray, target: np.ndarray, d_max: float, softness: float) -> np.ndarray:
-    """numpy `torch_kinematics.soften_reach` (soft knees), rows (N, 3)."""
-    if softness <= 0:
-        return target
-    v = target - base
-    d = np.linalg.norm(v, axis=-1, keepdims=True)
-    knee = d_max - softness
-    dn = np.where(d > knee, np.minimum(d_max - softness * np.exp(-np.maximum(d - knee, 0.0) / softness), d_max - KNEE_LEAST_GAP), d)
-    return base + v * np.where(d > 1e-12, dn / np.maximum(d, 1e-12), 1.0)
 
 
 def _nlerp(a, b, w):
