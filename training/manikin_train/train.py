@@ -311,6 +311,13 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                               weights={**cfg.weights, **ft.pop("weights", {})}))
         if ft:
             raise ValueError(f"TrainConfig: unknown finetune keys {sorted(ft)}")
+
+    def snapshot() -> dict:
+        """Everything a resume needs, at the current epoch, stage and stage progress."""
+        return {"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "epoch": epoch, "elapsed": elapsed,
+                "stage": stage, "stage_elapsed": stage_elapsed, "stage_step": stage_step,
+                "history": history, "numpy_rng": rng.bit_generator.state, "torch_rng": gen.get_state(), "config": cfg.as_dict()}
+
     lr = cfg.lr
     stage_stopped = "epochs" if epoch >= cfg.epochs else "time"
     while stage < len(stages):
@@ -356,9 +363,7 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
             with (run / "log.jsonl").open("a") as f:
                 f.write(json.dumps(entry) + "\n")
             log(f"epoch {epoch}: loss {entry['train']['total']:.3f} train position {entry['train']['position']:.2f} cm, validation MPJPE {val['MPJPE']:.2f} cm H-PE {val['H-PE']:.3f} cm ({entry['minutes']:.1f} min)")
-            _save(run / "checkpoint.pt", {"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "epoch": epoch, "elapsed": elapsed,
-                                          "stage": stage, "stage_elapsed": stage_elapsed, "stage_step": stage_step,
-                                          "history": history, "numpy_rng": rng.bit_generator.state, "torch_rng": gen.get_state(), "config": cfg.as_dict()})
+            _save(run / "checkpoint.pt", snapshot())
             if val["MPJPE"] < best:
                 best = val["MPJPE"]
                 torch.save({"model": model.state_dict(), "config": cfg.as_dict(), "epoch": epoch, "elapsed": elapsed, "val": val}, run / "best.pt")
@@ -367,9 +372,7 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
         if stage < len(stages):
             stage_elapsed, stage_step = 0.0, 0
             log(f"{cfg.name}: stage {stage} stopped by {stage_stopped}; fine-tuning ({stages[stage].max_minutes:g} min)")
-            _save(run / "checkpoint.pt", {"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "epoch": epoch, "elapsed": elapsed,
-                                          "stage": stage, "stage_elapsed": 0.0, "stage_step": 0,
-                                          "history": history, "numpy_rng": rng.bit_generator.state, "torch_rng": gen.get_state(), "config": cfg.as_dict()})
+            _save(run / "checkpoint.pt", snapshot())
     best = min((h["val"]["MPJPE"] for h in history if h.get("stage", 0) == len(stages) - 1), default=math.inf)
     final = history[-1] if history else {}
     stage_minutes = [round(sum(h["minutes"] - p for h, p in _stage_gaps(history, k)), 2) for k in range(len(stages))]
