@@ -43,28 +43,34 @@ async function skinPixels(page: Page, path: string): Promise<number> {
   }, shot.toString('base64'));
 }
 
+/** The built demo (dist-demo) served by `vite preview`, open in Chromium at `query`, ready; console errors and page errors go to `errors`. */
+async function openDemo(query: string, viewport: { width: number; height: number }, errors: string[]): Promise<{ server: PreviewServer; browser: Browser; page: Page }> {
+  const server = await preview({ root, logLevel: 'error', preview: { port: 0, strictPort: false }, build: { outDir: 'dist-demo' } });
+  const browser = await launchChromium();
+  const page = await browser.newPage({ viewport });
+  page.on('console', (m) => m.type() === 'error' && errors.push(m.text()));
+  page.on('pageerror', (e) => errors.push(e.message));
+  await page.goto(`${server.resolvedUrls!.local[0]!}${query}`);
+  await page.waitForFunction(() => (window as unknown as { __manikinDemo?: { ready: boolean } }).__manikinDemo?.ready === true, undefined, { timeout: 90_000 });
+  return { server, browser, page };
+}
+
+async function closeDemo(server: PreviewServer | undefined, browser: Browser | undefined): Promise<void> {
+  await browser?.close();
+  await new Promise<void>((r) => (server ? server.httpServer.close(() => r()) : r()));
+}
+
 describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium', () => {
   let server: PreviewServer;
   let browser: Browser;
-  let url: string;
   let page: Page;
   const errors: string[] = [];
 
   beforeAll(async () => {
     await build({ root, logLevel: 'error', build: { outDir: 'dist-demo', emptyOutDir: true } });
-    server = await preview({ root, logLevel: 'error', preview: { port: 0, strictPort: false }, build: { outDir: 'dist-demo' } });
-    url = server.resolvedUrls!.local[0]!;
-    browser = await launchChromium();
-    page = await browser.newPage({ viewport: { width: 1100, height: 720 } });
-    page.on('console', (m) => m.type() === 'error' && errors.push(m.text()));
-    page.on('pageerror', (e) => errors.push(e.message));
-    await page.goto(url);
-    await page.waitForFunction(() => (window as unknown as { __manikinDemo?: { ready: boolean } }).__manikinDemo?.ready === true, undefined, { timeout: 90_000 });
+    ({ server, browser, page } = await openDemo('', { width: 1100, height: 720 }, errors));
   }, 180_000);
-  afterAll(async () => {
-    await browser?.close();
-    await new Promise<void>((r) => server?.httpServer.close(() => r()));
-  });
+  afterAll(() => closeDemo(server, browser));
 
   it('loads with no console errors and renders the avatar', async () => {
     await page.waitForTimeout(800);
@@ -155,18 +161,9 @@ describe.skipIf(!haveChromium)('demo in WebXR, emulated Meta Quest 3 (IWER)', ()
 
   beforeAll(async () => {
     // The build of the first describe block is reused (dist-demo).
-    server = await preview({ root, logLevel: 'error', preview: { port: 0, strictPort: false }, build: { outDir: 'dist-demo' } });
-    browser = await launchChromium();
-    page = await browser.newPage({ viewport: { width: 900, height: 600 } });
-    page.on('console', (m) => m.type() === 'error' && errors.push(m.text()));
-    page.on('pageerror', (e) => errors.push(e.message));
-    await page.goto(`${server.resolvedUrls!.local[0]!}?emulate=quest3`);
-    await page.waitForFunction(() => (window as unknown as { __manikinDemo?: { ready: boolean } }).__manikinDemo?.ready === true, undefined, { timeout: 90_000 });
+    ({ server, browser, page } = await openDemo('?emulate=quest3', { width: 900, height: 600 }, errors));
   }, 180_000);
-  afterAll(async () => {
-    await browser?.close();
-    await new Promise<void>((r) => server?.httpServer.close(() => r()));
-  });
+  afterAll(() => closeDemo(server, browser));
 
   it('enters VR; the avatar follows the emulated right controller to within 1 mm; the session records as a valid track', async () => {
     const supported = await page.evaluate(() => (window as unknown as { __manikinDemo: { xr: { supported: boolean } } }).__manikinDemo.xr.supported);
