@@ -186,14 +186,16 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
   };
 
   // World positions and rotations of the mapped joints, every frame.
-  const names = { head: map.head, neck: map.neck, hips: map.hips, lw: map.left.wrist, rw: map.right.wrist, le: map.left.elbow, re: map.right.elbow };
+  const names = { head: map.head, neck: map.neck, lw: map.left.wrist, rw: map.right.wrist, le: map.left.elbow, re: map.right.elbow };
   const needed = [...new Set(mapJoints(map))];
   const world = new Map(needed.map((n) => [n, { p: new Float64Array(3 * frames), q: new Float64Array(4 * frames) }]));
   const v = new THREE.Vector3();
   const q = new THREE.Quaternion();
   const s = new THREE.Vector3();
+  let lowest0 = Infinity; // the lowest joint of any kind in the first frame (for the units)
   for (let i = 0; i < frames; i++) {
     pose(i);
+    if (i === 0) for (const b of bones) lowest0 = Math.min(lowest0, b.getWorldPosition(v).y);
     for (const n of needed) {
       bone(n).matrixWorld.decompose(v, q, s);
       const w = world.get(n)!;
@@ -204,10 +206,6 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
   const at = (n: string, i: number) => world.get(n)!.p.subarray(3 * i, 3 * i + 3);
 
   // Units: centimetres when the hips stand more than 20 units above the lowest joint (frame 0).
-  const pos0 = new THREE.Vector3();
-  pose(0);
-  let lowest0 = Infinity;
-  for (const b of bones) lowest0 = Math.min(lowest0, b.getWorldPosition(pos0).y);
   const unit = at(map.hips, 0)[1]! - lowest0 > 20 ? 0.01 : 1;
 
   // Corrections: canonical bone direction (the default body's offset) to the source's, in the
