@@ -1,7 +1,7 @@
 #!/usr/bin/env node
 // The manikin command line: `solve` (track -> motion JSON or BVH), `eval` (metrics on tracks with
 // ground truth, the same JSON as `python -m manikin_train eval`), `body` (the body model).
-import { Command, InvalidArgumentError } from 'commander';
+import { Command, InvalidArgumentError, Option } from 'commander';
 import { readFileSync } from 'node:fs';
 import { JOINT_NAMES, LIMB_NAMES, LimbSolver, createBody, standingHeight } from '../dist/index.js';
 import { evalTrackFiles, solveTrackFile } from '../dist/cli/commands.js';
@@ -51,7 +51,8 @@ program
   .description('solve a track (tracker poses) into full-body motion')
   .argument('<track>', 'a track file (docs/track-format.md)')
   .requiredOption('--out <file>', 'motion.json (joint rotations and positions per frame), motion.bvh, or motion.glb (the avatar with the motion as its animation)')
-  .option('--model <file.onnx>', 'the network (default: the bundled manikin-s)')
+  .option('--model <file.onnx>', 'the network (default: the bundled manikin-s, or manikin-5p with --mode five-point)')
+  .addOption(new Option('--mode <mode>', "three-point: headset and hands (6-DoF); five-point: the head, wrist and feet positions only (the track's feet entries)").choices(['three-point', 'five-point']))
   .option('--quiet', 'no progress on stderr')
   .action(async (track, o) => {
     let last = 0;
@@ -63,7 +64,7 @@ program
       }
       if (done === total) process.stderr.write('\n');
     };
-    const r = await solveTrackFile(track, o.out, { model: o.model, onProgress });
+    const r = await solveTrackFile(track, o.out, { model: o.model, mode: o.mode, onProgress });
     console.log(JSON.stringify({ out: r.out, frames: r.frames, rejected: r.rejected, framesPerSecond: Math.round(r.frames / r.seconds) }));
   });
 
@@ -71,7 +72,7 @@ program
   .command('eval')
   .description("metrics of the shipped runtime on tracks with ground truth (METHOD.md section 5)")
   .argument('<tracks...>', 'track files with groundTruth')
-  .option('--models <names>', 'comma-separated: manikin-s, direct, heuristic, or .onnx paths', 'manikin-s')
+  .option('--models <names>', 'comma-separated: manikin-s, direct, manikin-5p, direct-5p, heuristic, or .onnx paths', 'manikin-s')
   .option('--model-dir <dir>', 'where named models are (default: the bundled ones)')
   .option('--json', 'print JSON (the same shape as the Python eval)')
   .action(async (tracks, o) => {

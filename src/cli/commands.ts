@@ -8,7 +8,7 @@ import { extname } from 'node:path';
 import { JOINT_NAMES } from '../body/skeleton.js';
 import { evaluateTracks, type EvalResult } from '../eval/evaluate.js';
 import { motionToBvh } from '../io/bvh-writer.js';
-import { createManikin, type ManikinOptions, type SolvedMotion } from '../runtime/manikin.js';
+import { createManikin, type ManikinMode, type ManikinOptions, type SolvedMotion } from '../runtime/manikin.js';
 import { parseTrack, type Track } from '../tracks/track-format.js';
 import { trackBody, trackFrames } from '../tracks/track-frames.js';
 
@@ -31,6 +31,8 @@ export async function readTrackFile(path: string): Promise<Track> {
 
 export interface SolveOptions {
   model?: string;
+  /** 'five-point': solve from the track's head, wrist and feet positions (default model manikin-5p). */
+  mode?: ManikinMode;
   onProgress?: (done: number, total: number) => void;
 }
 
@@ -66,7 +68,12 @@ export async function solveTrackFile(trackPath: string, outPath: string, options
   const body = trackBody(track);
   const mopts: ManikinOptions = { body, outputTiming: 'latest' };
   if (options.model) mopts.model = new URL(options.model, `file://${process.cwd()}/`);
+  if (options.mode) mopts.mode = options.mode;
   const m = await createManikin(mopts);
+  if (m.mode === 'five-point' && !track.feet) {
+    await m.dispose();
+    throw new Error(`${trackPath}: has no feet entries; five-point mode solves from the head, wrist and feet positions`);
+  }
   const start = performance.now();
   const solved = await m.solveFrames(trackFrames(track), options.onProgress);
   const seconds = (performance.now() - start) / 1000;

@@ -3,6 +3,9 @@
  * network through onnxruntime-web and the wasm limb solver), with the `direct` and `heuristic`
  * baselines side by side, the ground-truth skeleton, tracker gizmos, a live error readout and a
  * HUD. Open your own track (drag and drop or pick); download the solved motion as BVH or glTF.
+ * Five-point mode solves the same tracks from the head, wrist and ankle positions alone
+ * (manikin-5p, with direct-5p beside it), draws the five targets, and lets the mouse drag them to
+ * pose the body live (`five-point.ts`).
  *
  * Each track is solved once when chosen (`Manikin.solveFrames`, the pipeline `manikin solve`
  * runs), then played back at any speed; `window.__manikinDemo` is the tests' debug hook.
@@ -15,11 +18,12 @@ import { JOINT_COUNT, PARENTS } from '../body/skeleton.js';
 import { HANDS } from '../eval/metrics.js';
 import { LimbSolver } from '../ik/limb-solver.js';
 import { motionToBvh } from '../io/bvh-writer.js';
-import { createManikin, type Manikin, type SolvedMotion } from '../runtime/manikin.js';
+import { createManikin, type Manikin, type ManikinMode, type SolvedMotion } from '../runtime/manikin.js';
 import { parseTrack, type Track } from '../tracks/track-format.js';
 import { bvhToTrack, type BvhJointMapName } from '../avatar/bvh-track.js';
 import { trackBody, trackFrames } from '../tracks/track-frames.js';
 import { stringifyTrack } from '../tracks/track-format.js';
+import { FivePointTargets } from './five-point.js';
 import { setupXR } from './xr.js';
 
 interface TrackEntry {
@@ -30,12 +34,23 @@ interface TrackEntry {
 }
 interface Solved {
   track: Track;
-  motions: Record<ModelName, { positions: Float64Array; rotations: Float64Array; roots: Float64Array }>;
+  mode: ManikinMode;
+  motions: Record<Slot, { positions: Float64Array; rotations: Float64Array; roots: Float64Array }>;
   networkMs: number;
 }
-type ModelName = 'manikin-s' | 'direct' | 'heuristic';
-const MODELS: readonly ModelName[] = ['manikin-s', 'direct', 'heuristic'];
-const OFFSET_X: Record<ModelName, number> = { 'manikin-s': 0, direct: -1.1, heuristic: 1.1 };
+/** The three avatars: the mode's manikin model, its direct baseline, the heuristic rig. */
+type Slot = 'main' | 'direct' | 'heuristic';
+const SLOTS: readonly Slot[] = ['main', 'direct', 'heuristic'];
+const OFFSET_X: Record<Slot, number> = { main: 0, direct: -1.1, heuristic: 1.1 };
+const MODEL_NAMES: Record<ManikinMode, Record<Slot, string>> = {
+  'three-point': { main: 'manikin-s', direct: 'direct', heuristic: 'heuristic' },
+  'five-point': { main: 'manikin-5p', direct: 'direct-5p', heuristic: 'heuristic' },
+};
+/** The slot that shows a model (by name) in the current mode. */
+function slotOf(model: string): Slot {
+  if (model === 'heuristic') return 'heuristic';
+  return model.startsWith('direct') ? 'direct' : 'main';
+}
 
 const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
 const status = (text: string, error = false) => {
@@ -93,9 +108,9 @@ scene.add(floor, grid);
 // Avatars, overlays.
 
 const avatarUrl = new URL('/avatar/manikin-avatar.glb', location.href);
-const avatars = {} as Record<ModelName, ManikinAvatar>;
-const tints: Record<ModelName, number> = { 'manikin-s': 0xc8957a, direct: 0x8fa6c8, heuristic: 0xb7b58a };
-for (const name of MODELS) {
+const avatars = {} as Record<Slot, ManikinAvatar>;
+const tints: Record<Slot, number> = { main: 0xc8957a, direct: 0x8fa6c8, heuristic: 0xb7b58a };
+for (const name of SLOTS) {
   const a = await ManikinAvatar.load(avatarUrl);
   a.traverse((o) => {
     if ((o as THREE.Mesh).isMesh) {
@@ -106,7 +121,7 @@ for (const name of MODELS) {
   const skin = new THREE.MeshStandardMaterial({ color: tints[name], roughness: 0.55, metalness: 0.0 });
   a.mesh.material = skin;
   a.position.x = OFFSET_X[name];
-  a.visible = name === 'manikin-s';
+  a.visible = name === 'main';
   avatars[name] = a;
   scene.add(a);
 }
@@ -131,26 +146,38 @@ const gizmos = [0, 1, 2].map(() => {
 
 const modelUrl = (name: string) => new URL(`/models/${name}.onnx`, location.href);
 status('loading the network and the solver...');
-const manikin: Manikin = await createManikin({ model: modelUrl('manikin-s'), outputTiming: 'latest' });
-const direct: Manikin = await createManikin({ model: modelUrl('direct'), outputTiming: 'latest' });
+const offline: Record<ManikinMode, { main: Manikin; direct: Manikin }> = {
+  'three-point': {
+    main: await createManikin({ model: modelUrl('manikin-s'), outputTiming: 'latest' }),
+    direct: await createManikin({ model: modelUrl('direct'), outputTiming: 'latest' }),
+  },
+  'five-point': {
+    main: await createManikin({ mode: 'five-point', model: modelUrl('manikin-5p'), outputTiming: 'latest' }),
+    direct: await createManikin({ mode: 'five-point', model: modelUrl('direct-5p'), outputTiming: 'latest' }),
+  },
+};
 const heuristicSolver = await LimbSolver.load();
-// The live pipeline for WebXR (display-rate solve, smooth network outputs).
+// The live pipelines: WebXR (display-rate solve, smooth network outputs) and dragged targets.
 const live: Manikin = await createManikin({ model: modelUrl('manikin-s') });
+const liveFive: Manikin = await createManikin({ mode: 'five-point', model: modelUrl('manikin-5p') });
+let mode: ManikinMode = 'three-point';
 
 async function solveTrack(track: Track): Promise<Solved> {
+  if (mode === 'five-point' && !track.feet) throw new Error('this track has no feet entries: five-point mode solves from the head, hand and feet positions');
   const body = trackBody(track);
   const frames = trackFrames(track);
   const out = {} as Solved['motions'];
+  const pipelines = offline[mode];
   const t0 = performance.now();
-  manikin.setBody(body);
-  const a: SolvedMotion = await manikin.solveFrames(frames);
+  pipelines.main.setBody(body);
+  const a: SolvedMotion = await pipelines.main.solveFrames(frames);
   const t1 = performance.now();
-  out['manikin-s'] = { positions: a.worldPositions, rotations: a.localRotations, roots: a.rootPositions };
-  direct.setBody(body);
-  const d = await direct.solveFrames(frames);
+  out.main = { positions: a.worldPositions, rotations: a.localRotations, roots: a.rootPositions };
+  pipelines.direct.setBody(body);
+  const d = await pipelines.direct.solveFrames(frames);
   out.direct = { positions: d.worldPositions, rotations: d.localRotations, roots: d.rootPositions };
   out.heuristic = heuristicMotion(heuristicSolver, body, frames, 'hold');
-  return { track, motions: out, networkMs: (t1 - t0) / Math.max(1, frames.length) };
+  return { track, mode, motions: out, networkMs: (t1 - t0) / Math.max(1, frames.length) };
 }
 
 
@@ -162,17 +189,18 @@ async function solveTrack(track: Track): Promise<Solved> {
 async function timeRuntime(track: Track): Promise<{ networkMs: number; solverUs: number }> {
   const frames = trackFrames(track);
   const half = Math.min(60, Math.floor(frames.length / 2));
-  const own = live.body; // the WebXR user's (default or calibrated): restored below
-  live.setBody(trackBody(track));
-  live.reset();
+  const pipeline = mode === 'five-point' ? liveFive : live;
+  const own = pipeline.body; // the WebXR user's (default or calibrated): restored below
+  pipeline.setBody(trackBody(track));
+  pipeline.reset();
   let t = performance.now();
-  for (let i = 0; i < half; i++) await live.updateAsync(frames[i]!);
+  for (let i = 0; i < half; i++) await pipeline.updateAsync(frames[i]!);
   const networkMs = (performance.now() - t) / Math.max(1, half);
   t = performance.now();
-  for (let i = half; i < 2 * half; i++) live.update(frames[i]!, { network: false });
+  for (let i = half; i < 2 * half; i++) pipeline.update(frames[i]!, { network: false });
   const solverUs = (1000 * (performance.now() - t)) / Math.max(1, half);
-  live.setBody(own);
-  live.reset();
+  pipeline.setBody(own);
+  pipeline.reset();
   return { networkMs, solverUs };
 }
 
@@ -208,15 +236,18 @@ const pose = { rootPosition: new Float64Array(3), localRotations: new Float64Arr
 function showFrame(i: number): void {
   if (!current) return;
   frameIndex = i;
-  for (const name of MODELS) {
+  for (const name of SLOTS) {
+    if (name === 'main' && targets.posing) continue; // the live pose is on it
     const m = current.motions[name];
     pose.rootPosition.set(m.roots.subarray(3 * i, 3 * i + 3));
     pose.localRotations.set(m.rotations.subarray(88 * i, 88 * i + 88));
     avatars[name].applyPose(pose);
-    avatars[name].visible = name === 'manikin-s' || show.baselines;
+    avatars[name].visible = name === 'main' || (show.baselines && !targets.posing);
   }
+  targets.group.visible = current.mode === 'five-point' && (show.trackers || targets.posing);
+  if (current.mode === 'five-point' && !targets.posing) targets.showTrackFrame(current.track, i);
   const gt = current.track.groundTruth;
-  gtLines.visible = show.groundTruth && !!gt;
+  gtLines.visible = show.groundTruth && !!gt && !targets.posing;
   if (gt) {
     const p = gtGeometry.attributes.position!.array as Float32Array;
     for (let j = 1; j < JOINT_COUNT; j++) {
@@ -230,15 +261,17 @@ function showFrame(i: number): void {
   }
   (['head', 'left', 'right'] as const).forEach((k, g) => {
     const t = current!.track[k];
-    gizmos[g]!.visible = show.trackers;
+    gizmos[g]!.visible = show.trackers && current!.mode === 'three-point';
     gizmos[g]!.position.fromArray(t.positions, 3 * i);
     gizmos[g]!.quaternion.fromArray(t.rotations, 4 * i);
   });
   // Error readout against the ground truth, this frame.
-  if (gt) {
+  if (targets.posing) $('error').textContent = 'posing: drag the five targets';
+  else if (gt) {
     const parts: string[] = [];
-    for (const name of show.baselines ? MODELS : (['manikin-s'] as const)) {
-      const m = current.motions[name].positions;
+    for (const slot of show.baselines ? SLOTS : (['main'] as const)) {
+      const name = MODEL_NAMES[current.mode][slot];
+      const m = current.motions[slot].positions;
       let all = 0;
       let hands = 0;
       for (let j = 0; j < JOINT_COUNT; j++) {
@@ -257,7 +290,11 @@ async function useTrack(track: Track, label: string, licence: string): Promise<v
   status(`solving ${label}...`);
   const solved = await solveTrack(track);
   // The avatars take the track's body (bone lengths), as the solver did.
-  for (const name of MODELS) avatars[name].setBody(trackBody(track));
+  for (const name of SLOTS) avatars[name].setBody(trackBody(track));
+  liveFive.setBody(trackBody(track));
+  if (targets.posing) setPosing(false);
+  $('legend-main').textContent = MODEL_NAMES[mode].main;
+  $('legend-direct').textContent = MODEL_NAMES[mode].direct;
   current = solved;
   followInit = false;
   time = 0;
@@ -332,18 +369,51 @@ function download(name: string, data: BlobPart, type: string): void {
 }
 $('download-bvh').onclick = () => {
   if (!current) return;
-  const m = current.motions['manikin-s'];
+  const m = current.motions.main;
   const t = current.track;
   download('manikin-motion.bvh', motionToBvh(trackBody(t), { frames: t.frames, fps: t.fps ?? 30, rootPositions: m.roots, localRotations: m.rotations }), 'text/plain');
 };
 $('download-glb').onclick = async () => {
   if (!current) return;
   const { motionToGlb } = await import('../io/gltf-writer.js');
-  const m = current.motions['manikin-s'];
+  const m = current.motions.main;
   const t = current.track;
   const glb = await motionToGlb(trackBody(t), { frames: t.frames, times: t.times, rootPositions: m.roots, localRotations: m.rotations }, avatarUrl);
   download('manikin-motion.glb', glb, 'model/gltf-binary');
 };
+
+// Five-point mode: the same tracks from head, hand and feet positions; the targets dragged live.
+const targets = new FivePointTargets(camera, renderer.domElement, controls, liveFive, avatars.main);
+scene.add(targets.group);
+const modeSelect = $('mode') as HTMLSelectElement;
+async function setMode(m: ManikinMode): Promise<void> {
+  const before = mode;
+  mode = m;
+  modeSelect.value = m;
+  $('five-point-row').hidden = m !== 'five-point';
+  if (!current) return;
+  try {
+    const entry = index.tracks.find((t) => t.file === picker.value);
+    await useTrack(current.track, entry?.title ?? current.track.source.name, $('licence').textContent ?? '');
+  } catch (e) {
+    mode = before;
+    modeSelect.value = before;
+    $('five-point-row').hidden = before !== 'five-point';
+    status((e as Error).message, true);
+  }
+}
+modeSelect.onchange = () => void setMode(modeSelect.value as ManikinMode);
+function setPosing(on: boolean): void {
+  if (on && current?.mode !== 'five-point') return;
+  targets.setPosing(on);
+  $('drag-targets').textContent = on ? 'Back to playback' : 'Drag the targets';
+  if (on) {
+    playing = false;
+    $('play').textContent = 'Play';
+  }
+  showFrame(frameIndex);
+}
+$('drag-targets').onclick = () => setPosing(!targets.posing);
 
 // ---------------------------------------------------------------------------------------------
 // Frame loop.
@@ -353,7 +423,7 @@ let followInit = false;
 let lastT = performance.now();
 let fpsFrames = 0;
 let fpsT = lastT;
-const xrMode = await setupXR(renderer, scene, live, avatars['manikin-s'], status);
+const xrMode = await setupXR(renderer, scene, live, avatars.main, status);
 const xrFrameHook = (renderer.xr as unknown as { manikinOnFrame: (t: number, f: XRFrame | undefined) => boolean }).manikinOnFrame;
 const enterButton = $('enter-vr') as HTMLButtonElement;
 enterButton.disabled = !xrMode.supported;
@@ -388,13 +458,16 @@ renderer.setAnimationLoop((xrTime: number, xrFrame?: XRFrame) => {
   }
   const dt = (now - lastT) / 1000;
   lastT = now;
-  if (current && playing) {
+  if (targets.posing) {
+    const reason = targets.pose(dt);
+    status(reason ? `posing: ${reason}` : 'posing: drag a target (the hands and feet follow it)', reason !== null);
+  } else if (current && playing) {
     time = (time + dt * speed) % Math.max(duration(), 1e-9);
     showFrame(frameAt(time));
   }
   // The camera follows the body (the target glides to the pelvis; the view keeps its angle).
-  if (current) {
-    const p = current.motions['manikin-s'].roots;
+  if (current && !targets.posing) {
+    const p = current.motions.main.roots;
     follow.set(p[3 * frameIndex]!, 0.95, p[3 * frameIndex + 2]!);
     if (!followInit) {
       camera.position.add(follow.clone().sub(controls.target));
@@ -437,14 +510,31 @@ window.__manikinDemo = {
   pause: () => {
     playing = false;
   },
-  /** World joint positions (22 x 3) of a model at frame i of the current track. */
-  positions: (model: ModelName, i: number) => Array.from(current!.motions[model].positions.subarray(66 * i, 66 * i + 66)),
+  /** World joint positions (22 x 3) of a model (by name, of the current mode) at frame i of the current track. */
+  positions: (model: string, i: number) => Array.from(current!.motions[slotOf(model)].positions.subarray(66 * i, 66 * i + 66)),
   /** World joint positions of the shown avatar's bones (what is rendered). */
-  rendered: (model: ModelName, i: number) => {
+  rendered: (model: string, i: number) => {
     showFrame(i);
-    avatars[model].updateMatrixWorld(true);
+    const a = avatars[slotOf(model)];
+    a.updateMatrixWorld(true);
     const v = new THREE.Vector3();
-    return avatars[model].bones.flatMap((b) => b.getWorldPosition(v).sub(avatars[model].position).toArray());
+    return a.bones.flatMap((b) => b.getWorldPosition(v).sub(a.position).toArray());
+  },
+  mode: () => mode,
+  setMode: (m: ManikinMode) => setMode(m),
+  fivePoint: {
+    /** Start or stop dragging the targets. */
+    setPosing: (on: boolean) => setPosing(on),
+    /** The five targets' world positions (5 x 3). */
+    targets: () => targets.spheres.flatMap((s) => s.position.toArray()),
+    /** Where target k is on the page (CSS pixels). */
+    screen: (k: number) => {
+      const v = targets.spheres[k]!.position.clone().project(camera);
+      const r = renderer.domElement.getBoundingClientRect();
+      return [r.left + ((v.x + 1) / 2) * r.width, r.top + ((1 - v.y) / 2) * r.height];
+    },
+    /** The live pose's world joint positions (22 x 3) and whether its last frame was used. */
+    pose: () => ({ positions: Array.from(liveFive.pose.worldPositions), accepted: liveFive.pose.accepted, reason: liveFive.pose.reason, valid: liveFive.pose.valid }),
   },
   frames: () => current?.track.frames ?? 0,
   status: () => $('status').textContent,

@@ -61,7 +61,18 @@ export function resampleTrack(track: Track, fps: number): Resampled {
     const w = s.fraction;
     const j = Math.min(i + 1, track.frames - 1);
     const pose = (k2: 'head' | 'left' | 'right') => (s.valid[k2] ? { position: Array.from(s.positions[k2]), orientation: Array.from(s.rotations[k2]), device: track[k2].device as never } : null);
-    out.frames.push({ time: t, head: pose('head'), left: pose('left'), right: pose('right') } as TrackerFrame);
+    const frame = { time: t, head: pose('head'), left: pose('left'), right: pose('right') } as TrackerFrame;
+    const feet = track.feet;
+    if (feet) {
+      // The ankles interpolated like the ground truth (five-point models read them).
+      const foot = (side: 'left' | 'right') => {
+        const f = feet[side];
+        if (f.valid && (f.valid[i] === false || f.valid[j] === false)) return null;
+        return { position: [0, 1, 2].map((c) => f.positions[3 * i + c]! * (1 - w) + f.positions[3 * j + c]! * w) };
+      };
+      frame.feet = { left: foot('left'), right: foot('right') };
+    }
+    out.frames.push(frame);
     for (let c = 0; c < J3; c++) out.gt[J3 * f + c] = gt.positions[J3 * i + c]! * (1 - w) + gt.positions[J3 * j + c]! * w;
     out.contacts[2 * f] = contact(i, 'left') & contact(j, 'left');
     out.contacts[2 * f + 1] = contact(i, 'right') & contact(j, 'right');

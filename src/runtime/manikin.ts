@@ -12,6 +12,11 @@
  * - Bad input is rejected with a reason and the last good pose kept; lost hands are held, then
  *   eased to a relaxed pose, and eased back when found; a teleport, recentre or long gap resets
  *   the network's state instead of making it flail.
+ * - `mode: 'five-point'` (a five-point model, default manikin-5p): positions only of the head
+ *   joint, both wrists and both ankles (`FivePointFrame`: full-body trackers, keyframed or
+ *   sketched end-effector paths, marker data); the hands and the feet are solved onto them on
+ *   every frame, the network gives the rest (torso, swivels, wrist rotations, toe directions).
+ *   Every frame needs all five points; one missing is rejected with a reason, the pose held.
  */
 import { quat, vec3 } from 'gl-matrix';
 import { createBody, defaultBody, standingHeight, type Body } from '../body/body-model.js';
@@ -19,7 +24,7 @@ import { forwardKinematics, restHeadHeight } from '../body/kinematics.js';
 import { JOINT_COUNT, Joint, LIMB_JOINTS, PARENTS } from '../body/skeleton.js';
 import { BodyInput, BodyResult, LimbSolver, LimbState, type SolverSource } from '../ik/limb-solver.js';
 import { applyOffset, handOffset, headOffset, type HandDevice, type HeadDevice, type Side } from './devices.js';
-import { NetworkModel, NetworkOutput, TORSO_COUNT, type ModelSource, type NetworkModelOptions, type SequenceOutputs } from './network-model.js';
+import { ModelLoadError, NetworkModel, NetworkOutput, TORSO_COUNT, type ModelSource, type NetworkModelOptions, type SequenceOutputs } from './network-model.js';
 
 /** One tracker's pose as a device reports it. Quaternions are (x, y, z, w). */
 export interface TrackerPoseInput {
@@ -36,13 +41,33 @@ export interface HandInput extends TrackerPoseInput {
   /** WebXR input profile ids of a controller (XRInputSource.profiles). */
   profile?: readonly string[] | string;
 }
+/** A point followed by position only (five-point mode: the head, wrist and ankle joints themselves). */
+export interface PointInput {
+  position: ArrayLike<number>;
+}
+/** The feet's ankle joints (five-point mode); a track's `feet` entries. */
+export interface FeetInput {
+  left: PointInput | null;
+  right: PointInput | null;
+}
 /** One display frame: time in seconds and the three trackers; null (or a missing hand) = not tracked. */
 export interface TrackerFrame {
   time: number;
   head: HeadInput | null;
   left: HandInput | null;
   right: HandInput | null;
+  /** The ankles, where a recording has them (used in five-point mode). */
+  feet?: FeetInput | null;
 }
+/** One frame of five-point mode: positions of the head joint, both wrists and both ankles. */
+export interface FivePointFrame {
+  time: number;
+  head: PointInput | null;
+  left: PointInput | null;
+  right: PointInput | null;
+  feet: FeetInput | null;
+}
+export type ManikinMode = 'three-point' | 'five-point';
 
 export type HandTracking = 'tracked' | 'held' | 'easing' | 'relaxed' | 'recovering';
 
@@ -73,7 +98,13 @@ export class ManikinPose {
 }
 
 export interface ManikinOptions {
-  /** The ONNX model (URL, path URL or bytes); default: the bundled manikin-s. */
+  /**
+   * 'three-point': headset and two controllers or tracked hands, 6-DoF. 'five-point': positions
+   * only of head, wrists and ankles (`FivePointFrame`), with a five-point model. Default: the
+   * given model's kind, else 'three-point'; a mode that does not fit the model fails at load.
+   */
+  mode?: ManikinMode;
+  /** The ONNX model (URL, path URL or bytes); default: the bundled manikin-s (manikin-5p in five-point mode). */
   model?: ModelSource;
   /** The wasm limb solver; default: the bundled wasm-ik.wasm. */
   solver?: SolverSource;
@@ -103,14 +134,17 @@ export interface ManikinOptions {
 export const REACH_MAX_TURN = (35 * Math.PI) / 180;
 export const REACH_MARGIN = 1e-4;
 /**
- * Soft knees (Python `torch_kinematics.soften_reach`): an ankle target within KNEE_SOFTNESS (m)
- * of the leg's full reach, or beyond it, is drawn toward the hip along
- * d -> d_max - s exp(-(d - (d_max - s)) / s), and at most to KNEE_LEAST_GAP short of full reach.
- * Near straight, the knee's distance from the hip-ankle line changes without bound per unit of
- * target distance, so a hard stop turns a centimetre of target into a knee that snaps.
+ * Soft knees (Python `torch_kinematics.soften_reach`): an ankle target within s (m; the model's
+ * `kneeSoftness`, KNEE_SOFTNESS for manikin-s) of the leg's full reach, or beyond it, is drawn
+ * toward the hip along d -> d_max - s exp(-(d - (d_max - s)) / s), and at most to
+ * KNEE_LEAST_GAP short of full reach. Near straight, the knee's distance from the hip-ankle line
+ * changes without bound per unit of target distance, so a hard stop turns a centimetre of
+ * target into a knee that snaps.
  */
 export const KNEE_SOFTNESS = 0.01;
 export const KNEE_LEAST_GAP = 0.001;
+/** Position numbers of the most points a model takes (five: head, wrists, ankles). */
+const MAX_POINT_NUMBERS = 15;
 
 /** Seconds by which a network tick may fall after a frame and still run on it. */
 const TICK_SLACK = 1e-4;
@@ -159,15 +193,40 @@ function headingOf(out: quat, q: ArrayLike<number>): quat {
   return out;
 }
 
-function poseProblem(name: string, p: TrackerPoseInput): string | null {
-  const pos = p.position;
-  const q = p.orientation;
-  if (!pos || !q || pos.length < 3 || q.length < 4) return `${name}: needs a position (3 numbers) and an orientation (4 numbers)`;
+function positionProblem(name: string, pos: ArrayLike<number>): string | null {
   for (let k = 0; k < 3; k++) {
     const x = pos[k]!;
     if (!isFiniteNumber(x)) return `${name}: position[${k}] is ${x}`;
     if (Math.abs(x) > MAX_POSITION) return `${name}: position[${k}] = ${x} m is beyond ${MAX_POSITION} m`;
   }
+  return null;
+}
+
+/** What is wrong with a five-point frame's points (all five are needed), or null. */
+function pointsProblem(frame: FivePointFrame): string | null {
+  const feet = frame.feet;
+  const points: readonly [string, PointInput | null | undefined][] = [
+    ['head', frame.head],
+    ['left wrist', frame.left],
+    ['right wrist', frame.right],
+    ['left foot', feet ? feet.left : null],
+    ['right foot', feet ? feet.right : null],
+  ];
+  for (const [name, p] of points) {
+    if (!p) return `five-point: the ${name} is not tracked: the pose is held`;
+    if (!p.position || p.position.length < 3) return `${name}: needs a position (3 numbers)`;
+    const bad = positionProblem(name, p.position);
+    if (bad) return bad;
+  }
+  return null;
+}
+
+function poseProblem(name: string, p: TrackerPoseInput): string | null {
+  const pos = p.position;
+  const q = p.orientation;
+  if (!pos || !q || pos.length < 3 || q.length < 4) return `${name}: needs a position (3 numbers) and an orientation (4 numbers)`;
+  const badPosition = positionProblem(name, pos);
+  if (badPosition) return badPosition;
   let n2 = 0;
   for (let k = 0; k < 4; k++) {
     const x = q[k]!;
@@ -208,6 +267,13 @@ export class Manikin {
   private readonly _teleportCos: number;
   private readonly _maxGap: number;
   private readonly _period: number;
+  readonly mode: ManikinMode;
+  private readonly _fivePoint: boolean;
+  /** Position numbers the network takes per step (9, or 15 for five points). */
+  private readonly _np: number;
+  private readonly _softness: number;
+  /** Five-point mode: this frame's ankles (left, right). */
+  private readonly _feet = new Float64Array(6);
 
   // Trackers after device offsets: head joint and the two effective wrists.
   private readonly _head = new Float64Array(3);
@@ -223,21 +289,21 @@ export class Manikin {
   private readonly _lastHead = new Float64Array(3);
   private readonly _lastHeadRot = new Float64Array(4);
   // The previous frame's effective tracker poses (for resampling to network ticks).
-  private readonly _prevPos = new Float64Array(9);
+  private readonly _prevPos = new Float64Array(MAX_POINT_NUMBERS);
   private readonly _prevRot = new Float64Array(12);
-  private readonly _curPos = new Float64Array(9);
+  private readonly _curPos = new Float64Array(MAX_POINT_NUMBERS);
   private readonly _curRot = new Float64Array(12);
 
   // Network scheduling.
   private _nextTick = Number.NaN;
-  private readonly _tickPos = new Float32Array(9);
+  private readonly _tickPos = new Float32Array(MAX_POINT_NUMBERS);
   private readonly _tickRot = new Float32Array(12);
-  private readonly _lastTickPos = new Float32Array(9);
+  private readonly _lastTickPos = new Float32Array(MAX_POINT_NUMBERS);
   private readonly _lastTickRot = new Float32Array(12);
   private _haveLastTick = false;
-  private readonly _queuePos = [new Float32Array(9), new Float32Array(9)];
+  private readonly _queuePos = [new Float32Array(MAX_POINT_NUMBERS), new Float32Array(MAX_POINT_NUMBERS)];
   private readonly _queueRot = [new Float32Array(12), new Float32Array(12)];
-  private readonly _queuePrevPos = [new Float32Array(9), new Float32Array(9)];
+  private readonly _queuePrevPos = [new Float32Array(MAX_POINT_NUMBERS), new Float32Array(MAX_POINT_NUMBERS)];
   private readonly _queuePrevRot = [new Float32Array(12), new Float32Array(12)];
   private readonly _queueTime = new Float64Array(2);
   private _queued = 0;
@@ -250,9 +316,9 @@ export class Manikin {
   private _outputs = 0;
   private _collect: TickCollector | null = null;
   private _primeNext = true;
-  private readonly _firstPos = new Float32Array(9);
+  private readonly _firstPos = new Float32Array(MAX_POINT_NUMBERS);
   private readonly _firstRot = new Float32Array(12);
-  private readonly _firstPrevPos = new Float32Array(9);
+  private readonly _firstPrevPos = new Float32Array(MAX_POINT_NUMBERS);
   private readonly _firstPrevRot = new Float32Array(12);
 
   // Solve buffers.
@@ -281,6 +347,10 @@ export class Manikin {
     this._teleportCos = Math.cos(this._teleportTurn / 2);
     this._maxGap = options.maxGapSeconds ?? 0.5;
     this._period = 1 / network.info.fps;
+    this.mode = network.info.fivePoint ? 'five-point' : 'three-point';
+    this._fivePoint = network.info.fivePoint;
+    this._np = 3 * network.info.points;
+    this._softness = network.info.kneeSoftness;
     this._body = options.body ?? defaultBody();
     this.setBody(this._body);
   }
@@ -288,8 +358,16 @@ export class Manikin {
   /** Load the model and the solver (errors name the file at fault) and make a pipeline. */
   static async create(options: ManikinOptions = {}): Promise<Manikin> {
     // Bundled next to the compiled library (dist/models/, copied from public/models/ at build).
-    const model = options.model ?? new URL('../models/manikin-s.onnx', import.meta.url);
+    const mode = options.mode;
+    if (mode !== undefined && mode !== 'three-point' && mode !== 'five-point') throw new RangeError(`createManikin: mode must be 'three-point' or 'five-point', got ${String(mode)}`);
+    const model = options.model ?? new URL(mode === 'five-point' ? '../models/manikin-5p.onnx' : '../models/manikin-s.onnx', import.meta.url);
     const [network, solver] = await Promise.all([NetworkModel.load(model, options.network), LimbSolver.load(options.solver)]);
+    if (mode !== undefined && network.info.fivePoint !== (mode === 'five-point')) {
+      const what = typeof model === 'string' ? model : model instanceof URL ? model.href : `<${model.byteLength} bytes>`;
+      solver.dispose();
+      await network.dispose();
+      throw new ModelLoadError(what, `is a ${network.info.fivePoint ? 'five' : 'three'}-point model (kind ${network.info.kind}); mode '${mode}' needs a ${mode} model (${mode === 'five-point' ? 'manikin-5p or direct-5p' : 'manikin-s or direct'})`);
+    }
     return new Manikin(network, solver, options);
   }
 
@@ -353,7 +431,7 @@ export class Manikin {
    * outputs at hand; the steps it skipped are not run later): for extra frames an app renders
    * between network ticks, and for measuring the display path alone.
    */
-  update(frame: TrackerFrame, options?: { network?: boolean }): ManikinPose {
+  update(frame: TrackerFrame | FivePointFrame, options?: { network?: boolean }): ManikinPose {
     if (this._ingest(frame, options === undefined || options.network !== false)) {
       this._solveTime = frame.time;
       this._solve();
@@ -362,7 +440,7 @@ export class Manikin {
   }
 
   /** A frame, after the network has run every tick due by its time (offline use, tests). */
-  async updateAsync(frame: TrackerFrame): Promise<ManikinPose> {
+  async updateAsync(frame: TrackerFrame | FivePointFrame): Promise<ManikinPose> {
     if (this._ingest(frame)) {
       await this.settle();
       this._solveTime = frame.time;
@@ -391,7 +469,7 @@ export class Manikin {
     return false;
   }
 
-  private _ingest(frame: TrackerFrame, network = true): boolean {
+  private _ingest(frame: TrackerFrame | FivePointFrame, network = true): boolean {
     // (No optional chaining here: V8 boxes the double that `frame?.time` reads, a heap
     // allocation per frame: docs/RESULTS.md, Pipeline.)
     if (frame === null || frame === undefined) return this._reject('no frame (null or undefined)');
@@ -399,10 +477,19 @@ export class Manikin {
     if (!isFiniteNumber(t)) return this._reject(`frame.time is ${String(t)}`);
     if (this._lastTime === this._lastTime && t <= this._lastTime) return this._reject(`frame at ${t} s is not after the last frame (${this._lastTime} s): late or out of order`);
     if (!frame.head) return this._reject('head not tracked: the pose is held');
-    const bad = poseProblem('head', frame.head) ?? (frame.left ? poseProblem('left', frame.left) : null) ?? (frame.right ? poseProblem('right', frame.right) : null);
-    if (bad) return this._reject(bad);
+    if (this._fivePoint) {
+      // Positions only, of the joints themselves: no device offsets, no heading from the head.
+      const bad = pointsProblem(frame as FivePointFrame);
+      if (bad) return this._reject(bad);
+      copy(this._head, 0, frame.head.position, 3);
+    } else {
+      const f = frame as TrackerFrame;
+      const head = f.head!;
+      const bad = poseProblem('head', head) ?? (f.left ? poseProblem('left', f.left) : null) ?? (f.right ? poseProblem('right', f.right) : null);
+      if (bad) return this._reject(bad);
+      applyOffset(head.position, head.orientation, headOffset(head.device ?? 'headset'), this._head, this._headRot);
+    }
     this.pose.reset = false;
-    applyOffset(frame.head.position, frame.head.orientation, headOffset(frame.head.device ?? 'headset'), this._head, this._headRot);
     // A new stream on the first frame, after a gap, a teleport or a recentre.
     let fresh = this._lastTime !== this._lastTime || t - this._lastTime > this._maxGap;
     if (!fresh) {
@@ -416,7 +503,22 @@ export class Manikin {
     }
     if (fresh) this._resetStream();
     this._frameTime = t;
-    for (let s = 0; s < 2; s++) this._hand(s, frame[SIDES[s]!], fresh);
+    if (this._fivePoint) {
+      const f = frame as FivePointFrame;
+      for (let s = 0; s < 2; s++) {
+        const h = this._hands[s]!;
+        copy(h.pos, 0, (s === 0 ? f.left : f.right)!.position, 3);
+        h.status = 'tracked';
+        h.everTracked = true;
+        this.pose.tracking[SIDES[s]!] = 'tracked';
+      }
+      copy(this._feet, 0, f.feet!.left!.position, 3);
+      copy(this._feet, 3, f.feet!.right!.position, 3);
+      copy(this._curPos, 9, this._feet, 6);
+    } else {
+      const f = frame as TrackerFrame;
+      for (let s = 0; s < 2; s++) this._hand(s, f[SIDES[s]!], fresh);
+    }
     // Effective tracker poses for the network.
     copy(this._curPos, 0, this._head, 3);
     copy(this._curRot, 0, this._headRot, 4);
@@ -430,7 +532,7 @@ export class Manikin {
     this._lastTime = t;
     copy(this._lastHead, 0, this._head, 3);
     copy(this._lastHeadRot, 0, this._headRot, 4);
-    copy(this._prevPos, 0, this._curPos, 9);
+    copy(this._prevPos, 0, this._curPos, this._np);
     copy(this._prevRot, 0, this._curRot, 12);
     this.pose.accepted = true;
     this.pose.reason = null;
@@ -536,7 +638,7 @@ export class Manikin {
     // A tick up to TICK_SLACK after the frame counts as due (frame times in files are rounded).
     while (this._nextTick <= t + TICK_SLACK) {
       const w = fresh || t0 !== t0 || t <= t0 ? 1 : Math.min(1, (this._nextTick - t0) / (t - t0));
-      for (let i = 0; i < 9; i++) this._tickPos[i] = this._prevPos[i]! + (this._curPos[i]! - this._prevPos[i]!) * w;
+      for (let i = 0; i < this._np; i++) this._tickPos[i] = this._prevPos[i]! + (this._curPos[i]! - this._prevPos[i]!) * w;
       for (let k = 0; k < 3; k++) {
         quat.slerp(this._q, this._prevRot.subarray(4 * k, 4 * k + 4) as unknown as quat, this._curRot.subarray(4 * k, 4 * k + 4) as unknown as quat, w);
         for (let c = 0; c < 4; c++) this._tickRot[4 * k + c] = this._q[c]!;
@@ -641,7 +743,7 @@ export class Manikin {
     local.fill(0);
     for (let j = 0; j < JOINT_COUNT; j++) local[4 * j + 3] = 1;
     slerpInto(local, 0, A.rootRotation, 0, B.rootRotation, 0, a, this._q);
-    if (this.network.info.kind === 'direct') {
+    if (!this.network.info.solver) {
       for (let j = 1; j < JOINT_COUNT; j++) slerpInto(local, 4 * j, A.localRotations, 4 * j, B.localRotations, 4 * j, a, this._q);
       this._placeRoot(local);
       forwardKinematics(this._body.offsets, pose.rootPosition, local, this._fkPos, this._fkRot);
@@ -663,13 +765,15 @@ export class Manikin {
         if (l < 2) {
           const h = this._hands[l]!;
           limb.targetPosition.set(h.pos);
-          limb.targetRotation.set(h.rot);
+          // Five points: the wrist rotation is the network's (the points have none).
+          if (this._fivePoint) slerpInto(limb.targetRotation, 0, A.wristRotations, 4 * l, B.wristRotations, 4 * l, a, this._q);
+          else limb.targetRotation.set(h.rot);
           limb.aim.fill(0);
         } else {
           const k = l - 2;
           let n = 0;
           for (let c3 = 0; c3 < 3; c3++) {
-            limb.targetPosition[c3] = A.ankleTargets[3 * k + c3]! + (B.ankleTargets[3 * k + c3]! - A.ankleTargets[3 * k + c3]!) * a;
+            limb.targetPosition[c3] = this._fivePoint ? this._feet[3 * k + c3]! : A.ankleTargets[3 * k + c3]! + (B.ankleTargets[3 * k + c3]! - A.ankleTargets[3 * k + c3]!) * a;
             const d = A.toeDirections[3 * k + c3]! + (B.toeDirections[3 * k + c3]! - A.toeDirections[3 * k + c3]!) * a;
             limb.aim[c3] = d;
             n += d * d;
@@ -691,7 +795,7 @@ export class Manikin {
     pose.valid = true;
   }
 
-  /** Soft knees (KNEE_SOFTNESS) on the target of leg `l`, about its hip (FK of `_placeRoot`). */
+  /** Soft knees (the model's knee softness) on the target of leg `l`, about its hip (FK of `_placeRoot`). */
   private _softenReach(l: number, target: Float64Array): void {
     const base = LIMB_JOINTS[l]![0];
     const dMax = this._reach[l]!;
@@ -700,9 +804,10 @@ export class Manikin {
     const v = this._va;
     for (let k = 0; k < 3; k++) v[k] = target[k]! - root[k]! - fp[3 * base + k]!;
     const d = vec3.length(v);
-    const knee = dMax - KNEE_SOFTNESS;
-    if (!(d > knee) || !(d > 1e-12)) return;
-    const dn = Math.min(dMax - KNEE_SOFTNESS * Math.exp(-(d - knee) / KNEE_SOFTNESS), dMax - KNEE_LEAST_GAP);
+    const soft = this._softness;
+    const knee = dMax - soft;
+    if (!(soft > 0) || !(d > knee) || !(d > 1e-12)) return;
+    const dn = Math.min(dMax - soft * Math.exp(-(d - knee) / soft), dMax - KNEE_LEAST_GAP);
     const r = dn / d;
     for (let k = 0; k < 3; k++) target[k] = root[k]! + fp[3 * base + k]! + v[k]! * r;
   }
@@ -766,13 +871,15 @@ export class Manikin {
    * runs each stream segment in one call): the motion of every frame, with each rejected frame
    * holding the last good pose and its reason. Resets the stream first and after.
    */
-  async solveFrames(frames: readonly TrackerFrame[], onProgress?: (done: number, total: number) => void): Promise<SolvedMotion> {
+  async solveFrames(frames: readonly (TrackerFrame | FivePointFrame)[], onProgress?: (done: number, total: number) => void): Promise<SolvedMotion> {
     const n = frames.length;
     const out = new SolvedMotion(n);
     this.reset();
     // Pass 1: tracker poses after offsets and the lost-hand rules, and the network's ticks.
-    const ticks = new TickCollector();
-    const eff = new Float64Array(21 * n);
+    const np = this._np;
+    const stride = np + 12;
+    const ticks = new TickCollector(np);
+    const eff = new Float64Array(stride * n);
     const ok = new Uint8Array(n);
     this._collect = ticks;
     try {
@@ -782,8 +889,8 @@ export class Manikin {
           out.reasons[i] = this.pose.reason;
           continue;
         }
-        eff.set(this._curPos, 21 * i);
-        eff.set(this._curRot, 21 * i + 9);
+        eff.set(this._curPos.subarray(0, np), stride * i);
+        eff.set(this._curRot, stride * i + np);
         out.resets[i] = this.pose.reset ? 1 : 0;
       }
     } finally {
@@ -792,8 +899,8 @@ export class Manikin {
     // Pass 2: the network over each segment (ticks between resets), from a zero state.
     const outputs: NetworkOutput[] = [];
     for (const seg of ticks.segments()) {
-      const r = await this.network.runSequence(seg.count, ticks.positions.subarray(9 * seg.start, 9 * (seg.start + seg.count)), ticks.rotations.subarray(12 * seg.start, 12 * (seg.start + seg.count)), this._scale);
-      for (let k = 0; k < seg.count; k++) outputs.push(sequenceStep(r, k, ticks.times[seg.start + k]!, this.network.info.kind));
+      const r = await this.network.runSequence(seg.count, ticks.positions.subarray(np * seg.start, np * (seg.start + seg.count)), ticks.rotations.subarray(12 * seg.start, 12 * (seg.start + seg.count)), this._scale);
+      for (let k = 0; k < seg.count; k++) outputs.push(sequenceStep(r, k, ticks.times[seg.start + k]!, this.network.info.solver));
     }
     // Pass 3: each accepted frame solved with the outputs due by its time.
     let next = 0;
@@ -813,9 +920,10 @@ export class Manikin {
           this._outputs++;
           next++;
         }
-        this._curPos.set(eff.subarray(21 * i, 21 * i + 9));
-        this._curRot.set(eff.subarray(21 * i + 9, 21 * i + 21));
+        this._curPos.set(eff.subarray(stride * i, stride * i + np));
+        this._curRot.set(eff.subarray(stride * i + np, stride * (i + 1)));
         this._head.set(this._curPos.subarray(0, 3));
+        if (this._fivePoint) this._feet.set(this._curPos.subarray(9, 15));
         for (let s2 = 0; s2 < 2; s2++) {
           this._hands[s2]!.pos.set(this._curPos.subarray(3 + 3 * s2, 6 + 3 * s2));
           this._hands[s2]!.rot.set(this._curRot.subarray(4 + 4 * s2, 8 + 4 * s2));
@@ -856,25 +964,28 @@ export class Manikin {
 
 /** Network ticks gathered by an offline solve, split into segments at stream resets. */
 class TickCollector {
-  positions = new Float32Array(9 * 1024);
+  positions: Float32Array;
   rotations = new Float32Array(12 * 1024);
   times = new Float64Array(1024);
   epochs = new Int32Array(1024);
   count = 0;
+  /** `np`: position numbers per tick (9, or 15 for five points). */
+  constructor(readonly np: number) {
+    this.positions = new Float32Array(np * 1024);
+  }
   push(time: number, pos: Float32Array, rot: Float32Array, epoch: number): void {
     if (this.count === this.times.length) {
-      const grow = <T extends Float32Array | Float64Array | Int32Array>(a: T, k: number): T => {
+      const grow = <T extends Float32Array | Float64Array | Int32Array>(a: T): T => {
         const b = new (a.constructor as new (n: number) => T)(a.length * 2);
         b.set(a);
-        void k;
         return b;
       };
-      this.positions = grow(this.positions, 9);
-      this.rotations = grow(this.rotations, 12);
-      this.times = grow(this.times, 1);
-      this.epochs = grow(this.epochs, 1);
+      this.positions = grow(this.positions);
+      this.rotations = grow(this.rotations);
+      this.times = grow(this.times);
+      this.epochs = grow(this.epochs);
     }
-    this.positions.set(pos, 9 * this.count);
+    this.positions.set(pos.subarray(0, this.np), this.np * this.count);
     this.rotations.set(rot, 12 * this.count);
     this.times[this.count] = time;
     this.epochs[this.count] = epoch;
@@ -891,11 +1002,11 @@ class TickCollector {
   }
 }
 
-function sequenceStep(r: SequenceOutputs, k: number, time: number, kind: 'manikin' | 'direct'): NetworkOutput {
+function sequenceStep(r: SequenceOutputs, k: number, time: number, solver: boolean): NetworkOutput {
   const o = new NetworkOutput();
   o.time = time;
   o.rootRotation.set(r.rootRotations.subarray(4 * k, 4 * k + 4));
-  if (kind === 'direct') {
+  if (!solver) {
     o.localRotations.set(r.localRotations.subarray(88 * k, 88 * k + 88));
     return o;
   }
@@ -904,6 +1015,7 @@ function sequenceStep(r: SequenceOutputs, k: number, time: number, kind: 'maniki
   o.ankleTargets.set(r.ankleTargets.subarray(6 * k, 6 * k + 6));
   o.toeDirections.set(r.toeDirections.subarray(6 * k, 6 * k + 6));
   o.contacts.set(r.contacts.subarray(2 * k, 2 * k + 2));
+  o.wristRotations.set(r.wristRotations.subarray(8 * k, 8 * k + 8));
   return o;
 }
 

@@ -5,6 +5,10 @@
  * at load (metadata, inputs and outputs, one trial run) so a missing or wrong model fails there,
  * not at the first frame, and keeps the recurrent state between streaming calls.
  *
+ * Five-point models (`manikin-5p`, `direct-5p`) take the positions of head, wrists and ankles
+ * only (`point_positions`, `prev_points`); `manikin-5p` predicts the world wrist rotations in
+ * place of ankle targets (the ankles are given).
+ *
  * Rotations come out as row-major 3 x 3 matrices; `NetworkOutput` turns them into quaternions
  * with gl-matrix, once per network step.
  */
@@ -14,7 +18,8 @@ import { onnxMetadata } from './onnx-metadata.js';
 import { readUrl } from '../io/read-url.js';
 
 export type Ort = typeof OrtNamespace;
-export type ModelKind = 'manikin' | 'direct';
+export type ModelKind = 'manikin' | 'direct' | 'manikin-5p' | 'direct-5p';
+const KINDS: readonly ModelKind[] = ['manikin', 'direct', 'manikin-5p', 'direct-5p'];
 /** A model file: a URL (http(s), file or relative), its bytes, or an already created session's bytes. */
 export type ModelSource = URL | string | ArrayBuffer | ArrayBufferView;
 
@@ -32,6 +37,14 @@ export interface ModelInfo {
   readonly torsoJoints: readonly string[];
   /** Steps run on a stream's first frame held still before its first output (ModelConfig.prime_steps). */
   readonly primeSteps: number;
+  /** Positions of head, wrists and ankles in, no rotations (the `-5p` kinds). */
+  readonly fivePoint: boolean;
+  /** The outputs go through the limb solver (`manikin`, `manikin-5p`); else all rotations are predicted. */
+  readonly solver: boolean;
+  /** Input points: 3 (head, wrists) or 5 (and ankles). */
+  readonly points: number;
+  /** Soft knees (m) the model was trained with (ModelConfig.knee_softness). */
+  readonly kneeSoftness: number;
 }
 
 export class ModelLoadError extends Error {
@@ -51,10 +64,15 @@ export interface NetworkModelOptions {
 }
 
 const INPUTS = ['tracker_positions', 'tracker_rotations', 'prev_positions', 'prev_rotations', 'scale', 'state'] as const;
+const POINT_INPUTS = ['point_positions', 'prev_points', 'scale', 'state'] as const;
 const OUTPUTS: Record<ModelKind, readonly string[]> = {
   manikin: ['root_rotation', 'torso_rotations', 'swivel_cos_sin', 'ankle_targets', 'toe_directions', 'contacts', 'state_out'],
   direct: ['root_rotation', 'local_rotations', 'state_out'],
+  'manikin-5p': ['root_rotation', 'torso_rotations', 'swivel_cos_sin', 'wrist_rotations', 'toe_directions', 'contacts', 'state_out'],
+  'direct-5p': ['root_rotation', 'local_rotations', 'state_out'],
 };
+/** The default knee softness of models whose metadata predates the field (torch_kinematics.KNEE_SOFTNESS). */
+const DEFAULT_KNEE_SOFTNESS = 0.01;
 export const TORSO_COUNT = 7;
 const DIRECT_JOINTS = 22;
 
@@ -90,9 +108,12 @@ export class NetworkOutput {
   readonly torsoRotations = new Float32Array(4 * TORSO_COUNT);
   /** manikin: (cos, sin) of each limb's swivel. */
   readonly swivelCosSin = new Float32Array(8);
+  /** manikin: the leg solver's targets (world). */
   readonly ankleTargets = new Float32Array(6);
   readonly toeDirections = new Float32Array(6);
   readonly contacts = new Float32Array(2);
+  /** manikin-5p: world rotations of the left and right wrist. */
+  readonly wristRotations = new Float32Array([0, 0, 0, 1, 0, 0, 0, 1]);
   /** direct: all 22 local rotations (the pelvis' is its world rotation). */
   readonly localRotations = new Float32Array(4 * DIRECT_JOINTS);
 
@@ -104,6 +125,7 @@ export class NetworkOutput {
     this.ankleTargets.set(o.ankleTargets);
     this.toeDirections.set(o.toeDirections);
     this.contacts.set(o.contacts);
+    this.wristRotations.set(o.wristRotations);
     this.localRotations.set(o.localRotations);
     return this;
   }
@@ -130,6 +152,7 @@ export interface SequenceOutputs {
   ankleTargets: Float32Array; // T x 2 x 3
   toeDirections: Float32Array; // T x 2 x 3
   contacts: Float32Array; // T x 2
+  wristRotations: Float32Array; // T x 2 x 4 (manikin-5p)
   localRotations: Float32Array; // T x 22 x 4 (direct)
 }
 
@@ -149,20 +172,23 @@ export class NetworkModel {
     readonly info: ModelInfo,
   ) {
     const T = _ort.Tensor;
-    this._pos = new Float32Array(9);
+    const p = info.points;
+    this._pos = new Float32Array(3 * p);
     this._rot = new Float32Array(12);
-    this._prevPos = new Float32Array(9);
+    this._prevPos = new Float32Array(3 * p);
     this._prevRot = new Float32Array(12);
     this._scale = new Float32Array(1);
     this._state = new Float32Array(info.layers * info.hidden);
-    this._feeds = {
-      tracker_positions: new T('float32', this._pos, [1, 1, 3, 3]),
-      tracker_rotations: new T('float32', this._rot, [1, 1, 3, 4]),
-      prev_positions: new T('float32', this._prevPos, [1, 3, 3]),
-      prev_rotations: new T('float32', this._prevRot, [1, 3, 4]),
-      scale: new T('float32', this._scale, [1]),
-      state: new T('float32', this._state, [info.layers, 1, info.hidden]),
-    };
+    const common = { scale: new T('float32', this._scale, [1]), state: new T('float32', this._state, [info.layers, 1, info.hidden]) };
+    this._feeds = info.fivePoint
+      ? { point_positions: new T('float32', this._pos, [1, 1, p, 3]), prev_points: new T('float32', this._prevPos, [1, p, 3]), ...common }
+      : {
+          tracker_positions: new T('float32', this._pos, [1, 1, 3, 3]),
+          tracker_rotations: new T('float32', this._rot, [1, 1, 3, 4]),
+          prev_positions: new T('float32', this._prevPos, [1, 3, 3]),
+          prev_rotations: new T('float32', this._prevRot, [1, 3, 4]),
+          ...common,
+        };
   }
 
   /** Load and check a model; any problem is a ModelLoadError naming the file. */
@@ -181,7 +207,7 @@ export class NetworkModel {
       throw new ModelLoadError(what, `is not a loadable ONNX model (${(e as Error).message})`);
     }
     const model = new NetworkModel(ort, session, info);
-    const missing = INPUTS.filter((n) => !session.inputNames.includes(n));
+    const missing = (info.fivePoint ? POINT_INPUTS : INPUTS).filter((n) => !session.inputNames.includes(n));
     const outs = OUTPUTS[info.kind].filter((n) => !session.outputNames.includes(n));
     if (missing.length || outs.length) {
       throw new ModelLoadError(what, `is not a manikin ${info.kind} model (missing inputs [${missing.join(', ')}], outputs [${outs.join(', ')}])`);
@@ -212,7 +238,9 @@ export class NetworkModel {
       throw new ModelLoadError(what, 'has unreadable manikin.config metadata');
     }
     const kind = cfg.kind;
-    if (kind !== 'manikin' && kind !== 'direct') throw new ModelLoadError(what, `has unknown model kind ${String(kind)}`);
+    if (!KINDS.includes(kind as ModelKind)) throw new ModelLoadError(what, `has unknown model kind ${String(kind)}`);
+    const k = kind as ModelKind;
+    const fivePoint = k.endsWith('-5p');
     const num = (k: string) => {
       const v = cfg[k];
       if (typeof v !== 'number' || !Number.isFinite(v) || v <= 0) throw new ModelLoadError(what, `metadata ${k} is ${String(v)}`);
@@ -220,7 +248,7 @@ export class NetworkModel {
     };
     return {
       name: md['manikin.name'] ?? 'model',
-      kind,
+      kind: k,
       hidden: num('hidden'),
       layers: num('layers'),
       fps: num('fps'),
@@ -228,6 +256,10 @@ export class NetworkModel {
       licence: md['manikin.licence'] ?? 'unknown',
       torsoJoints: JSON.parse(md['manikin.torso_joints'] ?? '[]') as string[],
       primeSteps: typeof cfg.prime_steps === 'number' && cfg.prime_steps >= 0 ? cfg.prime_steps : 0,
+      fivePoint,
+      solver: k.startsWith('manikin'),
+      points: fivePoint ? 5 : 3,
+      kneeSoftness: typeof cfg.knee_softness === 'number' && cfg.knee_softness >= 0 ? cfg.knee_softness : DEFAULT_KNEE_SOFTNESS,
     };
   }
 
@@ -244,8 +276,8 @@ export class NetworkModel {
     for (let i = 0; i < 3; i++) {
       this._rot[4 * i + 3] = 1;
       this._prevRot[4 * i + 3] = 1;
-      this._pos[3 * i + 1] = this._prevPos[3 * i + 1] = 1.5;
     }
+    for (let i = 0; i < this.info.points; i++) this._pos[3 * i + 1] = this._prevPos[3 * i + 1] = i < 3 ? 1.5 : 0.1;
     this._scale[0] = 1;
   }
 
@@ -256,13 +288,17 @@ export class NetworkModel {
 
   /**
    * One streaming step: tracker poses now and one model step ago (head, left wrist, right
-   * wrist; positions 9, rotations 12 numbers), the body scale (reference head height / the
-   * user's). Writes `out` and advances the recurrent state.
+   * wrist, then for five points left and right ankle; positions 3 per point, rotations 12
+   * numbers, unused by five-point models), the body scale (reference head height / the user's).
+   * Writes `out` and advances the recurrent state.
    */
   async step(positions: ArrayLike<number>, rotations: ArrayLike<number>, prevPositions: ArrayLike<number>, prevRotations: ArrayLike<number>, scale: number, out: NetworkOutput): Promise<NetworkOutput> {
-    this._pos.set(positions);
+    const n = this._pos.length;
+    for (let i = 0; i < n; i++) {
+      this._pos[i] = positions[i]!;
+      this._prevPos[i] = prevPositions[i]!;
+    }
     this._rot.set(rotations);
-    this._prevPos.set(prevPositions);
     this._prevRot.set(prevRotations);
     this._scale[0] = scale;
     const r = await this._runStep();
@@ -284,7 +320,7 @@ export class NetworkModel {
   private _decode(r: OrtNamespace.InferenceSession.OnnxValueMapType, t: number, out: NetworkOutput): void {
     const root = r.root_rotation!.data as Float32Array;
     matrixToQuat(root, 9 * t, out.rootRotation, 0);
-    if (this.info.kind === 'direct') {
+    if (!this.info.solver) {
       const loc = r.local_rotations!.data as Float32Array;
       for (let j = 0; j < DIRECT_JOINTS; j++) matrixToQuat(loc, 9 * (DIRECT_JOINTS * t + j), out.localRotations, 4 * j);
       return;
@@ -292,14 +328,20 @@ export class NetworkModel {
     const torso = r.torso_rotations!.data as Float32Array;
     for (let j = 0; j < TORSO_COUNT; j++) matrixToQuat(torso, 9 * (TORSO_COUNT * t + j), out.torsoRotations, 4 * j);
     out.swivelCosSin.set((r.swivel_cos_sin!.data as Float32Array).subarray(8 * t, 8 * t + 8));
-    out.ankleTargets.set((r.ankle_targets!.data as Float32Array).subarray(6 * t, 6 * t + 6));
+    if (this.info.fivePoint) {
+      const wr = r.wrist_rotations!.data as Float32Array;
+      for (let s = 0; s < 2; s++) matrixToQuat(wr, 9 * (2 * t + s), out.wristRotations, 4 * s);
+    } else {
+      out.ankleTargets.set((r.ankle_targets!.data as Float32Array).subarray(6 * t, 6 * t + 6));
+    }
     out.toeDirections.set((r.toe_directions!.data as Float32Array).subarray(6 * t, 6 * t + 6));
     out.contacts.set((r.contacts!.data as Float32Array).subarray(2 * t, 2 * t + 2));
   }
 
   /**
-   * A whole sequence in one call (offline), from a zero state: positions (T x 9) and rotations
-   * (T x 12) at the model's rate. The first frame serves as its own previous frame.
+   * A whole sequence in one call (offline), from a zero state: positions (T x 3 per point) and
+   * rotations (T x 12; unused by five-point models) at the model's rate. The first frame serves
+   * as its own previous frame.
    */
   async runSequence(frames: number, positions: Float32Array, rotations: Float32Array, scale: number): Promise<SequenceOutputs> {
     if (frames < 1) throw new RangeError('NetworkModel.runSequence: no frames');
@@ -307,22 +349,28 @@ export class NetworkModel {
     // The stream's priming (see `prime`): the first frame repeated in front, outputs dropped.
     const p = this.info.primeSteps;
     const n = frames + p;
-    const pos = new Float32Array(9 * n);
+    const np = 3 * this.info.points;
+    const pos = new Float32Array(np * n);
     const rot = new Float32Array(12 * n);
     for (let i = 0; i < p; i++) {
-      pos.set(positions.subarray(0, 9), 9 * i);
+      pos.set(positions.subarray(0, np), np * i);
       rot.set(rotations.subarray(0, 12), 12 * i);
     }
-    pos.set(positions.subarray(0, 9 * frames), 9 * p);
+    pos.set(positions.subarray(0, np * frames), np * p);
     rot.set(rotations.subarray(0, 12 * frames), 12 * p);
-    const feeds = {
-      tracker_positions: new T('float32', pos, [1, n, 3, 3]),
-      tracker_rotations: new T('float32', rot, [1, n, 3, 4]),
-      prev_positions: new T('float32', positions.slice(0, 9), [1, 3, 3]),
-      prev_rotations: new T('float32', rotations.slice(0, 12), [1, 3, 4]),
+    const common = {
       scale: new T('float32', new Float32Array([scale]), [1]),
       state: new T('float32', new Float32Array(this.info.layers * this.info.hidden), [this.info.layers, 1, this.info.hidden]),
     };
+    const feeds = this.info.fivePoint
+      ? { point_positions: new T('float32', pos, [1, n, this.info.points, 3]), prev_points: new T('float32', positions.slice(0, np), [1, this.info.points, 3]), ...common }
+      : {
+          tracker_positions: new T('float32', pos, [1, n, 3, 3]),
+          tracker_rotations: new T('float32', rot, [1, n, 3, 4]),
+          prev_positions: new T('float32', positions.slice(0, 9), [1, 3, 3]),
+          prev_rotations: new T('float32', rotations.slice(0, 12), [1, 3, 4]),
+          ...common,
+        };
     const r = await this._session.run(feeds);
     const out: SequenceOutputs = {
       frames,
@@ -332,13 +380,14 @@ export class NetworkModel {
       ankleTargets: new Float32Array(6 * frames),
       toeDirections: new Float32Array(6 * frames),
       contacts: new Float32Array(2 * frames),
-      localRotations: new Float32Array(this.info.kind === 'direct' ? 4 * DIRECT_JOINTS * frames : 0),
+      wristRotations: new Float32Array(8 * frames),
+      localRotations: new Float32Array(this.info.solver ? 0 : 4 * DIRECT_JOINTS * frames),
     };
     const step = new NetworkOutput();
     for (let t = 0; t < frames; t++) {
       this._decode(r, t + p, step);
       out.rootRotations.set(step.rootRotation, 4 * t);
-      if (this.info.kind === 'direct') {
+      if (!this.info.solver) {
         out.localRotations.set(step.localRotations, 4 * DIRECT_JOINTS * t);
         continue;
       }
@@ -347,6 +396,7 @@ export class NetworkModel {
       out.ankleTargets.set(step.ankleTargets, 6 * t);
       out.toeDirections.set(step.toeDirections, 6 * t);
       out.contacts.set(step.contacts, 2 * t);
+      out.wristRotations.set(step.wristRotations, 8 * t);
     }
     return out;
   }

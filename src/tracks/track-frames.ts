@@ -1,10 +1,12 @@
 /** A track's recorded tracker poses as the runtime's frames (`Manikin.update`, `solveFrames`). */
-import type { HandInput, HeadInput, TrackerFrame } from '../runtime/manikin.js';
+import type { FeetInput, HandInput, HeadInput, PointInput, TrackerFrame } from '../runtime/manikin.js';
 import type { Track } from './track-format.js';
 import { createBody, defaultBody, type Body } from '../body/body-model.js';
 
 /**
- * One TrackerFrame per recorded frame; an invalid (lost) tracker becomes null. Poses are
+ * One TrackerFrame per recorded frame; an invalid (lost) tracker becomes null. A track with
+ * `feet` entries gives each frame its `feet` too (what five-point mode reads; the head and
+ * wrists are then read by position only). Poses are
  * Float64Array views (of one copy of each tracker's arrays), like the WebXR reader's: the
  * runtime's per-frame code then reads one kind of array, which V8 compiles to direct loads (a
  * load that meets several kinds of array can go generic and box every number it reads).
@@ -16,6 +18,12 @@ export function trackFrames(track: Track): TrackerFrame[] {
     left: [Float64Array.from(track.left.positions), Float64Array.from(track.left.rotations)],
     right: [Float64Array.from(track.right.positions), Float64Array.from(track.right.rotations)],
   } as const;
+  const feet = track.feet;
+  const feetArrays = feet ? { left: Float64Array.from(feet.left.positions), right: Float64Array.from(feet.right.positions) } : null;
+  const foot = (k: 'left' | 'right', i: number): PointInput | null => {
+    if (feet![k].valid && feet![k].valid![i] === false) return null;
+    return { position: feetArrays![k].subarray(3 * i, 3 * i + 3) };
+  };
   for (let i = 0; i < track.frames; i++) {
     const pick = (k: 'head' | 'left' | 'right') => {
       const t = track[k];
@@ -28,7 +36,9 @@ export function trackFrames(track: Track): TrackerFrame[] {
         ...(t.profile ? { profile: t.profile } : {}),
       };
     };
-    out.push({ time: track.times[i]!, head: pick('head') as HeadInput | null, left: pick('left') as HandInput | null, right: pick('right') as HandInput | null });
+    const frame: TrackerFrame = { time: track.times[i]!, head: pick('head') as HeadInput | null, left: pick('left') as HandInput | null, right: pick('right') as HandInput | null };
+    if (feet) frame.feet = { left: foot('left', i), right: foot('right', i) } satisfies FeetInput;
+    out.push(frame);
   }
   return out;
 }

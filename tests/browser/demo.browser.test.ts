@@ -136,6 +136,52 @@ describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium'
     expect(errors).toEqual([]);
   });
 
+  it('plays a five-point track (manikin-5p) with the wrists and ankles on the drawn targets, and a dragged foot target moves the foot', async () => {
+    type Five = { setPosing(on: boolean): void; targets(): number[]; screen(k: number): [number, number]; pose(): { positions: number[]; accepted: boolean; reason: string | null; valid: boolean } };
+    const demo = () => (window as unknown as { __manikinDemo: Demo & { setMode(m: string): Promise<void>; fivePoint: Five } }).__manikinDemo;
+    const file = await page.evaluate(() => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.tracks[0]!);
+    await page.evaluate((f) => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.pick(f), file);
+    await page.selectOption('#mode', 'five-point');
+    await page.waitForFunction(() => document.getElementById('legend-main')!.textContent === 'manikin-5p' && !/solving/.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 30_000 });
+    expect(await page.isVisible('#drag-targets')).toBe(true);
+    // Playback: the solved wrists and ankles are on the five drawn targets.
+    const shown = await page.evaluate(() => {
+      const d = (window as unknown as { __manikinDemo: Demo & { fivePoint: { targets(): number[] } } }).__manikinDemo;
+      d.pause();
+      d.rendered('manikin-5p', 20);
+      return { targets: d.fivePoint.targets(), joints: d.positions('manikin-5p', 20) };
+    });
+    const joint = (p: number[], j: number) => p.slice(3 * j, 3 * j + 3);
+    const gap = (a: number[], b: number[]) => Math.hypot(a[0]! - b[0]!, a[1]! - b[1]!, a[2]! - b[2]!);
+    for (const [k, j] of [[1, 20], [2, 21], [3, 7], [4, 8]] as const) expect(gap(joint(shown.targets, k), joint(shown.joints, j)), `target ${k}`).toBeLessThan(5e-3);
+    // Drag the left foot target with the mouse.
+    await page.click('#drag-targets');
+    await page.waitForFunction(() => (window as unknown as { __manikinDemo: { fivePoint: Five } }).__manikinDemo.fivePoint.pose().valid, undefined, { timeout: 20_000 });
+    const before = await page.evaluate(() => (window as unknown as { __manikinDemo: { fivePoint: Five } }).__manikinDemo.fivePoint.targets());
+    const [x, y] = await page.evaluate(() => (window as unknown as { __manikinDemo: { fivePoint: Five } }).__manikinDemo.fivePoint.screen(3));
+    await page.mouse.move(x, y);
+    await page.mouse.down();
+    for (let s = 1; s <= 10; s++) await page.mouse.move(x + 6 * s, y - 4 * s);
+    await page.mouse.up();
+    await page.waitForTimeout(500);
+    const after = await page.evaluate(() => {
+      const f = (window as unknown as { __manikinDemo: { fivePoint: Five } }).__manikinDemo.fivePoint;
+      return { targets: f.targets(), pose: f.pose() };
+    });
+    const moved = gap(joint(after.targets, 3), joint(before, 3));
+    expect(moved).toBeGreaterThan(0.05);
+    // The other targets stayed; the solved left ankle is on the dragged target.
+    expect(gap(joint(after.targets, 4), joint(before, 4))).toBeLessThan(1e-9);
+    expect(after.pose.accepted, after.pose.reason ?? '').toBe(true);
+    expect(gap(joint(after.pose.positions, 7), joint(after.targets, 3))).toBeLessThan(5e-3);
+    expect(gap(joint(after.pose.positions, 20), joint(after.targets, 1))).toBeLessThan(1e-4);
+    await skinPixels(page, fileURLToPath(new URL('demo-five-point-drag.png', OUTPUT_DIR)));
+    await page.click('#drag-targets');
+    await page.selectOption('#mode', 'three-point');
+    await page.waitForFunction(() => document.getElementById('legend-main')!.textContent === 'manikin-s', undefined, { timeout: 30_000 });
+    expect(errors).toEqual([]);
+  });
+
   it('reports a malformed file in the page and keeps running', async () => {
     await page.setInputFiles('#open', { name: 'broken.json', mimeType: 'application/json', buffer: Buffer.from('{"format": "manikin-track", "version": 1') });
     await page.waitForFunction(() => /broken\.json: /.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 10_000 });

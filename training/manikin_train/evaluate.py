@@ -9,6 +9,9 @@ every k-th frame; other rates are resampled (positions linearly, rotations by no
 
 Prints {"models": {name: metrics}, "sequences": n, "frames": n, "by_content": {name: {label:
 metrics}}} with the metrics of `metrics.py`.
+
+Five-point models (`manikin-5p`, `direct-5p`) see the head, wrist and ankle positions only: the
+splits' ankles, or a track's `feet` entries (a track without them cannot score a five-point model).
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from .retarget import forward_kinematics as forward_kinematics_np
 from .rotations import matrix_to_quat as matrix_to_quat_np
 from .metrics import sequence_metrics, summarize
 from .model import matrix_to_quat
-from .torch_kinematics import BodySolver, soften_reach
+from .torch_kinematics import KNEE_SOFTNESS, BodySolver, soften_reach
 from .train import predict_pose, root_from_head, torso_local
 from .training_data import FrameSet, eval_set, frame_set, rest_head_height
 
@@ -53,14 +56,16 @@ class OnnxModel:
         self.config = json.loads(meta["manikin.config"])
         self.kind = self.config["kind"]
         self.outputs = json.loads(meta["manikin.outputs"])
+        self.inputs = json.loads(meta["manikin.inputs"])
 
-    def run(self, pos: np.ndarray, rot: np.ndarray, scale: float) -> dict:
+    def run(self, frames: list[np.ndarray], scale: float) -> dict:
+        """Outputs over a whole sequence of `frames` ([positions, rotations] or [points], each
+        (T, ...)), streamed from a zero state after the priming steps."""
         c = self.config
         p = int(c.get("prime_steps", 0))
-        pos, rot = _prime_inputs(pos, rot, p)
-        feeds = {"tracker_positions": pos[None].astype(np.float32), "tracker_rotations": rot[None].astype(np.float32), "prev_positions": pos[None, 0].astype(np.float32),
-                 "prev_rotations": rot[None, 0].astype(np.float32), "scale": np.array([scale], np.float32), "state": np.zeros((c["layers"], 1, c["hidden"]), np.float32)}
-        got = self.session.run(None, feeds)
+        frames = _prime_inputs(frames, p)
+        arrays = [f[None] for f in frames] + [f[None, 0] for f in frames] + [np.array([scale]), np.zeros((c["layers"], 1, c["hidden"]))]
+        got = self.session.run(None, {n: a.astype(np.float32) for n, a in zip(self.inputs, arrays)})
         return {n: torch.as_tensor(v[:, p:], dtype=torch.float64) for n, v in zip(self.outputs, got) if n != "state_out"}
 
 
@@ -73,20 +78,18 @@ class TorchModel:
         self.kind = self.config["kind"]
 
     @torch.no_grad()
-    def run(self, pos: np.ndarray, rot: np.ndarray, scale: float) -> dict:
+    def run(self, frames: list[np.ndarray], scale: float) -> dict:
         steps = int(self.config.get("prime_steps", 0))
-        pos, rot = _prime_inputs(pos, rot, steps)
-        p = torch.as_tensor(pos, dtype=torch.float32)[None]
-        r = torch.as_tensor(rot, dtype=torch.float32)[None]
-        out, _ = self.model(p, r, p[:, 0], r[:, 0], torch.tensor([scale], dtype=torch.float32), self.model.initial_state(1))
+        t = [torch.as_tensor(f, dtype=torch.float32)[None] for f in _prime_inputs(frames, steps)]
+        out, _ = self.model(*t, *[f[:, 0] for f in t], torch.tensor([scale], dtype=torch.float32), self.model.initial_state(1))
         return {k: v[:, steps:].double() for k, v in out.items()}
 
 
-def _prime_inputs(pos: np.ndarray, rot: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray]:
+def _prime_inputs(frames: list[np.ndarray], steps: int) -> list[np.ndarray]:
     """`steps` copies of the first frame in front (the stream's priming, ModelConfig.prime_steps)."""
     if steps <= 0:
-        return pos, rot
-    return np.concatenate([np.repeat(pos[:1], steps, axis=0), pos]), np.concatenate([np.repeat(rot[:1], steps, axis=0), rot])
+        return list(frames)
+    return [np.concatenate([np.repeat(f[:1], steps, axis=0), f]) for f in frames]
 
 
 def resolve_model(name: str):
@@ -104,18 +107,31 @@ def predict_sequence(model, ex: dict, offsets: np.ndarray, scale: float) -> tupl
     """World positions (T, 22, 3) and local rotations (T, 22, 4) of one sequence, as the runtime
     builds them: for `manikin` the torso, root and reach assist in float64 (torch_kinematics),
     then each limb by the stateful solver over the frames in order (`limb_solver.solve` with a
-    state, the wasm solver's continuity rule for near-straight limbs)."""
+    state, the wasm solver's continuity rule for near-straight limbs). `manikin-5p` is given the
+    ankles (`ex["ankle_targets"]`) and predicts the wrist rotations the arms are solved with."""
     pos = np.asarray(ex["tracker_positions"], dtype=np.float64)
     rot = np.asarray(ex["tracker_rotations"], dtype=np.float64)
     rot = rot / np.linalg.norm(rot, axis=-1, keepdims=True)
     if model == "heuristic":
         return heuristic_pose(offsets, pos, rot)
-    out = model.run(pos, rot, scale)
-    solver = BodySolver(offsets, dtype=torch.float64)
+    five_point = model.kind.endswith("-5p")
+    if five_point:
+        if "ankle_targets" not in ex or not np.isfinite(ex["ankle_targets"]).all():
+            raise ValueError(f"eval: {model.kind} needs the feet's positions (a track's `feet` entries)")
+        feet = np.asarray(ex["ankle_targets"], dtype=np.float64)
+        out = model.run([np.concatenate([pos, feet], axis=1)], scale)
+        # What the model predicted stands in for the rotations it was not given.
+        if model.kind == "manikin-5p":
+            rot = rot.copy()
+            rot[:, 1:] = matrix_to_quat(out["wrist_rotations"])[0].numpy()
+            out["ankle_targets"] = torch.as_tensor(feet)[None]
+    else:
+        out = model.run([pos, rot], scale)
+    solver = BodySolver(offsets, dtype=torch.float64, knee_softness=float(model.config.get("knee_softness", KNEE_SOFTNESS)))
     p = torch.as_tensor(pos)[None]
     r = torch.as_tensor(rot)[None]
     with torch.no_grad():
-        if model.kind == "direct":
+        if not model.kind.startswith("manikin"):
             wp, local = predict_pose(model.kind, out, solver, p, r)
             return wp[0].numpy(), local[0].numpy()
         root_q = matrix_to_quat(out["root_rotation"])
@@ -157,7 +173,8 @@ def tracks_frame_set(paths: list[Path], fps: float, reference_height: float) -> 
     """Tracks with ground truth (the track format) as a FrameSet at the model's rate."""
     from .track_format import read_track
 
-    arrays: dict[str, list] = {k: [] for k in ("tracker_positions", "tracker_rotations", "joint_positions", "joint_rotations", "contacts")}
+    keys = ("tracker_positions", "tracker_rotations", "joint_positions", "joint_rotations", "contacts", "ankle_targets")
+    arrays: dict[str, list] = {k: [] for k in keys}
     lengths, offsets, names, content = [], [], [], []
     for path in paths:
         tr = read_track(path)
@@ -168,6 +185,11 @@ def tracks_frame_set(paths: list[Path], fps: float, reference_height: float) -> 
         n = len(times)
         tp = np.stack([np.asarray(tr[k]["positions"], dtype=np.float64).reshape(n, 3) for k in ("head", "left", "right")], axis=1)
         tq = np.stack([np.asarray(tr[k]["rotations"], dtype=np.float64).reshape(n, 4) for k in ("head", "left", "right")], axis=1)
+        # The five-point task's feet (the ankles); NaN where a track has none (a five-point model refuses it).
+        if "feet" in tr:
+            ft = np.stack([np.asarray(tr["feet"][k]["positions"], dtype=np.float64).reshape(n, 3) for k in ("left", "right")], axis=1)
+        else:
+            ft = np.full((n, 2, 3), np.nan)
         jp = np.asarray(gt["positions"], dtype=np.float64).reshape(n, JOINT_COUNT, 3)
         jr = np.asarray(gt["localRotations"], dtype=np.float64).reshape(n, JOINT_COUNT, 4)
         c = gt.get("contacts")
@@ -176,17 +198,18 @@ def tracks_frame_set(paths: list[Path], fps: float, reference_height: float) -> 
         k = src_fps / fps
         if abs(k - round(k)) < 1e-3 and round(k) >= 1:
             idx = np.arange(0, n, int(round(k)))
-            tp, tq, jp, jr, ct = tp[idx], tq[idx], jp[idx], jr[idx], ct[idx]
+            tp, tq, jp, jr, ct, ft = tp[idx], tq[idx], jp[idx], jr[idx], ct[idx], ft[idx]
         else:
             t_new = np.arange(times[0], times[-1] + 1e-9, 1.0 / fps)
             i = np.clip(np.searchsorted(times, t_new, side="right") - 1, 0, n - 2)
             w = ((t_new - times[i]) / (times[i + 1] - times[i]))[:, None, None]
             tp = tp[i] * (1 - w) + tp[i + 1] * w
+            ft = ft[i] * (1 - w) + ft[i + 1] * w
             tq = _nlerp(tq[i], tq[i + 1], w)
             jp = jp[i] * (1 - w) + jp[i + 1] * w
             jr = _nlerp(jr[i], jr[i + 1], w)
             ct = ct[i] & ct[i + 1]
-        for key, a in zip(("tracker_positions", "tracker_rotations", "joint_positions", "joint_rotations", "contacts"), (tp, tq, jp, jr, ct)):
+        for key, a in zip(keys, (tp, tq, jp, jr, ct, ft)):
             arrays[key].append(a)
         lengths.append(len(tp))
         offsets.append(np.asarray(tr["body"]["offsets"], dtype=np.float64).reshape(JOINT_COUNT, 3))

@@ -11,6 +11,12 @@ Graph inputs (B sequences of T frames; the runtime streams B = T = 1):
 Outputs (`manikin`): root_rotation (B, T, 4), torso_rotations (B, T, 7, 4), swivel_cos_sin
 (B, T, 4, 2), ankle_targets (B, T, 2, 3), toe_directions (B, T, 2, 3), contacts (B, T, 2),
 state_out. (`direct`): root_rotation, local_rotations (B, T, 22, 4), state_out.
+
+Five-point kinds take point_positions (B, T, 5, 3) (head, left wrist, right wrist, left ankle,
+right ankle, m), prev_points (B, 5, 3), scale and state. Outputs (`manikin-5p`): root_rotation,
+torso_rotations, swivel_cos_sin, wrist_rotations (B, T, 2, 4) (world, left and right),
+toe_directions, contacts, state_out; the leg solver's ankle targets are the given ankles.
+(`direct-5p`): as `direct`.
 """
 
 from __future__ import annotations
@@ -27,10 +33,17 @@ from .model import StreamingModel, flops_per_frame, parameter_count
 from .train import load_model
 
 INPUT_NAMES = ["tracker_positions", "tracker_rotations", "prev_positions", "prev_rotations", "scale", "state"]
+POINT_INPUT_NAMES = ["point_positions", "prev_points", "scale", "state"]
 OUTPUT_NAMES = {
     "manikin": ["root_rotation", "torso_rotations", "swivel_cos_sin", "ankle_targets", "toe_directions", "contacts", "state_out"],
     "direct": ["root_rotation", "local_rotations", "state_out"],
+    "manikin-5p": ["root_rotation", "torso_rotations", "swivel_cos_sin", "wrist_rotations", "toe_directions", "contacts", "state_out"],
+    "direct-5p": ["root_rotation", "local_rotations", "state_out"],
 }
+
+
+def input_names(model: StreamingModel) -> list[str]:
+    return POINT_INPUT_NAMES if model.config.five_point else INPUT_NAMES
 OPSET = 17
 
 
@@ -39,8 +52,8 @@ class _Exported(nn.Module):
         super().__init__()
         self.model = model
 
-    def forward(self, tracker_positions, tracker_rotations, prev_positions, prev_rotations, scale, state):
-        out, state_out = self.model(tracker_positions, tracker_rotations, prev_positions, prev_rotations, scale, state)
+    def forward(self, *inputs):
+        out, state_out = self.model(*inputs)
         names = OUTPUT_NAMES[self.model.config.kind][:-1]
         return tuple(out[n] for n in names) + (state_out,)
 
@@ -48,6 +61,9 @@ class _Exported(nn.Module):
 def example_inputs(model: StreamingModel, batch: int = 1, frames: int = 4, seed: int = 0) -> tuple:
     g = torch.Generator().manual_seed(seed)
     pos = torch.randn(batch, frames, 3, 3, generator=g) * 0.3 + torch.tensor([0.0, 1.4, 0.0])
+    if model.config.five_point:
+        pos = torch.randn(batch, frames, 5, 3, generator=g) * 0.3 + torch.tensor([0.0, 0.8, 0.0])
+        return (pos, pos[:, 0].clone(), torch.ones(batch), torch.zeros(model.config.layers, batch, model.config.hidden))
     rot = torch.randn(batch, frames, 3, 4, generator=g)
     rot = rot / rot.norm(dim=-1, keepdim=True)
     return (pos, rot, pos[:, 0].clone(), rot[:, 0].clone(), torch.ones(batch), torch.zeros(model.config.layers, batch, model.config.hidden))
@@ -60,21 +76,23 @@ def export_onnx(model: StreamingModel, path: Path, *, metadata: dict | None = No
     wrapper = _Exported(model)
     args = example_inputs(model)
     names = OUTPUT_NAMES[model.config.kind]
-    dyn = {"tracker_positions": {0: "batch", 1: "frames"}, "tracker_rotations": {0: "batch", 1: "frames"}, "prev_positions": {0: "batch"},
-           "prev_rotations": {0: "batch"}, "scale": {0: "batch"}, "state": {1: "batch"}}
+    inputs = input_names(model)
+    frames_inputs = 1 if model.config.five_point else 2
+    dyn = {n: ({0: "batch", 1: "frames"} if k < frames_inputs else {0: "batch"}) for k, n in enumerate(inputs[:-1])}
+    dyn["state"] = {1: "batch"}
     for n in names[:-1]:
         dyn[n] = {0: "batch", 1: "frames"}
     dyn["state_out"] = {1: "batch"}
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    torch.onnx.export(wrapper, args, str(path), input_names=INPUT_NAMES, output_names=names, dynamic_axes=dyn, opset_version=OPSET, dynamo=False)
+    torch.onnx.export(wrapper, args, str(path), input_names=inputs, output_names=names, dynamic_axes=dyn, opset_version=OPSET, dynamo=False)
     m = onnx.load(str(path))
     meta = {
         "manikin.kind": model.config.kind,
         "manikin.config": json.dumps(model.config.as_dict()),
         "manikin.layout": layout_json(),
         "manikin.torso_joints": json.dumps([j.name.lower() for j in TORSO_JOINTS]),
-        "manikin.inputs": json.dumps(INPUT_NAMES),
+        "manikin.inputs": json.dumps(inputs),
         "manikin.outputs": json.dumps(names),
         **{f"manikin.{k}": (v if isinstance(v, str) else json.dumps(v)) for k, v in (metadata or {}).items()},
     }
@@ -97,14 +115,16 @@ def check_parity(model: StreamingModel, path: Path, *, frames: int = 50, batch: 
     worst = 0.0
     with torch.no_grad():
         ref = _Exported(model)(*args)
-    got = sess.run(None, {n: a.numpy() for n, a in zip(INPUT_NAMES, args)})
+    names = input_names(model)
+    got = sess.run(None, {n: a.numpy() for n, a in zip(names, args)})
     for r, g in zip(ref, got):
         worst = max(worst, float(np.abs(r.numpy() - g).max()))
     # Continue from the state (streaming, one frame).
-    args2 = (args[0][:, -1:], args[1][:, -1:], args[0][:, -2], args[1][:, -2], args[4], ref[-1])
+    k = 1 if model.config.five_point else 2
+    args2 = tuple(a[:, -1:] for a in args[:k]) + tuple(a[:, -2] for a in args[:k]) + (args[-2], ref[-1])
     with torch.no_grad():
         ref2 = _Exported(model)(*args2)
-    got2 = sess.run(None, {n: a.numpy() for n, a in zip(INPUT_NAMES, args2)})
+    got2 = sess.run(None, {n: a.numpy() for n, a in zip(names, args2)})
     for r, g in zip(ref2, got2):
         worst = max(worst, float(np.abs(r.numpy() - g).max()))
     return worst
@@ -120,9 +140,11 @@ def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | 
         "",
         "## Architecture",
         "",
-        f"- kind: `{cfg.kind}` ({'network outputs through the analytic limb solver' if cfg.kind == 'manikin' else 'all 22 joint rotations, forward kinematics, no solver'})",
-        f"- input: 3 trackers x 18 features (heading-frame 6D rotation, rotational velocity, position, velocity), scaled to a {cfg.reference_height} m reference body",
-        f"- backbone: Linear(54, {cfg.hidden}) + GELU, GRU {cfg.layers} x {cfg.hidden} (state passed in and out), MLP head to {cfg.outputs} numbers",
+        f"- kind: `{cfg.kind}` ({'network outputs through the analytic limb solver' if cfg.solver else 'all 22 joint rotations, forward kinematics, no solver'})",
+        (f"- input: positions only of head, wrists and ankles, 5 x 6 features (heading-frame position, velocity) + the heading's turn (2), scaled to a {cfg.reference_height} m reference body"
+         if cfg.five_point else
+         f"- input: 3 trackers x 18 features (heading-frame 6D rotation, rotational velocity, position, velocity), scaled to a {cfg.reference_height} m reference body"),
+        f"- backbone: Linear({cfg.input_features}, {cfg.hidden}) + GELU, GRU {cfg.layers} x {cfg.hidden} (state passed in and out), MLP head to {cfg.outputs} numbers",
         f"- parameters: {parameter_count(model):,}",
         f"- FLOPs per frame: {flops_per_frame(cfg):,} (multiply-adds x 2)",
         f"- rate: {cfg.fps:g} frames per second (the runtime resamples tracker input to it)",

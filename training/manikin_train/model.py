@@ -14,6 +14,14 @@ the head's twist about the vertical axis, at the head's horizontal position, flo
 - velocity (m/s at the model rate), times the body scale, 3.
 3 x 18 = 54 numbers a frame (METHOD.md section 4, with EgoPoser's head-relative frame).
 
+Five-point models (`manikin-5p`, `direct-5p`, the second task of METHOD.md section 5) take
+positions only: head, left wrist, right wrist, left ankle, right ankle. Their heading frame comes
+from the positions (`point_heading`: the horizontal direction from the right wrist and ankle to
+the left ones), at the head's horizontal position; per point, position and velocity (6), plus
+the heading's turn since the previous step (2): 5 x 6 + 2 = 32 numbers a frame. `manikin-5p`
+predicts what positions cannot fix: pelvis rotation, torso, swivels, the world wrist rotations
+and toe directions, foot contacts; the given ankles are the leg solver's targets.
+
 Rotations come out as matrices (columns; the runtime turns them into quaternions with
 gl-matrix). Outputs (`manikin`): pelvis world rotation, local rotations of the 7 torso joints, (cos, sin) of
 the 4 swivels, ankle targets (world, in the user's size) and toe directions (world), foot-contact
@@ -34,7 +42,11 @@ TRACKERS = 3
 FEATURES_PER_TRACKER = 18
 INPUT_FEATURES = TRACKERS * FEATURES_PER_TRACKER
 TORSO_COUNT = 7
-MODEL_KINDS = ("manikin", "direct")
+#: Five-point input: head, left wrist, right wrist, left ankle, right ankle (positions only).
+POINTS = 5
+FEATURES_PER_POINT = 6
+POINT_FEATURES = POINTS * FEATURES_PER_POINT + 2
+MODEL_KINDS = ("manikin", "direct", "manikin-5p", "direct-5p")
 
 
 @dataclass(frozen=True)
@@ -49,15 +61,35 @@ class ModelConfig:
     #: (the recurrent state settles before the first output is used); training does the same at
     #: the start of every window.
     prime_steps: int = 0
+    #: Soft knees (m; `torch_kinematics.soften_reach`): training, eval and the runtime draw leg
+    #: targets within this of full reach in. Five-point models, whose ankle targets are given,
+    #: use less, so the feet stay on them.
+    knee_softness: float = 0.01
 
     def __post_init__(self) -> None:
         if self.kind not in MODEL_KINDS:
             raise ValueError(f"ModelConfig: kind must be one of {MODEL_KINDS}, got {self.kind!r}")
 
     @property
+    def five_point(self) -> bool:
+        """Positions of head, hands and feet in, no rotations (the `-5p` kinds)."""
+        return self.kind.endswith("-5p")
+
+    @property
+    def solver(self) -> bool:
+        """Outputs go through the analytic limb solver (`manikin`, `manikin-5p`)."""
+        return self.kind.startswith("manikin")
+
+    @property
+    def input_features(self) -> int:
+        return POINT_FEATURES if self.five_point else INPUT_FEATURES
+
+    @property
     def outputs(self) -> int:
         if self.kind == "manikin":
             return 6 + TORSO_COUNT * 6 + 4 * 2 + 2 * 3 + 2 * 3 + 2
+        if self.kind == "manikin-5p":
+            return 6 + TORSO_COUNT * 6 + 4 * 2 + 2 * 6 + 2 * 3 + 2
         return JOINT_COUNT * 6
 
     def as_dict(self) -> dict:
@@ -150,23 +182,64 @@ def tracker_features(pos, rot, prev_pos, prev_rot, scale, fps: float):
     return feats.flatten(-2), h, origin
 
 
+def point_heading(pos: torch.Tensor) -> torch.Tensor:
+    """The rotation about +y (..., 3, 3) that turns -x (a body's left at rest, facing -z) to the
+    horizontal direction from the right wrist and ankle to the left ones, of five points
+    (..., 5, 3). When walking, the arms swing against the legs, so the sum turns less than either."""
+    lat = pos[..., 1, :] + pos[..., 3, :] - pos[..., 2, :] - pos[..., 4, :]
+    rx, rz = -lat[..., 0], -lat[..., 2]
+    n = (rx * rx + rz * rz).clamp_min(1e-12).sqrt()
+    rx, rz = rx / n, rz / n
+    zero, one = torch.zeros_like(rx), torch.ones_like(rx)
+    rows = [torch.stack([rx, zero, -rz], -1), torch.stack([zero, one, zero], -1), torch.stack([rz, zero, rx], -1)]
+    return torch.stack(rows, dim=-2)
+
+
+def point_features(pos, prev_pos, scale, fps: float):
+    """(B, T, 32) features of five point positions (B, T, 5, 3), given the positions one model
+    step before the first frame (B, 5, 3) and the body scale (B,). Returns the features, the
+    heading matrix (B, T, 3, 3) and the heading origin (B, T, 3)."""
+    prev_p = torch.cat([prev_pos[:, None], pos[:, :-1]], dim=1)
+    h = point_heading(pos)
+    h_prev = point_heading(prev_p)
+    ht = h.transpose(-1, -2)[..., None, :, :]
+    origin = pos[..., 0, :] * torch.tensor([1.0, 0.0, 1.0], dtype=pos.dtype)
+    s = scale[:, None, None, None]
+    p = (ht @ (pos - origin[..., None, :])[..., None])[..., 0] * s
+    v = (ht @ (pos - prev_p)[..., None])[..., 0] * (s * fps)
+    turn = h_prev.transpose(-1, -2) @ h  # the heading's turn since the previous step
+    turn = torch.stack([turn[..., 0, 2], turn[..., 0, 0] - 1.0], dim=-1) * fps
+    return torch.cat([torch.cat([p, v], dim=-1).flatten(-2), turn], dim=-1), h, origin
+
+
 class StreamingModel(nn.Module):
     """Features -> Linear -> GRU (state in and out) -> head, then outputs in the world frame."""
 
     def __init__(self, config: ModelConfig) -> None:
         super().__init__()
         self.config = config
-        self.inp = nn.Sequential(nn.Linear(INPUT_FEATURES, config.hidden), nn.GELU())
+        self.inp = nn.Sequential(nn.Linear(config.input_features, config.hidden), nn.GELU())
         self.gru = nn.GRU(config.hidden, config.hidden, num_layers=config.layers, batch_first=True)
         self.head = nn.Sequential(nn.Linear(config.hidden, config.hidden), nn.GELU(), nn.Linear(config.hidden, config.outputs))
-        self.register_buffer("feature_mean", torch.zeros(INPUT_FEATURES))
-        self.register_buffer("feature_std", torch.ones(INPUT_FEATURES))
+        self.register_buffer("feature_mean", torch.zeros(config.input_features))
+        self.register_buffer("feature_std", torch.ones(config.input_features))
 
     def initial_state(self, batch: int) -> torch.Tensor:
         return torch.zeros(self.config.layers, batch, self.config.hidden)
 
-    def forward(self, pos, rot, prev_pos, prev_rot, scale, state):
-        feats, h, origin = tracker_features(pos, rot, prev_pos, prev_rot, scale, self.config.fps)
+    def features(self, *inputs):
+        """Features, heading and origin of the inputs: (pos, rot, prev_pos, prev_rot, scale) for
+        three trackers, (pos, prev_pos, scale) for five points."""
+        if self.config.five_point:
+            return point_features(*inputs, self.config.fps)
+        return tracker_features(*inputs, self.config.fps)
+
+    def forward(self, *inputs):
+        """`inputs`: (pos, rot, prev_pos, prev_rot, scale, state) for three trackers, (pos,
+        prev_pos, scale, state) for five points; returns (outputs, state)."""
+        *inputs, state = inputs
+        scale = inputs[-1]
+        feats, h, origin = self.features(*inputs)
         x = self.inp((feats - self.feature_mean) / self.feature_std)
         y, state = self.gru(x, state)
         raw = self.head(y)
@@ -176,7 +249,7 @@ class StreamingModel(nn.Module):
         """World-frame outputs from the head's raw numbers; rotations as matrices (..., 3, 3)."""
         b, t = raw.shape[:2]
         hm = h[..., None, :, :]
-        if self.config.kind == "direct":
+        if not self.config.solver:
             m = sixd_to_matrix(raw.reshape(b, t, JOINT_COUNT, 6))
             root = h @ m[..., 0, :, :]
             return {"root_rotation": root, "local_rotations": torch.cat([root[..., None, :, :], m[..., 1:, :, :]], dim=-3)}
@@ -184,12 +257,19 @@ class StreamingModel(nn.Module):
         i = 6 * (1 + TORSO_COUNT)
         cs = raw[..., i : i + 8].reshape(b, t, 4, 2)
         cs = cs / cs.norm(dim=-1, keepdim=True).clamp_min(1e-6)
-        ankles = (hm @ raw[..., i + 8 : i + 14].reshape(b, t, 2, 3, 1))[..., 0] / scale[:, None, None, None] + origin[..., None, :]
-        toes = raw[..., i + 14 : i + 20].reshape(b, t, 2, 3)
-        toes = (hm @ (toes / toes.norm(dim=-1, keepdim=True).clamp_min(1e-6))[..., None])[..., 0]
-        contacts = torch.sigmoid(raw[..., i + 20 : i + 22])
-        return {"root_rotation": h @ rots[..., 0, :, :], "torso_rotations": rots[..., 1:, :, :], "swivel_cos_sin": cs, "ankle_targets": ankles,
-                "toe_directions": toes, "contacts": contacts}
+        out = {"root_rotation": h @ rots[..., 0, :, :], "torso_rotations": rots[..., 1:, :, :], "swivel_cos_sin": cs}
+        i += 8
+        if self.config.five_point:
+            # World wrist rotations; the ankles are the given feet.
+            out["wrist_rotations"] = hm @ sixd_to_matrix(raw[..., i : i + 12].reshape(b, t, 2, 6))
+            i += 12
+        else:
+            out["ankle_targets"] = (hm @ raw[..., i : i + 6].reshape(b, t, 2, 3, 1))[..., 0] / scale[:, None, None, None] + origin[..., None, :]
+            i += 6
+        toes = raw[..., i : i + 6].reshape(b, t, 2, 3)
+        out["toe_directions"] = (hm @ (toes / toes.norm(dim=-1, keepdim=True).clamp_min(1e-6))[..., None])[..., 0]
+        out["contacts"] = torch.sigmoid(raw[..., i + 6 : i + 8])
+        return out
 
 
 def parameter_count(model: nn.Module) -> int:
@@ -199,10 +279,10 @@ def parameter_count(model: nn.Module) -> int:
 def flops_per_frame(config: ModelConfig) -> int:
     """Multiply-adds x 2 of one frame through the network (linear layers and GRU gates)."""
     h = config.hidden
-    mac = INPUT_FEATURES * h + h * h + h * config.outputs
+    mac = config.input_features * h + h * h + h * config.outputs
     for layer in range(config.layers):
         mac += 3 * (h * h + h * h)
     return 2 * mac
 
 
-__all__ = ["ModelConfig", "StreamingModel", "flops_per_frame", "heading_matrix", "matrix_to_quat", "parameter_count", "quat_to_6d", "quat_to_matrix", "sixd_to_matrix", "tracker_features"]
+__all__ = ["ModelConfig", "StreamingModel", "flops_per_frame", "heading_matrix", "matrix_to_quat", "parameter_count", "point_features", "point_heading", "quat_to_6d", "quat_to_matrix", "sixd_to_matrix", "tracker_features"]

@@ -10,6 +10,9 @@ directions, foot contact (binary cross-entropy on the predicted probability), fo
 predicted feet's horizontal motion while the ground-truth foot is planted, cm per frame) and floor
 penetration (cm below y = 0). `direct` predicts every local rotation and is trained on positions
 (by forward kinematics, root from the head), velocities, rotations and the foot terms.
+The five-point kinds (`manikin-5p`, `direct-5p`) see the ground-truth ankles as their feet input
+(with the same position noise as the trackers, no rotations); `manikin-5p` puts them through the
+leg solver and learns the wrist rotations (6D) in place of ankle targets.
 
 A `pop` term (weight 0 unless a config sets it) penalises an elbow or knee that moves more than
 POP_MARGIN_M farther between consecutive frames than the ground truth's does (a hinge, cm): the
@@ -94,30 +97,46 @@ def gather_windows(fs: FrameSet, clip_idx: np.ndarray, first: np.ndarray, length
     batch = {k: _tensor(v[idx], torch.float32) for k, v in fs.arrays.items()}
     batch["prev_positions"] = _tensor(fs.arrays["tracker_positions"][first - 1])
     batch["prev_rotations"] = _tensor(fs.arrays["tracker_rotations"][first - 1])
+    # The five-point task's feet: the ankles (the same numbers as the ankle_targets labels).
+    batch["feet"] = batch["ankle_targets"].clone()
+    batch["prev_feet"] = _tensor(fs.arrays["ankle_targets"][first - 1])
     batch["scale"] = _tensor(fs.scale[clip_idx])
     return batch
 
 
-def primed(pos, rot, prev_pos, prev_rot, steps: int):
-    """Inputs with `steps` copies of the first frame in front (the first frame held still, its
-    own previous frame), as the runtime primes a stream; outputs of those steps are dropped."""
+def network_inputs(config: ModelConfig, batch: dict) -> tuple[list, list]:
+    """(per-frame inputs, the frame before them) of the model: [tracker positions, rotations]
+    for three trackers, [head, wrist and ankle positions (B, T, 5, 3)] for five points."""
+    if config.five_point:
+        return ([torch.cat([batch["tracker_positions"], batch["feet"]], dim=-2)],
+                [torch.cat([batch["prev_positions"], batch["prev_feet"]], dim=-2)])
+    return [batch["tracker_positions"], batch["tracker_rotations"]], [batch["prev_positions"], batch["prev_rotations"]]
+
+
+def primed(frames: list, prevs: list, steps: int) -> list:
+    """The model's inputs (frames, then prevs) with `steps` copies of the first frame in front
+    (the first frame held still, its own previous frame), as the runtime primes a stream;
+    outputs of those steps are dropped."""
     if steps <= 0:
-        return pos, rot, prev_pos, prev_rot
-    first_p = pos[:, :1].expand(-1, steps, -1, -1)
-    first_r = rot[:, :1].expand(-1, steps, -1, -1)
-    return torch.cat([first_p, pos], dim=1), torch.cat([first_r, rot], dim=1), pos[:, 0], rot[:, 0]
+        return [*frames, *prevs]
+    return [torch.cat([f[:, :1].expand(-1, steps, *f.shape[2:]), f], dim=1) for f in frames] + [f[:, 0] for f in frames]
 
 
 def drop_primed(out: dict, steps: int) -> dict:
     return {k: v[:, steps:] for k, v in out.items()} if steps > 0 else out
 
 
-def add_noise(batch: dict, rng: torch.Generator, pos_sigma: float, rot_sigma_deg: float) -> dict:
+def add_noise(batch: dict, rng: torch.Generator, pos_sigma: float, rot_sigma_deg: float, *, five_point: bool = False) -> dict:
+    """Device noise on the inputs: the tracker positions and rotations, or for five points the
+    tracker and feet positions (the rotations there are the wrist labels, left clean)."""
     if pos_sigma <= 0 and rot_sigma_deg <= 0:
         return batch
     out = dict(batch)
     p = batch["tracker_positions"]
     out["tracker_positions"] = p + torch.randn(p.shape, generator=rng) * pos_sigma
+    if five_point:
+        out["feet"] = batch["feet"] + torch.randn(batch["feet"].shape, generator=rng) * pos_sigma
+        return out
     q = batch["tracker_rotations"]
     rv = torch.randn(q.shape[:-1] + (3,), generator=rng) * math.radians(rot_sigma_deg)
     ang = rv.norm(dim=-1, keepdim=True)
@@ -148,11 +167,13 @@ def torso_local(root_rotation, torso_rotations) -> torch.Tensor:
     return torch.stack(parts, dim=-2)
 
 
-def predict_pose(kind: str, out: dict, solver: BodySolver, tracker_positions, tracker_rotations) -> tuple[torch.Tensor, torch.Tensor]:
+def predict_pose(kind: str, out: dict, solver: BodySolver, tracker_positions, tracker_rotations, feet=None) -> tuple[torch.Tensor, torch.Tensor]:
     """World joint positions (B, T, 22, 3) and local rotations (quaternions) from the network
-    outputs, as the runtime builds them (solver for `manikin`, forward kinematics for `direct`)."""
+    outputs, as the runtime builds them (solver for `manikin` and `manikin-5p`, forward
+    kinematics for the direct kinds). Five points: `tracker_rotations` None, the wrist rotations
+    predicted, `feet` (B, T, 2, 3) the ankle targets."""
     head = tracker_positions[..., 0, :]
-    if kind == "direct":
+    if not kind.startswith("manikin"):
         local = matrix_to_quat(out["local_rotations"])
         root = root_from_head(solver.offsets, local[..., 0, :], local, head)
         wp, _ = forward_kinematics(solver.offsets, root, local)
@@ -163,8 +184,11 @@ def predict_pose(kind: str, out: dict, solver: BodySolver, tracker_positions, tr
     root = root_from_head(solver.offsets, root_q, tl, head)
     cs = out["swivel_cos_sin"]
     swivel = torch.atan2(cs[..., 1], cs[..., 0])
-    wp, _, local = solver.pose(root, root_q, torso_q, TORSO_JOINTS, tracker_positions[..., 1:, :],
-                               tracker_rotations[..., 1:, :], swivel, out["ankle_targets"], out["toe_directions"])
+    if kind == "manikin-5p":
+        wrist_q, ankles = matrix_to_quat(out["wrist_rotations"]), feet
+    else:
+        wrist_q, ankles = tracker_rotations[..., 1:, :], out["ankle_targets"]
+    wp, _, local = solver.pose(root, root_q, torso_q, TORSO_JOINTS, tracker_positions[..., 1:, :], wrist_q, swivel, ankles, out["toe_directions"])
     return wp, local
 
 
@@ -182,7 +206,7 @@ def losses(cfg: TrainConfig, out: dict, wp: torch.Tensor, batch: dict) -> dict:
     for g in (1, 3, 5):
         vel = vel + ((wp[:, g:] - wp[:, :-g]) - (gt[:, g:] - gt[:, :-g])).abs().mean() * cm
     terms["velocity"] = vel / 3
-    if cfg.model.kind == "direct":
+    if not cfg.model.solver:
         terms["rotation"] = rot_l1(out["local_rotations"][..., 1:, :, :], batch["joint_rotations"][..., 1:, :]) + rot_l1(out["root_rotation"], batch["root_rotation"])
     else:
         terms["rotation"] = rot_l1(out["root_rotation"], batch["root_rotation"]) + rot_l1(out["torso_rotations"], batch["torso_rotations"])
@@ -192,7 +216,10 @@ def losses(cfg: TrainConfig, out: dict, wp: torch.Tensor, batch: dict) -> dict:
         cs = out["swivel_cos_sin"]
         d = torch.atan2(cs[..., 1], cs[..., 0]) - batch["swivel"]
         terms["swivel_angle"] = torch.atan2(torch.sin(d), torch.cos(d)).abs().mean()
-        terms["ankle"] = (out["ankle_targets"] - batch["ankle_targets"]).abs().mean() * cm
+        if cfg.model.five_point:
+            terms["rotation"] = terms["rotation"] + rot_l1(out["wrist_rotations"], batch["tracker_rotations"][..., 1:, :])
+        else:
+            terms["ankle"] = (out["ankle_targets"] - batch["ankle_targets"]).abs().mean() * cm
         terms["toe"] = (out["toe_directions"] - batch["toe_directions"]).abs().mean()
         c = batch["contacts"].float()
         p = out["contacts"].clamp(1e-6, 1 - 1e-6)
@@ -218,8 +245,9 @@ def learning_rate(base: float, progress: float, warmup: float = 0.03, floor: flo
     return base * (floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * p)))
 
 
-def make_solver(specs: list, clip_idx: np.ndarray, offsets: np.ndarray) -> BodySolver:
+def make_solver(specs: list, clip_idx: np.ndarray, offsets: np.ndarray, knee_softness: float) -> BodySolver:
     s = BodySolver.__new__(BodySolver)
+    s.knee_softness = knee_softness
     s.offsets = _tensor(offsets[clip_idx])[:, None]
     s.limbs = [TorchLimbSpec.stack([specs[c][limb] for c in clip_idx], row_dims=1, dtype=torch.float32) for limb in range(4)]
     return s
@@ -227,32 +255,40 @@ def make_solver(specs: list, clip_idx: np.ndarray, offsets: np.ndarray) -> BodyS
 
 @torch.no_grad()
 def validate(model: StreamingModel, fs: FrameSet, specs: list, clips: int) -> dict:
-    """MPJPE and H-PE (cm) over whole clips, streamed from a zero state (online)."""
+    """MPJPE, H-PE and F-PE (cm) over whole clips, streamed from a zero state (online)."""
     model.eval()
-    errs, hands = [], []
+    errs, hands, feet = [], [], []
     for i in range(min(clips, fs.clips)):
-        ex = fs.clip(i)
-        pos = _tensor(ex["tracker_positions"])[None]
-        rot = _tensor(ex["tracker_rotations"])[None]
-        pin = primed(pos, rot, pos[:, 0], rot[:, 0], model.config.prime_steps)
+        b = clip_batch(fs.clip(i))
+        pin = primed(*network_inputs(model.config, b), model.config.prime_steps)
         out, _ = model(*pin, _tensor(fs.scale[i : i + 1]), model.initial_state(1))
         out = drop_primed(out, model.config.prime_steps)
-        wp, _ = predict_pose(model.config.kind, out, make_solver(specs, np.array([i]), fs.offsets), pos, rot)
+        wp, _ = predict_pose(model.config.kind, out, make_solver(specs, np.array([i]), fs.offsets, model.config.knee_softness), b["tracker_positions"], b["tracker_rotations"], b["feet"])
+        ex = fs.clip(i)
         e = (wp[0] - _tensor(ex["joint_positions"])).norm(dim=-1) * 100
         errs.append(float(e.mean()))
         hands.append(float(e[:, [int(Joint.LEFT_WRIST), int(Joint.RIGHT_WRIST)]].mean()))
+        feet.append(float(e[:, FEET].mean()))
     model.train()
-    return {"MPJPE": float(np.mean(errs)), "H-PE": float(np.mean(hands))}
+    return {"MPJPE": float(np.mean(errs)), "H-PE": float(np.mean(hands)), "F-PE": float(np.mean(feet))}
+
+
+def clip_batch(ex: dict) -> dict:
+    """One whole clip as a batch of one, its first frame standing in for the frame before."""
+    b = {k: _tensor(ex[k])[None] for k in ("tracker_positions", "tracker_rotations", "joint_positions", "ankle_targets")}
+    b["feet"] = b["ankle_targets"]
+    for k, prev in (("tracker_positions", "prev_positions"), ("tracker_rotations", "prev_rotations"), ("feet", "prev_feet")):
+        b[prev] = b[k][:, 0]
+    return b
 
 
 def feature_statistics(model: StreamingModel, fs: FrameSet, sampler: WindowSampler, batches: int = 20) -> None:
-    from .model import tracker_features
-
     feats = []
     for _ in range(batches):
         c, first = sampler.sample(64)
         b = gather_windows(fs, c, first, sampler.length)
-        f, _, _ = tracker_features(b["tracker_positions"], b["tracker_rotations"], b["prev_positions"], b["prev_rotations"], b["scale"], model.config.fps)
+        frames, prevs = network_inputs(model.config, b)
+        f, _, _ = model.features(*frames, *prevs, b["scale"])
         feats.append(f.reshape(-1, f.shape[-1]))
     f = torch.cat(feats)
     model.feature_mean.copy_(f.mean(0))
@@ -296,7 +332,7 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
         log(f"resumed {run} at epoch {epoch}, stage {stage} ({elapsed / 60:.1f} min so far)")
     else:
         feature_statistics(model, train_set, sampler)
-        if cfg.model.kind == "manikin":
+        if cfg.model.solver:
             # Swivel outputs start at the data's mean direction (the limb's usual side).
             with torch.no_grad():
                 at = 6 * 8
@@ -336,11 +372,11 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                 for g in opt.param_groups:
                     g["lr"] = lr
                 c, first = sampler.sample(sc.batch)
-                batch = add_noise(gather_windows(train_set, c, first, sc.window), gen, sc.noise_position_m, sc.noise_rotation_deg)
-                pin = primed(batch["tracker_positions"], batch["tracker_rotations"], batch["prev_positions"], batch["prev_rotations"], sc.model.prime_steps)
+                batch = add_noise(gather_windows(train_set, c, first, sc.window), gen, sc.noise_position_m, sc.noise_rotation_deg, five_point=sc.model.five_point)
+                pin = primed(*network_inputs(sc.model, batch), sc.model.prime_steps)
                 out, _ = model(*pin, batch["scale"], model.initial_state(sc.batch))
                 out = drop_primed(out, sc.model.prime_steps)
-                wp, _ = predict_pose(sc.model.kind, out, make_solver(specs, c, train_set.offsets), batch["tracker_positions"], batch["tracker_rotations"])
+                wp, _ = predict_pose(sc.model.kind, out, make_solver(specs, c, train_set.offsets, sc.model.knee_softness), batch["tracker_positions"], batch["tracker_rotations"], batch["feet"])
                 ls = losses(sc, out, wp, batch)
                 opt.zero_grad(set_to_none=True)
                 ls["total"].backward()
@@ -362,7 +398,7 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
             history.append(entry)
             with (run / "log.jsonl").open("a") as f:
                 f.write(json.dumps(entry) + "\n")
-            log(f"epoch {epoch}: loss {entry['train']['total']:.3f} train position {entry['train']['position']:.2f} cm, validation MPJPE {val['MPJPE']:.2f} cm H-PE {val['H-PE']:.3f} cm ({entry['minutes']:.1f} min)")
+            log(f"epoch {epoch}: loss {entry['train']['total']:.3f} train position {entry['train']['position']:.2f} cm, validation MPJPE {val['MPJPE']:.2f} cm H-PE {val['H-PE']:.3f} cm F-PE {val['F-PE']:.3f} cm ({entry['minutes']:.1f} min)")
             _save(run / "checkpoint.pt", snapshot())
             if val["MPJPE"] < best:
                 best = val["MPJPE"]

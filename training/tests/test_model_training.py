@@ -15,7 +15,7 @@ from manikin_train.body import Body, Joint  # noqa: E402
 from manikin_train.dataset import load_clip  # noqa: E402
 from manikin_train.evaluate import predict_sequence, tracks_frame_set  # noqa: E402
 from manikin_train.metrics import rom_violations, sequence_metrics, summarize  # noqa: E402
-from manikin_train.model import ModelConfig, StreamingModel, matrix_to_quat, quat_to_matrix, sixd_to_matrix, tracker_features  # noqa: E402
+from manikin_train.model import ModelConfig, StreamingModel, matrix_to_quat, point_features, quat_to_matrix, sixd_to_matrix, tracker_features  # noqa: E402
 from manikin_train.train import TrainConfig, train  # noqa: E402
 from manikin_train.training_data import frame_set  # noqa: E402
 from test_pipeline import BANDAI  # noqa: E402
@@ -29,10 +29,10 @@ def clip():
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory, clip):
-    """A tiny manikin and direct run on the fixture clip (seconds)."""
+    """A tiny run of each model kind on the fixture clip (seconds)."""
     fs = frame_set([clip, clip], 1.6715)
     out = {}
-    for kind in ("manikin", "direct"):
+    for kind in ("manikin", "direct", "manikin-5p", "direct-5p"):
         run = tmp_path_factory.mktemp(kind)
         cfg = TrainConfig(name=kind, model=ModelConfig(kind=kind, hidden=24, layers=1), run_dir=str(run), window=20, batch=4,
                           steps_per_epoch=15, epochs=4, validation_clips=1, seed=3)
@@ -74,6 +74,21 @@ def test_features_do_not_depend_on_where_the_user_stands_or_faces(clip):
         assert torch.allclose(f0, f1, atol=1e-9)
 
 
+def test_five_point_features_do_not_depend_on_where_the_user_stands_or_faces(clip):
+    from manikin_train.torch_kinematics import qrot
+
+    fs = frame_set([clip], 1.6715)
+    ex = fs.clip(0)
+    pts = torch.as_tensor(np.concatenate([ex["tracker_positions"], ex["ankle_targets"]], axis=1), dtype=torch.float64)[None]
+    f0, _, _ = point_features(pts, pts[:, 0], torch.ones(1, dtype=torch.float64), 30.0)
+    assert f0.shape[-1] == 32 and torch.isfinite(f0).all()
+    for angle, shift in ((0.7, (2.0, 0.0, -3.0)), (-2.9, (-1.5, 0.0, 0.4))):
+        q = torch.as_tensor(_yaw(angle))
+        pts2 = qrot(q, pts) + torch.tensor(shift, dtype=torch.float64)
+        f1, _, _ = point_features(pts2, pts2[:, 0], torch.ones(1, dtype=torch.float64), 30.0)
+        assert torch.allclose(f0, f1, atol=1e-9)
+
+
 def test_a_turned_and_moved_track_gives_the_same_body_turned_and_moved(trained, clip):
     """The whole model + solver: within 1 mm, as the issue asks."""
     fs, runs = trained
@@ -92,6 +107,11 @@ def test_a_turned_and_moved_track_gives_the_same_body_turned_and_moved(trained, 
     a_moved = quat_rotate(_yaw(1.1), a) + np.array([1.3, 0.0, -0.8])
     assert np.abs(a_moved - b).max() < 1e-3
     assert load_model(run / "best.pt").config.kind == "manikin"
+    # The same for the five-point model (its heading comes from the positions).
+    five = TorchModel(runs["manikin-5p"][2] / "best.pt")
+    a, _ = predict_sequence(five, fs2.clip(0), fs2.offsets[0], float(fs2.scale[0]))
+    b, _ = predict_sequence(five, fs2.clip(1), fs2.offsets[1], float(fs2.scale[1]))
+    assert np.abs(quat_rotate(_yaw(1.1), a) + np.array([1.3, 0.0, -0.8]) - b).max() < 1e-3
 
 
 def test_tiny_training_run_lowers_the_loss_and_resumes(trained):
@@ -169,6 +189,34 @@ def test_hands_are_on_the_trackers_for_manikin(trained):
             assert miss[ok].max() < 1e-5
         checked += int(ok.sum())
     assert checked > 20
+
+
+def test_hands_and_feet_are_on_their_points_for_manikin_5p(trained):
+    """Five points: the wrists and the ankles are solved onto the given positions wherever the
+    predicted shoulder and hip leave them in reach (the soft knees draw an ankle in only within
+    the model's knee_softness of full reach)."""
+    fs, runs = trained
+    from manikin_train.evaluate import TorchModel
+    from manikin_train.limb_solver import limb_spec
+
+    model = TorchModel(runs["manikin-5p"][2] / "best.pt")
+    assert model.config["kind"] == "manikin-5p"
+    ex = fs.clip(0)
+    wp, _ = predict_sequence(model, ex, fs.offsets[0], float(fs.scale[0]))
+    soft = model.config["knee_softness"]
+    checked = 0
+    for limb, (base, end, target) in enumerate(((16, 20, ex["tracker_positions"][:, 1]), (17, 21, ex["tracker_positions"][:, 2]),
+                                                (1, 7, ex["ankle_targets"][:, 0]), (2, 8, ex["ankle_targets"][:, 1]))):
+        d_max = limb_spec(fs.offsets[0], limb).d_max
+        reach = np.linalg.norm(target - wp[:, base], axis=-1)
+        ok = reach < (d_max * (1 - 1e-5) if limb < 2 else d_max - soft)
+        miss = np.linalg.norm(wp[:, end] - target, axis=-1)
+        if ok.any():
+            assert miss[ok].max() < 1e-5, limb
+        checked += int(ok.sum())
+    assert checked > 40
+    with pytest.raises(ValueError, match="feet"):
+        predict_sequence(model, {**ex, "ankle_targets": np.full_like(ex["ankle_targets"], np.nan)}, fs.offsets[0], float(fs.scale[0]))
 
 
 def _still(frames=20, offset=(0.0, 0.0, 0.0)):

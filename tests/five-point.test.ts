@@ -1,0 +1,100 @@
+/**
+ * Five-point mode (`createManikin({ mode: 'five-point' })`, the bundled manikin-5p): positions
+ * only of head, wrists and ankles in, the hands and the feet solved onto them on every frame.
+ */
+import { readFileSync } from 'node:fs';
+import { beforeAll, describe, expect, it } from 'vitest';
+import { Joint, parseTrack } from '../src/index.js';
+import { createManikin, type FivePointFrame, type Manikin } from '../src/runtime/manikin.js';
+import { ModelLoadError } from '../src/runtime/network-model.js';
+import { trackBody, trackFrames } from '../src/tracks/track-frames.js';
+import type { Track } from '../src/tracks/track-format.js';
+
+const MODEL = new URL('../public/models/manikin-5p.onnx', import.meta.url);
+const SOLVER = new URL('../src/ik/wasm-ik.wasm', import.meta.url);
+const index = JSON.parse(readFileSync(new URL('../public/tracks/index.json', import.meta.url), 'utf8')) as { tracks: { file: string }[] };
+const load = (file: string): Track => parseTrack(readFileSync(new URL(`../public/tracks/${file}`, import.meta.url), 'utf8'));
+const walk = load('dataset-1_walk_active_001.track.json');
+const dist = (a: ArrayLike<number>, ai: number, b: ArrayLike<number>, bi: number) => Math.hypot(a[ai]! - b[bi]!, a[ai + 1]! - b[bi + 1]!, a[ai + 2]! - b[bi + 2]!);
+
+let m: Manikin;
+beforeAll(async () => {
+  m = await createManikin({ mode: 'five-point', model: MODEL, solver: SOLVER, body: trackBody(walk) });
+});
+
+/** Frame i of a track as a five-point frame (positions only). */
+function pointsFrame(track: Track, i: number): FivePointFrame {
+  const p = (a: number[]) => ({ position: a.slice(3 * i, 3 * i + 3) });
+  return { time: track.times[i]!, head: p(track.head.positions), left: p(track.left.positions), right: p(track.right.positions), feet: { left: p(track.feet!.left.positions), right: p(track.feet!.right.positions) } };
+}
+
+describe('five-point mode', () => {
+  it('loads manikin-5p by default for the mode and refuses a model of the other kind', async () => {
+    expect(m.mode).toBe('five-point');
+    expect(m.network.info.kind).toBe('manikin-5p');
+    expect(m.network.info.points).toBe(5);
+    await expect(createManikin({ mode: 'five-point', model: new URL('../public/models/manikin-s.onnx', import.meta.url), solver: SOLVER })).rejects.toThrow(ModelLoadError);
+    await expect(createManikin({ mode: 'five-point', model: new URL('../public/models/manikin-s.onnx', import.meta.url), solver: SOLVER })).rejects.toThrow(/three-point model.*needs a five-point model/);
+    // Without a mode, the model says which.
+    const byModel = await createManikin({ model: MODEL, solver: SOLVER });
+    expect(byModel.mode).toBe('five-point');
+    await byModel.dispose();
+  });
+
+  it('puts the wrists and the ankles on their points on every frame of the sample tracks', async () => {
+    for (const { file } of index.tracks) {
+      const track = load(file);
+      m.setBody(trackBody(track));
+      const solved = await m.solveFrames(trackFrames(track));
+      let hands = 0;
+      let feet = 0;
+      let ankleMean = 0;
+      for (let i = 0; i < track.frames; i++) {
+        expect(solved.accepted[i]).toBe(1);
+        for (const [side, j] of [['left', Joint.left_wrist], ['right', Joint.right_wrist]] as const) hands = Math.max(hands, dist(solved.worldPositions, 66 * i + 3 * j, track[side].positions, 3 * i));
+        for (const [side, j] of [['left', Joint.left_ankle], ['right', Joint.right_ankle]] as const) {
+          const e = dist(solved.worldPositions, 66 * i + 3 * j, track.feet![side].positions, 3 * i);
+          feet = Math.max(feet, e);
+          ankleMean += e / (2 * track.frames);
+        }
+      }
+      expect(hands, file).toBeLessThan(1e-4);
+      // An ankle leaves its point only where the leg cannot reach it (soft knees: at most the
+      // model's 2 mm knee softness inside full reach, or a hip the torso put too far).
+      expect(ankleMean, file).toBeLessThan(2e-3);
+      expect(feet, file).toBeLessThan(0.05);
+    }
+    m.setBody(trackBody(walk));
+  });
+
+  it('streams five-point frames with update, the hands and feet on the points', async () => {
+    m.reset();
+    let worst = 0;
+    for (let i = 0; i < walk.frames; i++) {
+      const pose = await m.updateAsync(pointsFrame(walk, i));
+      expect(pose.accepted).toBe(true);
+      worst = Math.max(worst, dist(pose.worldPositions, 3 * Joint.left_wrist, walk.left.positions, 3 * i), dist(pose.worldPositions, 3 * Joint.right_wrist, walk.right.positions, 3 * i));
+    }
+    expect(worst).toBeLessThan(1e-4);
+  });
+
+  it('rejects a frame with a point missing or bad, with its reason, and keeps the last good pose', async () => {
+    m.reset();
+    await m.updateAsync(pointsFrame(walk, 0));
+    const good = Float64Array.from(m.pose.worldPositions);
+    const noFoot = pointsFrame(walk, 1);
+    noFoot.feet!.left = null;
+    let pose = await m.updateAsync(noFoot);
+    expect(pose.accepted).toBe(false);
+    expect(pose.reason).toMatch(/left foot is not tracked/);
+    expect(Array.from(pose.worldPositions)).toEqual(Array.from(good));
+    const noFeet = { ...pointsFrame(walk, 1), feet: null };
+    expect((await m.updateAsync(noFeet)).reason).toMatch(/left foot is not tracked/);
+    const nan = pointsFrame(walk, 1);
+    (nan.feet!.right!.position as number[])[1] = Number.NaN;
+    pose = await m.updateAsync(nan);
+    expect(pose.reason).toMatch(/right foot: position\[1\] is NaN/);
+    pose = await m.updateAsync(pointsFrame(walk, 2));
+    expect(pose.accepted).toBe(true);
+  });
+});
