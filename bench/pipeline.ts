@@ -12,9 +12,10 @@
  *   (main-thread cost of a frame that starts a step, without proxy mode).
  * - allocated_bytes_per_frame: bytes allocated on the JS heap per display update in steady state:
  *   the V8 sampling heap profiler's estimate (a sample every 64 bytes on average, objects a
- *   collection freed included) over 10,000 frames, in a second profiling session (the first, whose
- *   figure is `allocated_bytes_per_frame_first_session`, also counts the recompilation that
- *   starting the profiler causes); in Node through the inspector, in Chromium through a DevTools
+ *   collection freed included) over 10,000 frames, after 5,000 unmeasured ones, in the last of
+ *   three profiling sessions one after the other (`allocated_bytes_per_frame_sessions`: the first
+ *   also counts the recompilation that starting the profiler causes, and code V8 is still
+ *   optimising can box numbers into the second); in Node through the inspector, in Chromium through a DevTools
  *   session bench/run.ts opens on the page; `allocation_sites` names the top three stacks.
  * - offline_frames_per_s: `Manikin.solveFrames` over the sample tracks (what `manikin solve` runs).
  */
@@ -43,6 +44,8 @@ export interface PipelineFigures {
   allocated_bytes_per_frame: number;
   /** The same over the first profiling session (which includes the recompilation its start causes). */
   allocated_bytes_per_frame_first_session: number;
+  /** Each profiling session's figure, in order (the last is allocated_bytes_per_frame). */
+  allocated_bytes_per_frame_sessions: number[];
   offline_frames_per_s: number;
   update_with_network_ms_p50: number;
   update_with_network_ms_p99: number;
@@ -184,7 +187,9 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
   // 2. The display update, 90 Hz.
   o.log('bench: pipeline: display update');
   const n = 10_000;
-  const stream = streamFrames(track, 90, 2 * n + 1000);
+  const WARM = 5000;
+  const SESSIONS = 3;
+  const stream = streamFrames(track, 90, SESSIONS * n + WARM);
   const warm = streamFrames(track, 90, 900);
   for (let i = 0; i < warm.count; i++) {
     const f = warm.frame(i);
@@ -217,27 +222,30 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
   // 3. Allocations over 10,000 display updates in steady state (no timing calls inside), counted
   // by the sampling heap profiler, so a collection during the run cannot hide them.
   o.log('bench: pipeline: allocations');
-  // Steady state: the same loop function first runs 1,000 frames unmeasured, so that it and what
+  // Steady state: the same loop function first runs WARM frames unmeasured, so that it and what
   // it calls are compiled before the count (a function's first run boxes numbers while V8 has it
   // in its interpreter).
   m.reset();
-  function loop(from = 1000, to = n + 1000): void {
+  function loop(from = WARM, to = n + WARM): void {
     for (let i = from; i < to; i++) {
       m.update(stream.frame(i), NO_NETWORK);
       avatar.applyPose(m.pose);
       avatar.updateMatrixWorld(true);
     }
   }
-  loop(0, 1000);
+  loop(0, WARM);
   let allocated: number;
   let firstSession = 0;
+  let sessions: number[] = [];
   let sites: string[] = [];
   const sampling = samplingSession(env);
   if (sampling) {
     // The V8 sampling heap profiler (every 64 bytes on average), counting the objects a
-    // collection freed too (by default it reports only those still alive at the end). Two
-    // sessions of n frames: starting the first makes V8 recompile what runs (Node: some 400 KB
-    // of boxed numbers while it does), so the figure is the second's.
+    // collection freed too (by default it reports only those still alive at the end). Three
+    // sessions of n frames one after the other: starting the profiler makes V8 recompile what
+    // runs (Node: some 400 KB of boxed numbers in the first session while it does), and code
+    // optimised meanwhile settles over the next; the figure is the last session's, all three are
+    // reported (allocated_bytes_per_frame_sessions).
     const session = async (from: number, to: number) => {
       await sampling('start');
       loop(from, to);
@@ -253,11 +261,18 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
       return found;
     };
     const bytes = (f: [number, string][]) => f.reduce((a, [b]) => a + b, 0);
-    const first = await session(1000, 1000 + n);
-    const second = await session(1000 + n, 1000 + 2 * n);
-    allocated = bytes(second) / n;
-    firstSession = bytes(first) / n;
-    sites = second.sort((a, b) => b[0] - a[0]).slice(0, 3).map(([b, st]) => `${b} B: ${st}`);
+    const found: [number, string][][] = [];
+    for (let k = 0; k < SESSIONS; k++) {
+      const f = await session(WARM + k * n, WARM + (k + 1) * n);
+      found.push(f);
+      const top = [...f].sort((a, b) => b[0] - a[0]).slice(0, 2).map(([b, st]) => `${b} B: ${st}`);
+      o.log(`bench: pipeline: profiling session ${k + 1}: ${(bytes(f) / n).toFixed(4)} B/frame ${top.join('; ')}`);
+    }
+    sessions = found.map((f) => bytes(f) / n);
+    const last = found[SESSIONS - 1]!;
+    allocated = sessions[SESSIONS - 1]!;
+    firstSession = sessions[0]!;
+    sites = last.sort((a, b) => b[0] - a[0]).slice(0, 3).map(([b, st]) => `${b} B: ${st}`);
     for (const line of sites) o.log(`bench: pipeline: allocation site ${line}`);
   } else {
     const before = heapUsed(env);
@@ -287,6 +302,7 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
     display_update_ms_p99: percentile(displayMs, 99),
     allocated_bytes_per_frame: allocated,
     allocated_bytes_per_frame_first_session: firstSession,
+    allocated_bytes_per_frame_sessions: sessions,
     offline_frames_per_s: offline,
     update_with_network_ms_p50: median(withNet),
     update_with_network_ms_p99: percentile(withNet, 99),

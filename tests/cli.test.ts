@@ -102,11 +102,38 @@ describe('manikin solve', () => {
     expect(r2.status).toBe(1);
     expect(r2.stderr).toMatch(/unsupported output/);
   });
+
+  it('solves a five-point track (--mode five-point, manikin-5p) with the wrists and ankles on its points', () => {
+    const out = join(dir, 'walk-5p.json');
+    const r = JSON.parse(manikin('solve', TRACK, '--mode', 'five-point', '--out', out, '--quiet'));
+    expect(r.frames).toBe(146);
+    expect(r.rejected).toBe(0);
+    const motion = JSON.parse(readFileSync(out, 'utf8'));
+    expect(motion.model).toBe('manikin-5p');
+    const track = JSON.parse(readFileSync(TRACK, 'utf8'));
+    let ankles = 0;
+    for (let i = 0; i < 146; i++) {
+      const at = (j: number) => motion.worldPositions.slice(66 * i + 3 * j, 66 * i + 3 * j + 3);
+      const gap = (a: number[], b: number[]) => Math.hypot(a[0]! - b[0]!, a[1]! - b[1]!, a[2]! - b[2]!);
+      expect(gap(at(21), track.right.positions.slice(3 * i, 3 * i + 3))).toBeLessThan(1e-4);
+      ankles += (gap(at(7), track.feet.left.positions.slice(3 * i, 3 * i + 3)) + gap(at(8), track.feet.right.positions.slice(3 * i, 3 * i + 3))) / (2 * 146);
+    }
+    expect(ankles).toBeLessThan(2e-3);
+    // A track without feet cannot be solved in five-point mode: the reason, not a made-up pose.
+    const noFeet = join(dir, 'no-feet.json');
+    const { feet: _feet, ...rest } = track;
+    void _feet;
+    writeFileSync(noFeet, JSON.stringify(rest));
+    const bad = spawnSync(process.execPath, [CLI, 'solve', noFeet, '--mode', 'five-point', '--out', join(dir, 'y.json')], { encoding: 'utf8' });
+    expect(bad.status).toBe(1);
+    expect(bad.stderr).toMatch(/no-feet\.json: has no feet entries/);
+  });
 });
 
 describe('manikin eval', () => {
-  it('prints the Python eval JSON shape and agrees with the Python eval within 0.1 cm', () => {
-    const expected = JSON.parse(readFileSync(new URL('./fixtures/eval/python-eval.json', import.meta.url), 'utf8'));
+  // The second fixture: the five-point models, which read the tracks' feet entries.
+  it.each(['python-eval.json', 'python-eval-5p.json'])('prints the Python eval JSON shape and agrees with the Python eval within 0.1 cm (%s)', (fixture) => {
+    const expected = JSON.parse(readFileSync(new URL(`./fixtures/eval/${fixture}`, import.meta.url), 'utf8'));
     const tracks = expected.tracks.map((t: string) => join(ROOT, t));
     const got = JSON.parse(manikin('eval', ...tracks, '--models', expected.models.join(','), '--json'));
     expect(got.sequences).toBe(expected.result.sequences);

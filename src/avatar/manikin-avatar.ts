@@ -3,7 +3,10 @@
  * built by scripts/build_avatar.py) whose skeleton is exactly the runtime's 22 joints in the
  * T-pose with identity rotations. A pose therefore goes onto the bones as it is: each bone's local
  * rotation is the joint's, the pelvis bone sits at the root position, the other bones at the
- * body's rest offsets (`setBody` stretches the mesh to a calibrated body). No allocation per frame.
+ * body's rest offsets (`setBody` stretches the mesh to a calibrated body). No allocation per frame:
+ * the bones' `rotation` (Euler angles) is not recomputed from each quaternion set (three.js does
+ * that on every `quaternion.set` through the quaternion's change callback, and it allocates in
+ * Chromium); read `bone.quaternion`. Setting `bone.rotation` still sets the quaternion.
  *
  * For other rigs (Mixamo, VRM, any A-pose humanoid) use `retarget` (./retarget.ts).
  */
@@ -44,6 +47,9 @@ export class ManikinAvatar extends Object3D {
     });
     if (!mesh) throw new Error('no skinned mesh');
     this.bones = bones;
+    // The pose is set as quaternions every frame; the Euler copy three.js keeps is not wanted.
+    const noEulerSync = () => undefined;
+    for (const b of bones) b.quaternion._onChange(noEulerSync);
     this.mesh = mesh;
     // The bones move the mesh far from its bind-pose bounds: never cull it on stale bounds.
     (mesh as SkinnedMesh).frustumCulled = false;

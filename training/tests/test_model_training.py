@@ -298,16 +298,18 @@ def test_tracks_with_ground_truth_evaluate_like_the_split(tmp_path, clip):
     np.testing.assert_allclose(fs.scale, direct.scale, atol=1e-6)
 
 
-def test_the_committed_eval_fixture_is_what_the_python_eval_prints_today():
-    """tests/fixtures/eval/python-eval.json (the TypeScript eval's agreement test) must not go
-    stale: the Python eval of the shipped models on its tracks gives the same figures."""
+@pytest.mark.parametrize("name", ["python-eval.json", "python-eval-5p.json"])
+def test_the_committed_eval_fixture_is_what_the_python_eval_prints_today(name):
+    """tests/fixtures/eval/python-eval*.json (the TypeScript eval's agreement test; the second
+    for the five-point models) must not go stale: the Python eval of the shipped models on its
+    tracks gives the same figures."""
     import json
     from pathlib import Path
 
     from manikin_train.evaluate import evaluate, tracks_frame_set
 
     repo = Path(__file__).resolve().parents[2]
-    fixture = json.loads((repo / "tests" / "fixtures" / "eval" / "python-eval.json").read_text())
+    fixture = json.loads((repo / "tests" / "fixtures" / "eval" / name).read_text())
     fs = tracks_frame_set([repo / t for t in fixture["tracks"]], 30.0, 1.6715)
     got = evaluate(fixture["models"], fs)
     assert got["sequences"] == fixture["result"]["sequences"] and got["frames"] == fixture["result"]["frames"]
