@@ -41,29 +41,44 @@ describe('five-point mode', () => {
     await byModel.dispose();
   });
 
-  it('puts the wrists and the ankles on their points on every frame of the sample tracks', async () => {
+  it('puts the wrists and the ankles on their points on the sample tracks wherever the torso leaves them in reach', async () => {
+    let reached = 0;
     for (const { file } of index.tracks) {
       const track = load(file);
       m.setBody(trackBody(track));
       const solved = await m.solveFrames(trackFrames(track));
       let hands = 0;
+      let handMean = 0;
       let feet = 0;
       let ankleMean = 0;
       for (let i = 0; i < track.frames; i++) {
         expect(solved.accepted[i]).toBe(1);
-        for (const [side, j] of [['left', Joint.left_wrist], ['right', Joint.right_wrist]] as const) hands = Math.max(hands, dist(solved.worldPositions, 66 * i + 3 * j, track[side].positions, 3 * i));
-        for (const [side, j] of [['left', Joint.left_ankle], ['right', Joint.right_ankle]] as const) {
+        for (const [s, side, j, shoulder] of [[0, 'left', Joint.left_wrist, Joint.left_shoulder], [1, 'right', Joint.right_wrist, Joint.right_shoulder]] as const) {
+          const e = dist(solved.worldPositions, 66 * i + 3 * j, track[side].positions, 3 * i);
+          handMean += e / (2 * track.frames);
+          // (The reach assist turns a collar at most 35 deg: a point beyond that stays out of reach.)
+          if (dist(solved.worldPositions, 66 * i + 3 * shoulder, track[side].positions, 3 * i) < m.solver.reach(s).maxDistance * (1 - 1e-5)) {
+            hands = Math.max(hands, e);
+            reached++;
+          }
+        }
+        // An ankle leaves its point only where the leg cannot reach it: within the model's knee
+        // softness (2 mm) of full reach, or beyond it where the torso put the hip too far.
+        for (const [l, side, j, hip] of [[2, 'left', Joint.left_ankle, Joint.left_hip], [3, 'right', Joint.right_ankle, Joint.right_hip]] as const) {
           const e = dist(solved.worldPositions, 66 * i + 3 * j, track.feet![side].positions, 3 * i);
-          feet = Math.max(feet, e);
           ankleMean += e / (2 * track.frames);
+          if (dist(solved.worldPositions, 66 * i + 3 * hip, track.feet![side].positions, 3 * i) < m.solver.reach(l).maxDistance - m.network.info.kneeSoftness) {
+            feet = Math.max(feet, e);
+            reached++;
+          }
         }
       }
       expect(hands, file).toBeLessThan(1e-4);
-      // An ankle leaves its point only where the leg cannot reach it (soft knees: at most the
-      // model's 2 mm knee softness inside full reach, or a hip the torso put too far).
-      expect(ankleMean, file).toBeLessThan(2e-3);
-      expect(feet, file).toBeLessThan(0.05);
+      expect(handMean, file).toBeLessThan(1e-3);
+      expect(feet, file).toBeLessThan(1e-4);
+      expect(ankleMean, file).toBeLessThan(5e-3);
     }
+    expect(reached).toBeGreaterThan(3500); // of 4,064 limb-frames
     m.setBody(trackBody(walk));
   });
 

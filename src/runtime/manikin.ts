@@ -202,23 +202,22 @@ function positionProblem(name: string, pos: ArrayLike<number>): string | null {
   return null;
 }
 
-/** What is wrong with a five-point frame's points (all five are needed), or null. */
+function pointProblem(name: string, p: PointInput | null | undefined): string | null {
+  if (!p) return `five-point: the ${name} is not tracked: the pose is held`;
+  if (!p.position || p.position.length < 3) return `${name}: needs a position (3 numbers)`;
+  return positionProblem(name, p.position);
+}
+
+/** What is wrong with a five-point frame's points (all five are needed), or null (no allocation when none is). */
 function pointsProblem(frame: FivePointFrame): string | null {
   const feet = frame.feet;
-  const points: readonly [string, PointInput | null | undefined][] = [
-    ['head', frame.head],
-    ['left wrist', frame.left],
-    ['right wrist', frame.right],
-    ['left foot', feet ? feet.left : null],
-    ['right foot', feet ? feet.right : null],
-  ];
-  for (const [name, p] of points) {
-    if (!p) return `five-point: the ${name} is not tracked: the pose is held`;
-    if (!p.position || p.position.length < 3) return `${name}: needs a position (3 numbers)`;
-    const bad = positionProblem(name, p.position);
-    if (bad) return bad;
-  }
-  return null;
+  return (
+    pointProblem('head', frame.head) ??
+    pointProblem('left wrist', frame.left) ??
+    pointProblem('right wrist', frame.right) ??
+    pointProblem('left foot', feet ? feet.left : null) ??
+    pointProblem('right foot', feet ? feet.right : null)
+  );
 }
 
 function poseProblem(name: string, p: TrackerPoseInput): string | null {

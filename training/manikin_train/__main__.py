@@ -5,7 +5,7 @@
   data stats [--cache DIR] [--json]
   data splits [--bandai DIR] [--cmu DIR]
   train --config configs/<name>.json [--cache DIR] [--run-dir DIR] [--epochs N] [--max-minutes M]
-  export [--runs DIR] [--out public/models] [--models manikin-s,direct] [--results docs/results] [--cards-only]
+  export [--runs DIR] [--out public/models] [--models manikin-s,direct,manikin-5p,direct-5p] [--results docs/results] [--cards-only]
   samples [--out public/tracks]
   plot-error --models manikin-s,direct,heuristic <track.json> --out docs/figures/<name>.svg
   eval --models manikin-s,direct,heuristic <bandai-test|bandai-validation|cmu-02|track.json ...> [--json]
@@ -166,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     ex = sub.add_parser("export", help="trained runs to ONNX in public/models, with model cards")
     ex.add_argument("--runs", type=Path, default=Path("runs"))
     ex.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent.parent / "public" / "models")
-    ex.add_argument("--models", default="manikin-s,direct")
+    ex.add_argument("--models", default="manikin-s,direct,manikin-5p,direct-5p")
     ex.add_argument("--results", type=Path, default=Path(__file__).resolve().parent.parent.parent / "docs" / "results", help="eval-*.json tables for the model cards")
     ex.add_argument("--cards-only", action="store_true", help="rewrite the model cards only (after `eval --save`)")
     ex.set_defaults(run=_export)

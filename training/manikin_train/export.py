@@ -130,8 +130,9 @@ def check_parity(model: StreamingModel, path: Path, *, frames: int = 50, batch: 
     return worst
 
 
-def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | None, onnx_path: Path) -> str:
+def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | None, onnx_path: Path, finetune: dict | None = None) -> str:
     cfg = model.config
+    tuned = ", ".join(f"{k} {v:g}" for k, v in (finetune or {}).get("weights", {}).items()) or "the main weights"
     lines = [
         f"# {name}",
         "",
@@ -154,7 +155,7 @@ def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | 
         "- data: Bandai-Namco-Research-Motiondataset (sets 1 and 2), training split `training/splits/bandai.json`, "
         "corrected and augmented as in docs/data-pipeline.md",
         f"- training time: {summary.get('minutes', '?')} minutes on a 2-core CPU ({summary.get('epochs', '?')} epochs, stopped by {summary.get('stopped_by', '?')}"
-        + (f"; stages {' + '.join(f'{m:g}' for m in summary['stage_minutes'])} min: the main stage, then fine-tuning with the pop term" if len(summary.get("stage_minutes", [])) > 1 else "") + ")",
+        + (f"; stages {' + '.join(f'{m:g}' for m in summary['stage_minutes'])} min: the main stage, then fine-tuning with loss weights {tuned}" if len(summary.get("stage_minutes", [])) > 1 else "") + ")",
         f"- final training loss: {summary.get('final', {}).get('train', {}).get('total', float('nan')):.4f}; validation MPJPE {summary.get('final', {}).get('val', {}).get('MPJPE', float('nan')):.3f} cm",
         "- command: `python -m manikin_train train --config training/configs/" + f"{name}.json`",
         "",
@@ -191,6 +192,7 @@ def export_run(name: str, run_dir: Path, out_dir: Path, *, results_dir: Path | N
     ckpt = Path(run_dir) / "best.pt"
     model = load_model(ckpt)
     summary = json.loads((Path(run_dir) / "summary.json").read_text()) if (Path(run_dir) / "summary.json").exists() else {}
+    run_config = json.loads((Path(run_dir) / "config.json").read_text()) if (Path(run_dir) / "config.json").exists() else {}
     path = Path(out_dir) / f"{name}.onnx"
     worst = None
     if not cards_only:
@@ -198,5 +200,5 @@ def export_run(name: str, run_dir: Path, out_dir: Path, *, results_dir: Path | N
                            "training_minutes": summary.get("minutes"), "parameters": parameter_count(model), "flops_per_frame": flops_per_frame(model.config)})
         worst = check_parity(model, path)
     metrics = card_metrics(name, results_dir) if results_dir else None
-    (Path(out_dir) / f"{name}.md").write_text(model_card(name, model, summary, metrics, path))
+    (Path(out_dir) / f"{name}.md").write_text(model_card(name, model, summary, metrics, path, run_config.get("finetune")))
     return {"name": name, "onnx": str(path), "parity_max_abs": worst, "parameters": parameter_count(model)}
