@@ -19,7 +19,7 @@ describe('npm package', () => {
     npm(['run', '--silent', 'build:lib'], ROOT);
     const packed = JSON.parse(npm(['pack', '--json', '--ignore-scripts', '--pack-destination', dir], ROOT)) as { filename: string; files: { path: string }[] }[];
     const files = packed[0]!.files.map((f) => f.path);
-    for (const f of ['dist/index.js', 'dist/ik/wasm-ik.wasm', 'dist/models/manikin-s.onnx', 'dist/avatar/manikin-avatar.glb', 'bin/manikin.js', 'schemas/track.schema.json']) expect(files).toContain(f);
+    for (const f of ['dist/index.js', 'dist/ik/wasm-ik.wasm', 'dist/models/manikin-s.onnx', 'dist/models/manikin-5p.onnx', 'dist/avatar/manikin-avatar.glb', 'bin/manikin.js', 'schemas/track.schema.json']) expect(files).toContain(f);
     const app = join(dir, 'app');
     mkdirSync(join(app, 'src'), { recursive: true });
     const vite = JSON.parse(readFileSync(join(ROOT, 'node_modules/vite/package.json'), 'utf8')).version as string;
@@ -49,6 +49,7 @@ describe('npm package', () => {
     execFileSync(process.execPath, [join(app, 'node_modules/vite/bin/vite.js'), 'build', '--logLevel', 'error'], { cwd: app, encoding: 'utf8', stdio: ['ignore', 'pipe', 'pipe'] });
     const assets = readdirSync(join(app, 'dist/assets'));
     expect(assets.some((a) => /^manikin-s-.*\.onnx$/.test(a)), assets.join(', ')).toBe(true);
+    expect(assets.some((a) => /^manikin-5p-.*\.onnx$/.test(a)), assets.join(', ')).toBe(true);
     expect(assets.some((a) => /^wasm-ik-.*\.wasm$/.test(a)), assets.join(', ')).toBe(true);
     expect(assets.some((a) => /^ort-wasm.*\.wasm$/.test(a)), assets.join(', ')).toBe(true);
   });

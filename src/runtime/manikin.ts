@@ -359,7 +359,8 @@ export class Manikin {
     // Bundled next to the compiled library (dist/models/, copied from public/models/ at build).
     const mode = options.mode;
     if (mode !== undefined && mode !== 'three-point' && mode !== 'five-point') throw new RangeError(`createManikin: mode must be 'three-point' or 'five-point', got ${String(mode)}`);
-    const model = options.model ?? new URL(mode === 'five-point' ? '../models/manikin-5p.onnx' : '../models/manikin-s.onnx', import.meta.url);
+    // (Each URL a literal `new URL(..., import.meta.url)`, so bundlers such as Vite emit both files.)
+    const model = options.model ?? (mode === 'five-point' ? new URL('../models/manikin-5p.onnx', import.meta.url) : new URL('../models/manikin-s.onnx', import.meta.url));
     const [network, solver] = await Promise.all([NetworkModel.load(model, options.network), LimbSolver.load(options.solver)]);
     if (mode !== undefined && network.info.fivePoint !== (mode === 'five-point')) {
       const what = typeof model === 'string' ? model : model instanceof URL ? model.href : `<${model.byteLength} bytes>`;
