@@ -189,7 +189,10 @@ def point_heading(pos: torch.Tensor) -> torch.Tensor:
     lat = pos[..., 1, :] + pos[..., 3, :] - pos[..., 2, :] - pos[..., 4, :]
     rx, rz = -lat[..., 0], -lat[..., 2]
     n = (rx * rx + rz * rz).clamp_min(1e-12).sqrt()
-    rx, rz = rx / n, rz / n
+    # Left and right sums on top of each other (under 1 mm apart, seen from above): no side to
+    # face; the world's -z then, so the frame stays a rotation.
+    ok = n > 1e-3
+    rx, rz = torch.where(ok, rx / n, torch.ones_like(rx)), torch.where(ok, rz / n, torch.zeros_like(rz))
     zero, one = torch.zeros_like(rx), torch.ones_like(rx)
     rows = [torch.stack([rx, zero, -rz], -1), torch.stack([zero, one, zero], -1), torch.stack([rz, zero, rx], -1)]
     return torch.stack(rows, dim=-2)

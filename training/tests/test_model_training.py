@@ -87,6 +87,12 @@ def test_five_point_features_do_not_depend_on_where_the_user_stands_or_faces(cli
         pts2 = qrot(q, pts) + torch.tensor(shift, dtype=torch.float64)
         f1, _, _ = point_features(pts2, pts2[:, 0], torch.ones(1, dtype=torch.float64), 30.0)
         assert torch.allclose(f0, f1, atol=1e-9)
+    # Left and right on top of each other (no side to face): still a rotation, finite features.
+    same = pts.clone()
+    same[..., 2, :], same[..., 4, :] = same[..., 1, :], same[..., 3, :]
+    f, h, _ = point_features(same, same[:, 0], torch.ones(1, dtype=torch.float64), 30.0)
+    assert torch.isfinite(f).all()
+    assert torch.allclose(h @ h.transpose(-1, -2), torch.eye(3, dtype=h.dtype).expand_as(h), atol=1e-12)
 
 
 def test_a_turned_and_moved_track_gives_the_same_body_turned_and_moved(trained, clip):
