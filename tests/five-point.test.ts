@@ -5,6 +5,9 @@
 import { readFileSync } from 'node:fs';
 import { beforeAll, describe, expect, it } from 'vitest';
 import { Joint, parseTrack } from '../src/index.js';
+import { quat, vec3 } from 'gl-matrix';
+import { evaluateTracks } from '../src/eval/evaluate.js';
+import { handOffset, headOffset, type DeviceOffset } from '../src/runtime/devices.js';
 import { createManikin, type FivePointFrame, type Manikin } from '../src/runtime/manikin.js';
 import { ModelLoadError } from '../src/runtime/network-model.js';
 import { trackBody, trackFrames } from '../src/tracks/track-frames.js';
@@ -29,7 +32,7 @@ function pointsFrame(track: Track, i: number): FivePointFrame {
 }
 
 describe('five-point mode', () => {
-  it('loads manikin-5p by default for the mode and refuses a model of the other kind', async () => {
+  it('loads a five-point model in five-point mode and refuses a model of the other kind', async () => {
     expect(m.mode).toBe('five-point');
     expect(m.network.info.kind).toBe('manikin-5p');
     expect(m.network.info.points).toBe(5);
@@ -91,6 +94,33 @@ describe('five-point mode', () => {
       worst = Math.max(worst, dist(pose.worldPositions, 3 * Joint.left_wrist, walk.left.positions, 3 * i), dist(pose.worldPositions, 3 * Joint.right_wrist, walk.right.positions, 3 * i));
     }
     expect(worst).toBeLessThan(1e-4);
+  });
+
+  it('moves a headset or controller pose with its orientation to its joint first', async () => {
+    // The device pose that puts the joint at (p, q) through `offset` (the inverse of applyOffset).
+    const device = (p: number[], q: number[], offset: DeviceOffset) => {
+      const qd = quat.multiply(quat.create(), quat.fromValues(q[0]!, q[1]!, q[2]!, q[3]!), quat.invert(quat.create(), offset.rotation as unknown as quat));
+      const o = vec3.transformQuat(vec3.create(), offset.position as unknown as vec3, qd);
+      return { position: [p[0]! - o[0]!, p[1]! - o[1]!, p[2]! - o[2]!], orientation: Array.from(qd) };
+    };
+    m.reset();
+    let worst = 0;
+    for (let i = 0; i < 40; i++) {
+      const f = pointsFrame(walk, i);
+      const at = (a: number[], n: number) => a.slice(n * i, n * i + n);
+      f.head = { ...device(at(walk.head.positions, 3), at(walk.head.rotations, 4), headOffset('headset')), device: 'headset' };
+      f.left = { ...device(at(walk.left.positions, 3), at(walk.left.rotations, 4), handOffset('controller', 'left', 'meta-quest-touch-plus')), device: 'controller', profile: 'meta-quest-touch-plus' };
+      const pose = await m.updateAsync(f);
+      expect(pose.accepted, pose.reason ?? '').toBe(true);
+      worst = Math.max(worst, dist(pose.worldPositions, 3 * Joint.left_wrist, walk.left.positions, 3 * i), dist(pose.worldPositions, 3 * Joint.head, walk.head.positions, 3 * i));
+    }
+    expect(worst).toBeLessThan(1e-4);
+  });
+
+  it('refuses to score a track without feet (eval)', async () => {
+    const { feet: _feet, ...noFeet } = walk;
+    void _feet;
+    await expect(evaluateTracks([noFeet as Track], { 'manikin-5p': MODEL })).rejects.toThrow(/no feet entries/);
   });
 
   it('rejects a frame with a point missing or bad, with its reason, and keeps the last good pose', async () => {

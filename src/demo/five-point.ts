@@ -85,7 +85,12 @@ export class FivePointTargets {
    */
   pose(dt: number): string | null {
     this._clock += Math.min(Math.max(dt, 1e-3), 0.1);
-    this.spheres.forEach((s, k) => s.position.toArray(this._points, 3 * k));
+    for (let k = 0; k < 5; k++) {
+      const p = this.spheres[k]!.position;
+      this._points[3 * k] = p.x;
+      this._points[3 * k + 1] = p.y;
+      this._points[3 * k + 2] = p.z;
+    }
     this._frame.time = this._clock;
     const pose = this._live.update(this._frame);
     if (pose.valid) this._avatar.applyPose(pose);

@@ -114,6 +114,10 @@ export async function evaluateTracks(tracks: readonly Track[], models: Record<st
     const seqs: SequenceMetrics[] = [];
     let frames = 0;
     for (const track of tracks) {
+      if (m.mode === 'five-point' && !track.feet) {
+        await m.dispose();
+        throw new Error(`eval: ${name} needs the feet's positions, and track "${track.source.name}" has no feet entries`);
+      }
       m.setBody(trackBody(track));
       const r = resampleTrack(track, m.network.info.fps);
       const solved = await m.solveFrames(r.frames);

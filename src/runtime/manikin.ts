@@ -14,8 +14,9 @@
  *   the network's state instead of making it flail.
  * - `mode: 'five-point'` (a five-point model, default manikin-5p): positions only of the head
  *   joint, both wrists and both ankles (`FivePointFrame`: full-body trackers, keyframed or
- *   sketched end-effector paths, marker data); the hands and the feet are solved onto them on
- *   every frame, the network gives the rest (torso, swivels, wrist rotations, toe directions).
+ *   sketched end-effector paths, marker data); with manikin-5p the hands and the feet are solved
+ *   onto them on every frame, the network gives the rest (torso, swivels, wrist rotations, toe
+ *   directions); direct-5p, the baseline, predicts every rotation (no solver).
  *   Every frame needs all five points; one missing is rejected with a reason, the pose held.
  */
 import { quat, vec3 } from 'gl-matrix';
@@ -41,9 +42,16 @@ export interface HandInput extends TrackerPoseInput {
   /** WebXR input profile ids of a controller (XRInputSource.profiles). */
   profile?: readonly string[] | string;
 }
-/** A point followed by position only (five-point mode: the head, wrist and ankle joints themselves). */
+/**
+ * A point followed by position only (five-point mode: the head, wrist and ankle joints
+ * themselves). A head or hand point that names a device with an offset ('headset',
+ * 'controller', 'hand') and gives its orientation is moved to the joint as in three-point mode.
+ */
 export interface PointInput {
   position: ArrayLike<number>;
+  orientation?: ArrayLike<number>;
+  device?: HeadDevice | HandDevice;
+  profile?: readonly string[] | string;
 }
 /** The feet's ankle joints (five-point mode); a track's `feet` entries. */
 export interface FeetInput {
@@ -205,7 +213,14 @@ function positionProblem(name: string, pos: ArrayLike<number>): string | null {
 function pointProblem(name: string, p: PointInput | null | undefined): string | null {
   if (!p) return `five-point: the ${name} is not tracked: the pose is held`;
   if (!p.position || p.position.length < 3) return `${name}: needs a position (3 numbers)`;
+  if (hasDeviceOffset(p)) return poseProblem(name, p as TrackerPoseInput);
   return positionProblem(name, p.position);
+}
+
+/** A five-point head or hand input that is a device pose (with an offset to its joint), not the joint. */
+function hasDeviceOffset(p: PointInput): boolean {
+  const d = p.device;
+  return d !== undefined && d !== 'mocap-head' && d !== 'mocap-wrist' && p.orientation !== undefined;
 }
 
 /** What is wrong with a five-point frame's points (all five are needed), or null (no allocation when none is). */
@@ -223,7 +238,7 @@ function pointsProblem(frame: FivePointFrame): string | null {
 function poseProblem(name: string, p: TrackerPoseInput): string | null {
   const pos = p.position;
   const q = p.orientation;
-  if (!pos || !q || pos.length < 3 || q.length < 4) return `${name}: needs a position (3 numbers) and an orientation (4 numbers)`;
+  if (!pos || !q || pos.length < 3 || q.length < 4) return `${name}: needs a position (3 numbers) and an orientation (4 numbers) (positions only are five-point mode's input)`;
   const badPosition = positionProblem(name, pos);
   if (badPosition) return badPosition;
   let n2 = 0;
@@ -481,7 +496,9 @@ export class Manikin {
       // Positions only, of the joints themselves: no device offsets, no heading from the head.
       const bad = pointsProblem(frame as FivePointFrame);
       if (bad) return this._reject(bad);
-      copy(this._head, 0, frame.head.position, 3);
+      const head = frame.head as PointInput;
+      if (hasDeviceOffset(head)) applyOffset(head.position, head.orientation!, headOffset(head.device as HeadDevice), this._head, this._rawRot);
+      else copy(this._head, 0, head.position, 3);
     } else {
       const f = frame as TrackerFrame;
       const head = f.head!;
@@ -507,7 +524,9 @@ export class Manikin {
       const f = frame as FivePointFrame;
       for (let s = 0; s < 2; s++) {
         const h = this._hands[s]!;
-        copy(h.pos, 0, (s === 0 ? f.left : f.right)!.position, 3);
+        const p = (s === 0 ? f.left : f.right)!;
+        if (hasDeviceOffset(p)) applyOffset(p.position, p.orientation!, handOffset(p.device as HandDevice, SIDES[s]!, p.profile), h.pos, this._rawRot);
+        else copy(h.pos, 0, p.position, 3);
         h.status = 'tracked';
         h.everTracked = true;
         this.pose.tracking[SIDES[s]!] = 'tracked';

@@ -294,6 +294,7 @@ export class NetworkModel {
    */
   async step(positions: ArrayLike<number>, rotations: ArrayLike<number>, prevPositions: ArrayLike<number>, prevRotations: ArrayLike<number>, scale: number, out: NetworkOutput): Promise<NetworkOutput> {
     const n = this._pos.length;
+    if (positions.length < n || prevPositions.length < n) throw new RangeError(`NetworkModel.step: a ${this.info.kind} model takes ${n} position numbers (${this.info.points} points), got ${positions.length}`);
     for (let i = 0; i < n; i++) {
       this._pos[i] = positions[i]!;
       this._prevPos[i] = prevPositions[i]!;

@@ -8,13 +8,14 @@ Graph inputs (B sequences of T frames; the runtime streams B = T = 1):
   prev_rotations    (B, 3, 4)    float32
   scale             (B,)         float32  reference head height / the user's (training.rest_head_height)
   state             (layers, B, hidden) float32  the GRU state (zeros at the start)
-Outputs (`manikin`): root_rotation (B, T, 4), torso_rotations (B, T, 7, 4), swivel_cos_sin
-(B, T, 4, 2), ankle_targets (B, T, 2, 3), toe_directions (B, T, 2, 3), contacts (B, T, 2),
-state_out. (`direct`): root_rotation, local_rotations (B, T, 22, 4), state_out.
+Outputs (`manikin`; rotations as 3 x 3 matrices, columns): root_rotation (B, T, 3, 3),
+torso_rotations (B, T, 7, 3, 3), swivel_cos_sin (B, T, 4, 2), ankle_targets (B, T, 2, 3),
+toe_directions (B, T, 2, 3), contacts (B, T, 2), state_out. (`direct`): root_rotation,
+local_rotations (B, T, 22, 3, 3), state_out.
 
 Five-point kinds take point_positions (B, T, 5, 3) (head, left wrist, right wrist, left ankle,
 right ankle, m), prev_points (B, 5, 3), scale and state. Outputs (`manikin-5p`): root_rotation,
-torso_rotations, swivel_cos_sin, wrist_rotations (B, T, 2, 4) (world, left and right),
+torso_rotations, swivel_cos_sin, wrist_rotations (B, T, 2, 3, 3) (world, left and right),
 toe_directions, contacts, state_out; the leg solver's ankle targets are the given ankles.
 (`direct-5p`): as `direct`.
 """
