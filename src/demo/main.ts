@@ -403,9 +403,12 @@ async function setMode(m: ManikinMode): Promise<void> {
   }
 }
 modeSelect.onchange = () => void setMode(modeSelect.value as ManikinMode);
+/** The live pose's last reason shown (the status line changes only when it does). */
+let posingReason: string | null | undefined;
 function setPosing(on: boolean): void {
   if (on && current?.mode !== 'five-point') return;
   targets.setPosing(on);
+  posingReason = undefined;
   $('drag-targets').textContent = on ? 'Back to playback' : 'Drag the targets';
   if (on) {
     playing = false;
@@ -460,7 +463,10 @@ renderer.setAnimationLoop((xrTime: number, xrFrame?: XRFrame) => {
   lastT = now;
   if (targets.posing) {
     const reason = targets.pose(dt);
-    status(reason ? `posing: ${reason}` : 'posing: drag a target (the hands and feet follow it)', reason !== null);
+    if (reason !== posingReason) {
+      posingReason = reason;
+      status(reason ? `posing: ${reason}` : 'posing: drag a target (the hands and feet follow it)', reason !== null);
+    }
   } else if (current && playing) {
     time = (time + dt * speed) % Math.max(duration(), 1e-9);
     showFrame(frameAt(time));
@@ -545,6 +551,7 @@ window.__manikinDemo = {
     calibrate: () => xrMode.calibrate(),
     last: () => xrMode.last(),
     record: () => $('record').click(),
+    recordingFrames: () => xrMode.recordingFrames(),
     recorded: () => (recordedTrack ? stringifyTrack(recordedTrack) : null),
   },
 };

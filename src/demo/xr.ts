@@ -20,6 +20,8 @@ export interface XRMode {
   enter(): Promise<void>;
   calibrate(): string;
   startRecording(): void;
+  /** Frames captured so far by the recording in progress (0 when none). */
+  recordingFrames(): number;
   stopRecording(): Track | null;
   /** The latest frame the reader produced and the pose solved from it (for the tests). */
   last(): { frame: ReturnType<XRFrameReader['read']> | null; wrist: number[] | null; solved: number[]; accepted: boolean; reason: string | null; valid: boolean; debug: unknown };
@@ -117,6 +119,8 @@ export async function setupXR(renderer: THREE.WebGLRenderer, scene: THREE.Scene,
       await renderer.xr.setSession(session as unknown as XRSession);
     },
     calibrate,
+    /** Frames captured so far by the recording in progress (0 when none). */
+    recordingFrames: () => (recorder ? recorder.frames : 0),
     startRecording() {
       recorder = new XRTrackRecorder();
       onStatus('recording...');

@@ -246,6 +246,8 @@ describe.skipIf(!haveChromium)('demo in WebXR, emulated Meta Quest 3 (IWER)', ()
       worst = Math.max(worst, e);
     }
     expect(worst).toBeLessThan(1e-3);
+    // Enough frames for a track however slowly the emulated session runs on a loaded machine.
+    await page.waitForFunction(() => (window as unknown as { __manikinDemo: { xr: { recordingFrames(): number } } }).__manikinDemo.xr.recordingFrames() > 20, undefined, { timeout: 60_000 });
     const downloaded = page.waitForEvent('download');
     await click('record');
     const file = await downloaded;
