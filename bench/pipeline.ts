@@ -17,10 +17,13 @@
  *   also counts the recompilation that starting the profiler causes, and code V8 is still
  *   optimising can box numbers into the second); in Node through the inspector, in Chromium through a DevTools
  *   session bench/run.ts opens on the page; `allocation_sites` names the top three stacks.
+ * - five_point_*: the display update p50 and the same allocation count for five-point mode
+ *   (manikin-5p, FivePointFrame input streamed the same way from the track's head, wrist and feet
+ *   joints).
  * - offline_frames_per_s: `Manikin.solveFrames` over the sample tracks (what `manikin solve` runs).
  */
 import { ManikinAvatar } from '../src/avatar/manikin-avatar.js';
-import { createManikin, type TrackerFrame } from '../src/runtime/manikin.js';
+import { createManikin, type FivePointFrame, type TrackerFrame } from '../src/runtime/manikin.js';
 import { parseTrack, type Track } from '../src/tracks/track-format.js';
 import { trackBody, trackFrames } from '../src/tracks/track-frames.js';
 import { TrackPlayer, TrackSample } from '../src/tracks/track-player.js';
@@ -46,6 +49,10 @@ export interface PipelineFigures {
   allocated_bytes_per_frame_first_session: number;
   /** Each profiling session's figure, in order (the last is allocated_bytes_per_frame). */
   allocated_bytes_per_frame_sessions: number[];
+  /** Five-point mode (manikin-5p): the display update p50 and the same allocation count. */
+  five_point_display_update_ms_p50: number;
+  five_point_allocated_bytes_per_frame: number;
+  five_point_allocated_bytes_per_frame_sessions: number[];
   offline_frames_per_s: number;
   update_with_network_ms_p50: number;
   update_with_network_ms_p99: number;
@@ -152,6 +159,76 @@ function streamFrames(track: Track, rate: number, count: number): { count: numbe
   };
 }
 
+/**
+ * Bytes `loop(from, to)` allocates per frame over `n` frames in steady state: WARM frames
+ * unmeasured, then `count` sampling-profiler sessions of n frames one after the other (the last
+ * is the figure; all are returned). Counted are the samples whose stack holds `loop` itself (by
+ * its function name), not the page's rendering between the profiler's calls. Without a profiler
+ * (a browser without the bench's DevTools session): the heap's growth.
+ */
+async function countAllocations(env: BenchEnv, loop: (from: number, to: number) => void, warm: number, n: number, count: number, log: (l: string) => void): Promise<{ allocated: number; sessions: number[]; sites: string[] }> {
+  loop(0, warm);
+  const sampling = samplingSession(env);
+  if (!sampling) {
+    const before = heapUsed(env);
+    loop(warm, warm + n);
+    return { allocated: Math.max(0, (heapUsed(env) - before) / n), sessions: [], sites: [] };
+  }
+  const name = `${loop.name} `;
+  const session = async (from: number, to: number) => {
+    await sampling('start');
+    loop(from, to);
+    const profile = (await sampling('stop')) as SampleNode;
+    const found: [number, string][] = [];
+    const walk = (node: SampleNode, stack: string[]) => {
+      const here = [...stack, `${node.callFrame.functionName || '(anonymous)'} ${node.callFrame.url.split('/').pop()}:${node.callFrame.lineNumber + 1}`];
+      if (node.selfSize > 0 && here.some((f) => f.startsWith(name))) found.push([node.selfSize, here.slice(-3).join(' < ')]);
+      for (const c of node.children) walk(c, here);
+    };
+    walk(profile, []);
+    return found;
+  };
+  const bytes = (f: [number, string][]) => f.reduce((a, [b]) => a + b, 0);
+  const found: [number, string][][] = [];
+  for (let k = 0; k < count; k++) {
+    const f = await session(warm + k * n, warm + (k + 1) * n);
+    found.push(f);
+    const top = [...f].sort((a, b) => b[0] - a[0]).slice(0, 2).map(([b, st]) => `${b} B: ${st}`);
+    log(`bench: pipeline: ${loop.name}: profiling session ${k + 1}: ${(bytes(f) / n).toFixed(4)} B/frame ${top.join('; ')}`);
+  }
+  const sessions = found.map((f) => bytes(f) / n);
+  const sites = found[count - 1]!.sort((a, b) => b[0] - a[0]).slice(0, 3).map(([b, st]) => `${b} B: ${st}`);
+  return { allocated: sessions[count - 1]!, sessions, sites };
+}
+
+/**
+ * Five-point frames at `rate` from a track's head, wrist and feet joints: one frame object, its
+ * points overwritten for each frame; the track's frames back and forth, each held for as many
+ * display frames as fall in it.
+ */
+function fivePointStream(track: Track, rate: number): { frame(i: number): FivePointFrame } {
+  const src = [track.head.positions, track.left.positions, track.right.positions, track.feet!.left.positions, track.feet!.right.positions].map((a) => Float64Array.from(a));
+  const points = src.map(() => ({ position: new Float64Array(3) }));
+  const f: FivePointFrame = { time: 0, head: points[0]!, left: points[1]!, right: points[2]!, feet: { left: points[3]!, right: points[4]! } };
+  const fps = track.fps ?? 30;
+  const n = track.frames;
+  return {
+    frame(i: number): FivePointFrame {
+      f.time = i / rate;
+      const k = Math.floor((i * fps) / rate) % (2 * n - 2);
+      const j = k < n ? k : 2 * n - 2 - k;
+      for (let p = 0; p < 5; p++) {
+        const a = src[p]!;
+        const o = points[p]!.position;
+        o[0] = a[3 * j]!;
+        o[1] = a[3 * j + 1]!;
+        o[2] = a[3 * j + 2]!;
+      }
+      return f;
+    },
+  };
+}
+
 export async function runPipelineBench(o: { env: BenchEnv; samples?: number | undefined; log: (l: string) => void }): Promise<PipelineFigures> {
   const env = o.env;
   const track = parseTrack(new TextDecoder().decode(await asset(env, 'tracks/dataset-1_walk_active_001.track.json')));
@@ -233,52 +310,31 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
       avatar.updateMatrixWorld(true);
     }
   }
-  loop(0, WARM);
-  let allocated: number;
-  let firstSession = 0;
-  let sessions: number[] = [];
-  let sites: string[] = [];
-  const sampling = samplingSession(env);
-  if (sampling) {
-    // The V8 sampling heap profiler (every 64 bytes on average), counting the objects a
-    // collection freed too (by default it reports only those still alive at the end). Three
-    // sessions of n frames one after the other: starting the profiler makes V8 recompile what
-    // runs (Node: some 400 KB of boxed numbers in the first session while it does), and code
-    // optimised meanwhile settles over the next; the figure is the last session's, all three are
-    // reported (allocated_bytes_per_frame_sessions).
-    const session = async (from: number, to: number) => {
-      await sampling('start');
-      loop(from, to);
-      const profile = (await sampling('stop')) as SampleNode;
-      const found: [number, string][] = [];
-      const walk = (node: SampleNode, stack: string[]) => {
-        const here = [...stack, `${node.callFrame.functionName || '(anonymous)'} ${node.callFrame.url.split('/').pop()}:${node.callFrame.lineNumber + 1}`];
-        // Only what the loop allocates (not the page's rendering between the profiler's calls).
-        if (node.selfSize > 0 && here.some((f) => f.startsWith('loop '))) found.push([node.selfSize, here.slice(-3).join(' < ')]);
-        for (const c of node.children) walk(c, here);
-      };
-      walk(profile, []);
-      return found;
-    };
-    const bytes = (f: [number, string][]) => f.reduce((a, [b]) => a + b, 0);
-    const found: [number, string][][] = [];
-    for (let k = 0; k < SESSIONS; k++) {
-      const f = await session(WARM + k * n, WARM + (k + 1) * n);
-      found.push(f);
-      const top = [...f].sort((a, b) => b[0] - a[0]).slice(0, 2).map(([b, st]) => `${b} B: ${st}`);
-      o.log(`bench: pipeline: profiling session ${k + 1}: ${(bytes(f) / n).toFixed(4)} B/frame ${top.join('; ')}`);
-    }
-    sessions = found.map((f) => bytes(f) / n);
-    const last = found[SESSIONS - 1]!;
-    allocated = sessions[SESSIONS - 1]!;
-    firstSession = sessions[0]!;
-    sites = last.sort((a, b) => b[0] - a[0]).slice(0, 3).map(([b, st]) => `${b} B: ${st}`);
-    for (const line of sites) o.log(`bench: pipeline: allocation site ${line}`);
-  } else {
-    const before = heapUsed(env);
-    loop();
-    allocated = Math.max(0, (heapUsed(env) - before) / n);
+  const counted = await countAllocations(env, loop, WARM, n, SESSIONS, o.log);
+
+  // 3b. The same count for five-point mode (manikin-5p; FivePointFrame input, the same track's
+  // head, wrist and ankle joints), with its own display update timing.
+  o.log('bench: pipeline: five-point display update and allocations');
+  const m5 = await createManikin({ mode: 'five-point', model: await asset(env, 'models/manikin-5p.onnx'), body: trackBody(track), ...(env === 'node' ? { solver: new URL('../src/ik/wasm-ik.wasm', import.meta.url) } : {}) });
+  const five = fivePointStream(track, 90);
+  for (let i = 0; i < 300; i++) await m5.updateAsync(five.frame(i));
+  const fiveMs: number[] = [];
+  for (let i = 300; i < 3300; i++) {
+    const t = performance.now();
+    m5.update(five.frame(i), NO_NETWORK);
+    avatar.applyPose(m5.pose);
+    avatar.updateMatrixWorld(true);
+    fiveMs.push(performance.now() - t);
   }
+  function loopFive(from = WARM, to = n + WARM): void {
+    for (let i = from; i < to; i++) {
+      m5.update(five.frame(3300 + i), NO_NETWORK);
+      avatar.applyPose(m5.pose);
+      avatar.updateMatrixWorld(true);
+    }
+  }
+  const countedFive = await countAllocations(env, loopFive, WARM, n, SESSIONS, o.log);
+  await m5.dispose();
 
   // 4. Offline solve throughput.
   o.log('bench: pipeline: offline solve');
@@ -300,13 +356,16 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
     network_step_ms_p99: percentile(stepMs, 99),
     display_update_ms_p50: median(displayMs),
     display_update_ms_p99: percentile(displayMs, 99),
-    allocated_bytes_per_frame: allocated,
-    allocated_bytes_per_frame_first_session: firstSession,
-    allocated_bytes_per_frame_sessions: sessions,
+    allocated_bytes_per_frame: counted.allocated,
+    allocated_bytes_per_frame_first_session: counted.sessions[0] ?? counted.allocated,
+    allocated_bytes_per_frame_sessions: counted.sessions,
+    five_point_display_update_ms_p50: median(fiveMs),
+    five_point_allocated_bytes_per_frame: countedFive.allocated,
+    five_point_allocated_bytes_per_frame_sessions: countedFive.sessions,
     offline_frames_per_s: offline,
     update_with_network_ms_p50: median(withNet),
     update_with_network_ms_p99: percentile(withNet, 99),
-    allocation_sites: sites,
+    allocation_sites: counted.sites,
     model: info.name,
     model_parameters_note: `${info.kind}, GRU ${info.layers} x ${info.hidden}, ${info.fps} Hz`,
   };

@@ -866,16 +866,32 @@ export class Manikin {
       const cosPhi = Math.min(1 - 1e-7, Math.max(-1 + 1e-7, (bigL * bigL + r * r - want * want) / (2 * r * bigL)));
       const theta = Math.min(REACH_MAX_TURN, Math.max(0, phi0 - Math.acos(cosPhi)));
       if (theta <= 0) continue;
-      vec3.scale(this._vn, this._vn, 1 / sinN);
-      quat.setAxisAngle(this._q, this._vn, theta);
-      quat.set(this._q2, this._fkRot[4 * c]!, this._fkRot[4 * c + 1]!, this._fkRot[4 * c + 2]!, this._fkRot[4 * c + 3]!);
-      quat.multiply(this._q, this._q, this._q2); // new collar world rotation
+      // The turn (axis vn / sinN, angle theta) times the collar's world rotation, then the
+      // parent's inverse in front: the collar's new local rotation. Written out on locals, the
+      // same operations as gl-matrix's setAxisAngle, multiply and normalize: those functions are
+      // shared by every caller with every kind of array, and through them this branch (taken on
+      // every frame an arm reaches past the torso) boxed numbers (about 24 B a frame, measured
+      // by the pipeline bench in five-point mode).
+      const fr = this._fkRot;
+      const k = Math.sin(theta / 2) / sinN;
+      const tx = this._vn[0]! * k, ty = this._vn[1]! * k, tz = this._vn[2]! * k, tw = Math.cos(theta / 2);
+      const cx = fr[4 * c]!, cy = fr[4 * c + 1]!, cz = fr[4 * c + 2]!, cw = fr[4 * c + 3]!;
+      const wx = tx * cw + tw * cx + ty * cz - tz * cy;
+      const wy = ty * cw + tw * cy + tz * cx - tx * cz;
+      const wz = tz * cw + tw * cz + tx * cy - ty * cx;
+      const ww = tw * cw - tx * cx - ty * cy - tz * cz;
       const p = PARENTS[c]!;
-      quat.set(this._q2, -this._fkRot[4 * p]!, -this._fkRot[4 * p + 1]!, -this._fkRot[4 * p + 2]!, this._fkRot[4 * p + 3]!);
-      quat.multiply(this._q, this._q2, this._q);
-      quat.normalize(this._q, this._q);
-      const sign = this._q[3]! < 0 ? -1 : 1;
-      for (let k = 0; k < 4; k++) local[4 * c + k] = sign * this._q[k]!;
+      const px = -fr[4 * p]!, py = -fr[4 * p + 1]!, pz = -fr[4 * p + 2]!, pw = fr[4 * p + 3]!;
+      const lx = px * ww + pw * wx + py * wz - pz * wy;
+      const ly = py * ww + pw * wy + pz * wx - px * wz;
+      const lz = pz * ww + pw * wz + px * wy - py * wx;
+      const lw = pw * ww - px * wx - py * wy - pz * wz;
+      let n = lx * lx + ly * ly + lz * lz + lw * lw;
+      n = n > 0 ? (lw < 0 ? -1 : 1) / Math.sqrt(n) : 1;
+      local[4 * c] = lx * n;
+      local[4 * c + 1] = ly * n;
+      local[4 * c + 2] = lz * n;
+      local[4 * c + 3] = lw * n;
     }
   }
 
