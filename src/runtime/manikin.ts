@@ -25,7 +25,7 @@ import { forwardKinematics, restHeadHeight } from '../body/kinematics.js';
 import { JOINT_COUNT, Joint, LIMB_JOINTS, PARENTS } from '../body/skeleton.js';
 import { BodyInput, BodyResult, LimbSolver, LimbState, type SolverSource } from '../ik/limb-solver.js';
 import { applyOffset, handOffset, headOffset, type HandDevice, type HeadDevice, type Side } from './devices.js';
-import { ModelLoadError, NetworkModel, NetworkOutput, TORSO_COUNT, type ModelSource, type NetworkModelOptions, type SequenceOutputs } from './network-model.js';
+import { describeSource, ModelLoadError, NetworkModel, NetworkOutput, TORSO_COUNT, type ModelSource, type NetworkModelOptions, type SequenceOutputs } from './network-model.js';
 
 /** One tracker's pose as a device reports it. Quaternions are (x, y, z, w). */
 export interface TrackerPoseInput {
@@ -378,7 +378,7 @@ export class Manikin {
     const model = options.model ?? (mode === 'five-point' ? new URL('../models/manikin-5p.onnx', import.meta.url) : new URL('../models/manikin-s.onnx', import.meta.url));
     const [network, solver] = await Promise.all([NetworkModel.load(model, options.network), LimbSolver.load(options.solver)]);
     if (mode !== undefined && network.info.fivePoint !== (mode === 'five-point')) {
-      const what = typeof model === 'string' ? model : model instanceof URL ? model.href : `<${model.byteLength} bytes>`;
+      const what = describeSource(model);
       solver.dispose();
       await network.dispose();
       throw new ModelLoadError(what, `is a ${network.info.fivePoint ? 'five' : 'three'}-point model (kind ${network.info.kind}); mode '${mode}' needs a ${mode} model (${mode === 'five-point' ? 'manikin-5p or direct-5p' : 'manikin-s or direct'})`);
@@ -493,7 +493,8 @@ export class Manikin {
     if (this._lastTime === this._lastTime && t <= this._lastTime) return this._reject(`frame at ${t} s is not after the last frame (${this._lastTime} s): late or out of order`);
     if (!frame.head) return this._reject('head not tracked: the pose is held');
     if (this._fivePoint) {
-      // Positions only, of the joints themselves: no device offsets, no heading from the head.
+      // Positions of the joints (a device pose with its orientation moved to its joint first); no
+      // heading from the head's orientation.
       const bad = pointsProblem(frame as FivePointFrame);
       if (bad) return this._reject(bad);
       const head = frame.head as PointInput;

@@ -76,20 +76,40 @@ const DEFAULT_KNEE_SOFTNESS = 0.01;
 export const TORSO_COUNT = 7;
 const DIRECT_JOINTS = 22;
 
+/**
+ * The model's input tensors over the given buffers, batch 1, `frames` steps: the three-point set
+ * (tracker positions and rotations) or the five-point one (point positions; `rot` and `prevRot`
+ * unused).
+ */
+function makeFeeds(ort: Ort, info: ModelInfo, frames: number, pos: Float32Array, rot: Float32Array, prevPos: Float32Array, prevRot: Float32Array, scale: Float32Array, state: Float32Array): Record<string, OrtNamespace.Tensor> {
+  const T = ort.Tensor;
+  const p = info.points;
+  const common = { scale: new T('float32', scale, [1]), state: new T('float32', state, [info.layers, 1, info.hidden]) };
+  if (info.fivePoint) return { point_positions: new T('float32', pos, [1, frames, p, 3]), prev_points: new T('float32', prevPos, [1, p, 3]), ...common };
+  return {
+    tracker_positions: new T('float32', pos, [1, frames, 3, 3]),
+    tracker_rotations: new T('float32', rot, [1, frames, 3, 4]),
+    prev_positions: new T('float32', prevPos, [1, 3, 3]),
+    prev_rotations: new T('float32', prevRot, [1, 3, 4]),
+    ...common,
+  };
+}
+
 let ortPromise: Promise<Ort> | undefined;
 async function defaultOrt(): Promise<Ort> {
   ortPromise ??= import('onnxruntime-web/wasm') as unknown as Promise<Ort>;
   return ortPromise;
 }
 
-function describe(source: ModelSource): string {
+/** How a model source is named in errors: its URL or path, or its size. */
+export function describeSource(source: ModelSource): string {
   if (source instanceof URL) return source.href;
   if (typeof source === 'string') return source;
   return `<${source.byteLength} bytes>`;
 }
 
 async function readSource(source: ModelSource): Promise<Uint8Array> {
-  const what = describe(source);
+  const what = describeSource(source);
   if (source instanceof ArrayBuffer) return new Uint8Array(source);
   if (ArrayBuffer.isView(source)) return new Uint8Array(source.buffer, source.byteOffset, source.byteLength);
   try {
@@ -171,29 +191,18 @@ export class NetworkModel {
     private readonly _session: OrtNamespace.InferenceSession,
     readonly info: ModelInfo,
   ) {
-    const T = _ort.Tensor;
-    const p = info.points;
-    this._pos = new Float32Array(3 * p);
+    this._pos = new Float32Array(3 * info.points);
     this._rot = new Float32Array(12);
-    this._prevPos = new Float32Array(3 * p);
+    this._prevPos = new Float32Array(3 * info.points);
     this._prevRot = new Float32Array(12);
     this._scale = new Float32Array(1);
     this._state = new Float32Array(info.layers * info.hidden);
-    const common = { scale: new T('float32', this._scale, [1]), state: new T('float32', this._state, [info.layers, 1, info.hidden]) };
-    this._feeds = info.fivePoint
-      ? { point_positions: new T('float32', this._pos, [1, 1, p, 3]), prev_points: new T('float32', this._prevPos, [1, p, 3]), ...common }
-      : {
-          tracker_positions: new T('float32', this._pos, [1, 1, 3, 3]),
-          tracker_rotations: new T('float32', this._rot, [1, 1, 3, 4]),
-          prev_positions: new T('float32', this._prevPos, [1, 3, 3]),
-          prev_rotations: new T('float32', this._prevRot, [1, 3, 4]),
-          ...common,
-        };
+    this._feeds = makeFeeds(_ort, info, 1, this._pos, this._rot, this._prevPos, this._prevRot, this._scale, this._state);
   }
 
   /** Load and check a model; any problem is a ModelLoadError naming the file. */
   static async load(source: ModelSource, options: NetworkModelOptions = {}): Promise<NetworkModel> {
-    const what = describe(source);
+    const what = describeSource(source);
     const bytes = await readSource(source);
     if (bytes.byteLength < 16) throw new ModelLoadError(what, `is ${bytes.byteLength} bytes: not an ONNX model`);
     const info = NetworkModel._info(bytes, what);
@@ -239,8 +248,8 @@ export class NetworkModel {
     }
     const kind = cfg.kind;
     if (!KINDS.includes(kind as ModelKind)) throw new ModelLoadError(what, `has unknown model kind ${String(kind)}`);
-    const k = kind as ModelKind;
-    const fivePoint = k.endsWith('-5p');
+    const modelKind = kind as ModelKind;
+    const fivePoint = modelKind.endsWith('-5p');
     const num = (k: string) => {
       const v = cfg[k];
       if (typeof v !== 'number' || !Number.isFinite(v) || v <= 0) throw new ModelLoadError(what, `metadata ${k} is ${String(v)}`);
@@ -248,7 +257,7 @@ export class NetworkModel {
     };
     return {
       name: md['manikin.name'] ?? 'model',
-      kind: k,
+      kind: modelKind,
       hidden: num('hidden'),
       layers: num('layers'),
       fps: num('fps'),
@@ -257,7 +266,7 @@ export class NetworkModel {
       torsoJoints: JSON.parse(md['manikin.torso_joints'] ?? '[]') as string[],
       primeSteps: typeof cfg.prime_steps === 'number' && cfg.prime_steps >= 0 ? cfg.prime_steps : 0,
       fivePoint,
-      solver: k.startsWith('manikin'),
+      solver: modelKind.startsWith('manikin'),
       points: fivePoint ? 5 : 3,
       kneeSoftness: typeof cfg.knee_softness === 'number' && cfg.knee_softness >= 0 ? cfg.knee_softness : DEFAULT_KNEE_SOFTNESS,
     };
@@ -346,7 +355,6 @@ export class NetworkModel {
    */
   async runSequence(frames: number, positions: Float32Array, rotations: Float32Array, scale: number): Promise<SequenceOutputs> {
     if (frames < 1) throw new RangeError('NetworkModel.runSequence: no frames');
-    const T = this._ort.Tensor;
     // The stream's priming (see `prime`): the first frame repeated in front, outputs dropped.
     const p = this.info.primeSteps;
     const n = frames + p;
@@ -359,19 +367,7 @@ export class NetworkModel {
     }
     pos.set(positions.subarray(0, np * frames), np * p);
     rot.set(rotations.subarray(0, 12 * frames), 12 * p);
-    const common = {
-      scale: new T('float32', new Float32Array([scale]), [1]),
-      state: new T('float32', new Float32Array(this.info.layers * this.info.hidden), [this.info.layers, 1, this.info.hidden]),
-    };
-    const feeds = this.info.fivePoint
-      ? { point_positions: new T('float32', pos, [1, n, this.info.points, 3]), prev_points: new T('float32', positions.slice(0, np), [1, this.info.points, 3]), ...common }
-      : {
-          tracker_positions: new T('float32', pos, [1, n, 3, 3]),
-          tracker_rotations: new T('float32', rot, [1, n, 3, 4]),
-          prev_positions: new T('float32', positions.slice(0, 9), [1, 3, 3]),
-          prev_rotations: new T('float32', rotations.slice(0, 12), [1, 3, 4]),
-          ...common,
-        };
+    const feeds = makeFeeds(this._ort, this.info, n, pos, rot, positions.slice(0, np), rotations.slice(0, 12), new Float32Array([scale]), new Float32Array(this.info.layers * this.info.hidden));
     const r = await this._session.run(feeds);
     const out: SequenceOutputs = {
       frames,

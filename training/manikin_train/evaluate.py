@@ -30,8 +30,8 @@ from .limb_solver import solve as ls_solve
 from .retarget import forward_kinematics as forward_kinematics_np
 from .rotations import matrix_to_quat as matrix_to_quat_np
 from .metrics import sequence_metrics, summarize
-from .model import matrix_to_quat
-from .torch_kinematics import KNEE_SOFTNESS, BodySolver, soften_reach
+from .model import ModelConfig, matrix_to_quat
+from .torch_kinematics import BodySolver, soften_reach
 from .train import predict_pose, root_from_head, torso_local
 from .training_data import FrameSet, eval_set, frame_set, rest_head_height
 
@@ -55,6 +55,7 @@ class OnnxModel:
         meta = self.session.get_modelmeta().custom_metadata_map
         self.config = json.loads(meta["manikin.config"])
         self.kind = self.config["kind"]
+        self.model_config = ModelConfig(**self.config)
         self.outputs = json.loads(meta["manikin.outputs"])
         self.inputs = json.loads(meta["manikin.inputs"])
 
@@ -76,6 +77,7 @@ class TorchModel:
         self.model = load_model(path)
         self.config = self.model.config.as_dict()
         self.kind = self.config["kind"]
+        self.model_config = self.model.config
 
     @torch.no_grad()
     def run(self, frames: list[np.ndarray], scale: float) -> dict:
@@ -114,25 +116,25 @@ def predict_sequence(model, ex: dict, offsets: np.ndarray, scale: float) -> tupl
     rot = rot / np.linalg.norm(rot, axis=-1, keepdims=True)
     if model == "heuristic":
         return heuristic_pose(offsets, pos, rot)
-    five_point = model.kind.endswith("-5p")
-    if five_point:
+    cfg: ModelConfig = model.model_config
+    if cfg.five_point:
         if "ankle_targets" not in ex or not np.isfinite(ex["ankle_targets"]).all():
             raise ValueError(f"eval: {model.kind} needs the feet's positions (a track's `feet` entries)")
         feet = np.asarray(ex["ankle_targets"], dtype=np.float64)
         out = model.run([np.concatenate([pos, feet], axis=1)], scale)
         # What the model predicted stands in for the rotations it was not given.
-        if model.kind == "manikin-5p":
+        if cfg.solver:
             rot = rot.copy()
             rot[:, 1:] = matrix_to_quat(out["wrist_rotations"])[0].numpy()
             out["ankle_targets"] = torch.as_tensor(feet)[None]
     else:
         out = model.run([pos, rot], scale)
-    solver = BodySolver(offsets, dtype=torch.float64, knee_softness=float(model.config.get("knee_softness", KNEE_SOFTNESS)))
+    solver = BodySolver(offsets, dtype=torch.float64, knee_softness=cfg.knee_softness)
     p = torch.as_tensor(pos)[None]
     r = torch.as_tensor(rot)[None]
     with torch.no_grad():
-        if not model.kind.startswith("manikin"):
-            wp, local = predict_pose(model.kind, out, solver, p, r)
+        if not cfg.solver:
+            wp, local = predict_pose(cfg, out, solver, p, r)
             return wp[0].numpy(), local[0].numpy()
         root_q = matrix_to_quat(out["root_rotation"])
         torso_q = matrix_to_quat(out["torso_rotations"])

@@ -167,13 +167,13 @@ def torso_local(root_rotation, torso_rotations) -> torch.Tensor:
     return torch.stack(parts, dim=-2)
 
 
-def predict_pose(kind: str, out: dict, solver: BodySolver, tracker_positions, tracker_rotations, feet=None) -> tuple[torch.Tensor, torch.Tensor]:
+def predict_pose(config: ModelConfig, out: dict, solver: BodySolver, tracker_positions, tracker_rotations, feet=None) -> tuple[torch.Tensor, torch.Tensor]:
     """World joint positions (B, T, 22, 3) and local rotations (quaternions) from the network
     outputs, as the runtime builds them (solver for `manikin` and `manikin-5p`, forward
     kinematics for the direct kinds). Five points: `tracker_rotations` None, the wrist rotations
     predicted, `feet` (B, T, 2, 3) the ankle targets."""
     head = tracker_positions[..., 0, :]
-    if not kind.startswith("manikin"):
+    if not config.solver:
         local = matrix_to_quat(out["local_rotations"])
         root = root_from_head(solver.offsets, local[..., 0, :], local, head)
         wp, _ = forward_kinematics(solver.offsets, root, local)
@@ -184,7 +184,7 @@ def predict_pose(kind: str, out: dict, solver: BodySolver, tracker_positions, tr
     root = root_from_head(solver.offsets, root_q, tl, head)
     cs = out["swivel_cos_sin"]
     swivel = torch.atan2(cs[..., 1], cs[..., 0])
-    if kind == "manikin-5p":
+    if config.five_point:
         wrist_q, ankles = matrix_to_quat(out["wrist_rotations"]), feet
     else:
         wrist_q, ankles = tracker_rotations[..., 1:, :], out["ankle_targets"]
@@ -263,7 +263,7 @@ def validate(model: StreamingModel, fs: FrameSet, specs: list, clips: int) -> di
         pin = primed(*network_inputs(model.config, b), model.config.prime_steps)
         out, _ = model(*pin, _tensor(fs.scale[i : i + 1]), model.initial_state(1))
         out = drop_primed(out, model.config.prime_steps)
-        wp, _ = predict_pose(model.config.kind, out, make_solver(specs, np.array([i]), fs.offsets, model.config.knee_softness), b["tracker_positions"], b["tracker_rotations"], b["feet"])
+        wp, _ = predict_pose(model.config, out, make_solver(specs, np.array([i]), fs.offsets, model.config.knee_softness), b["tracker_positions"], b["tracker_rotations"], b["feet"])
         ex = fs.clip(i)
         e = (wp[0] - _tensor(ex["joint_positions"])).norm(dim=-1) * 100
         errs.append(float(e.mean()))
@@ -376,7 +376,7 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                 pin = primed(*network_inputs(sc.model, batch), sc.model.prime_steps)
                 out, _ = model(*pin, batch["scale"], model.initial_state(sc.batch))
                 out = drop_primed(out, sc.model.prime_steps)
-                wp, _ = predict_pose(sc.model.kind, out, make_solver(specs, c, train_set.offsets, sc.model.knee_softness), batch["tracker_positions"], batch["tracker_rotations"], batch["feet"])
+                wp, _ = predict_pose(sc.model, out, make_solver(specs, c, train_set.offsets, sc.model.knee_softness), batch["tracker_positions"], batch["tracker_rotations"], batch["feet"])
                 ls = losses(sc, out, wp, batch)
                 opt.zero_grad(set_to_none=True)
                 ls["total"].backward()
