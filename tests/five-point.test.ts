@@ -12,6 +12,7 @@ import { createManikin, type FivePointFrame, type Manikin, type PointInput } fro
 import { ModelLoadError } from '../src/runtime/network-model.js';
 import { trackBody, trackFrames } from '../src/tracks/track-frames.js';
 import type { Track } from '../src/tracks/track-format.js';
+import { trackPoints } from '../src/demo/five-point.js';
 
 const MODEL = new URL('../public/models/manikin-5p.onnx', import.meta.url);
 const SOLVER = new URL('../src/ik/wasm-ik.wasm', import.meta.url);
@@ -116,6 +117,39 @@ describe('five-point mode', () => {
       worst = Math.max(worst, dist(pose.worldPositions, 3 * Joint.left_wrist, walk.left.positions, 3 * i), dist(pose.worldPositions, 3 * Joint.head, walk.head.positions, 3 * i));
     }
     expect(worst).toBeLessThan(1e-4);
+  });
+
+  it("draws the demo's targets on the joints, a headset or controller pose moved by its offset", () => {
+    const device = (p: number[], q: number[], offset: DeviceOffset) => {
+      const qd = quat.multiply(quat.create(), quat.fromValues(q[0]!, q[1]!, q[2]!, q[3]!), quat.invert(quat.create(), offset.rotation as unknown as quat));
+      const o = vec3.transformQuat(vec3.create(), offset.position as unknown as vec3, qd);
+      return { position: [p[0]! - o[0]!, p[1]! - o[1]!, p[2]! - o[2]!], rotation: Array.from(qd) };
+    };
+    // The walk track re-recorded as a headset and Quest controllers (joints unchanged).
+    const vr: Track = structuredClone(walk);
+    const trackers = [[vr.head, headOffset('headset'), 'headset'], [vr.left, handOffset('controller', 'left', 'meta-quest-touch-plus'), 'controller'], [vr.right, handOffset('controller', 'right', 'meta-quest-touch-plus'), 'controller']] as const;
+    for (const [t, offset, kind] of trackers) {
+      for (let i = 0; i < vr.frames; i++) {
+        const d = device(t.positions.slice(3 * i, 3 * i + 3), t.rotations.slice(4 * i, 4 * i + 4), offset);
+        t.positions.splice(3 * i, 3, ...d.position);
+        t.rotations.splice(4 * i, 4, ...d.rotation);
+      }
+      (t as { device: string }).device = kind;
+      if (kind === 'controller') (t as { profile?: string }).profile = 'meta-quest-touch-plus';
+    }
+    const out = new Float64Array(15);
+    let worst = 0;
+    let moved = 0;
+    for (let i = 0; i < vr.frames; i += 7) {
+      expect(trackPoints(vr, i, out)).toBe(out);
+      const joints = [walk.head.positions, walk.left.positions, walk.right.positions, walk.feet!.left.positions, walk.feet!.right.positions];
+      joints.forEach((p, k) => (worst = Math.max(worst, dist(out, 3 * k, p, 3 * i))));
+      moved = Math.max(moved, dist(vr.head.positions, 3 * i, walk.head.positions, 3 * i));
+    }
+    expect(moved).toBeGreaterThan(0.05);
+    expect(worst).toBeLessThan(1e-5); // (gl-matrix works in float32)
+    const { feet: _, ...noFeet } = walk;
+    expect(trackPoints(noFeet as Track, 0, out)).toBeNull();
   });
 
   it('refuses to score a track without feet (eval)', async () => {

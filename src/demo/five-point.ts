@@ -11,17 +11,37 @@ import type { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js
 import type { ManikinAvatar } from '../avatar/manikin-avatar.js';
 import type { FivePointFrame, Manikin } from '../runtime/manikin.js';
 import type { Track } from '../tracks/track-format.js';
+import { applyOffset, handOffset, headOffset } from '../runtime/devices.js';
 
 /** The five points in the network's order: head, left wrist, right wrist, left ankle, right ankle. */
 export const POINT_NAMES = ['head', 'left wrist', 'right wrist', 'left foot', 'right foot'] as const;
 const COLOURS = [0xe0a526, 0x2f7fd8, 0xd8452f, 0x2f7fd8, 0xd8452f];
 
-/** The five points of frame `i` of a track (x, y, z each), or null without `feet` entries. */
+const _inPos = new Float64Array(3);
+const _inRot = new Float64Array(4);
+const _rot = new Float64Array(4);
+const _pos = new Float64Array(3);
+
+/**
+ * The five points of frame `i` of a track (x, y, z each), or null without `feet` entries: the
+ * joints the runtime reads, so a headset or controller pose is moved to its joint by the device's
+ * offset first (as `Manikin.update` does), and the spheres sit where the body's head and wrists go.
+ */
 export function trackPoints(track: Track, i: number, out: Float64Array): Float64Array | null {
   if (!track.feet) return null;
-  const sources = [track.head.positions, track.left.positions, track.right.positions, track.feet.left.positions, track.feet.right.positions];
-  sources.forEach((p, k) => {
-    for (let c = 0; c < 3; c++) out[3 * k + c] = p[3 * i + c]!;
+  const trackers = [
+    [track.head, headOffset(track.head.device)],
+    [track.left, handOffset(track.left.device, 'left', track.left.profile)],
+    [track.right, handOffset(track.right.device, 'right', track.right.profile)],
+  ] as const;
+  trackers.forEach(([t, offset], k) => {
+    for (let c = 0; c < 3; c++) _inPos[c] = t.positions[3 * i + c]!;
+    for (let c = 0; c < 4; c++) _inRot[c] = t.rotations[4 * i + c]!;
+    applyOffset(_inPos, _inRot, offset, _pos, _rot);
+    out.set(_pos, 3 * k);
+  });
+  [track.feet.left.positions, track.feet.right.positions].forEach((p, k) => {
+    for (let c = 0; c < 3; c++) out[3 * (3 + k) + c] = p[3 * i + c]!;
   });
   return out;
 }
