@@ -21,9 +21,10 @@ flips and snaps that eval's Pops counts at 5 cm, including the step out of a pri
 start is one step in sixty of the `pop` mean.
 
 A config may add a `finetune` stage (its own minutes, learning rate, steps per epoch and loss
-weights over the main ones) that continues the same run, optimiser and log after the main stage
-ends; best.pt is then the best validation epoch of that last stage, and the summary's minutes are
-the whole run's.
+weights over the main ones), or a list of them (each one's weights over the stage before), that
+continue the same run, optimiser and log after the main stage ends; best.pt is then the best
+validation epoch of the last stage, and the summary's minutes are the whole run's. Appending a
+stage to a finished run's config and training again resumes it into that stage.
 """
 
 from __future__ import annotations
@@ -70,8 +71,9 @@ class TrainConfig:
     noise_rotation_deg: float = 1.0
     weights: dict = field(default_factory=lambda: {"position": 1.0, "velocity": 1.0, "rotation": 2.0, "swivel": 2.0, "ankle": 1.0, "toe": 2.0,
                                                    "contact": 0.5, "skate": 1.0, "floor": 1.0, "swivel_angle": 1.0, "pop": 0.0, "pop_start": 0.0})
-    #: Optional second stage: {"minutes", "lr", "steps_per_epoch", "weights"} over the above.
-    finetune: dict = field(default_factory=dict)
+    #: Optional later stages: {"minutes", "lr", "steps_per_epoch", "epochs", "weights"} over the
+    #: stage before, one dict or a list of them.
+    finetune: dict | list = field(default_factory=dict)
 
     @classmethod
     def load(cls, path: Path, **overrides) -> "TrainConfig":
@@ -351,11 +353,13 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                 model.head[-1].bias[at : at + 8] = mean_cs * 2.0
     log(f"{cfg.name}: {parameter_count(model):,} parameters, {train_set.clips} training clips ({int(train_set.lengths.sum()):,} frames)")
     stages = [cfg]
-    if cfg.finetune:
-        ft = dict(cfg.finetune)
+    for ft in [cfg.finetune] if isinstance(cfg.finetune, dict) else cfg.finetune:
+        if not ft:
+            continue
+        ft = dict(ft)
         stages.append(replace(cfg, lr=ft.pop("lr", cfg.lr), steps_per_epoch=ft.pop("steps_per_epoch", cfg.steps_per_epoch),
                               max_minutes=ft.pop("minutes", cfg.max_minutes), epochs=ft.pop("epochs", cfg.epochs),
-                              weights={**cfg.weights, **ft.pop("weights", {})}))
+                              weights={**stages[-1].weights, **ft.pop("weights", {})}))
         if ft:
             raise ValueError(f"TrainConfig: unknown finetune keys {sorted(ft)}")
 
@@ -420,6 +424,9 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
             stage_elapsed, stage_step = 0.0, 0
             log(f"{cfg.name}: stage {stage} stopped by {stage_stopped}; fine-tuning ({stages[stage].max_minutes:g} min)")
             _save(run / "checkpoint.pt", snapshot())
+            # The state at the stage boundary, kept: a copy of the run with it as its checkpoint.pt
+            # tries other later stages on the same earlier ones.
+            _save(run / f"stage-{stage}-start.pt", snapshot())
     best = min((h["val"]["MPJPE"] for h in history if h.get("stage", 0) == len(stages) - 1), default=math.inf)
     final = history[-1] if history else {}
     stage_minutes = [round(sum(h["minutes"] - p for h, p in _stage_gaps(history, k)), 2) for k in range(len(stages))]

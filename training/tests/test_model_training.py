@@ -152,6 +152,20 @@ def test_a_finetune_stage_continues_the_run_with_its_own_weights(tmp_path, clip)
     assert best["epoch"] in (3, 4)
     again = train(cfg, train_set=fs, val_set=fs, progress=False, log=lambda *_: None)
     assert again["epochs"] == 4 and again["final"] == summary["final"]
+    # A stage appended to the finished run's config resumes it into that stage, its weights over
+    # the stage before.
+    more = TrainConfig(**{**cfg.__dict__, "finetune": [cfg.finetune, {"epochs": 1, "lr": 1e-4, "weights": {"pop_start": 5.0}}]})
+    longer = train(more, train_set=fs, val_set=fs, progress=False, log=lambda *_: None)
+    log = [json.loads(line) for line in (tmp_path / "log.jsonl").read_text().splitlines()]
+    assert [e["stage"] for e in log] == [0, 0, 1, 1, 2]
+    weights = {**cfg.weights, "pop": 10.0, "pop_start": 5.0}
+    terms = {k: v for k, v in log[4]["train"].items() if k != "total"}
+    assert "pop_start" in terms and log[4]["train"]["total"] == pytest.approx(sum(weights[k] * v for k, v in terms.items()), rel=1e-5)
+    assert longer["epochs"] == 5 and len(longer["stage_minutes"]) == 3
+    assert __import__("torch").load(tmp_path / "best.pt", weights_only=False)["epoch"] == 5
+    # Each stage boundary's state is kept, for trying other later stages on the same earlier ones.
+    boundaries = [__import__("torch").load(tmp_path / f"stage-{k}-start.pt", weights_only=False) for k in (1, 2)]
+    assert [(b["epoch"], b["stage"], b["stage_step"]) for b in boundaries] == [(2, 1, 0), (4, 2, 0)]
     with pytest.raises(ValueError, match="finetune"):
         train(TrainConfig(**{**cfg.__dict__, "run_dir": str(tmp_path / "bad"), "finetune": {"speed": 1}}), train_set=fs, val_set=fs, progress=False, log=lambda *_: None)
 
