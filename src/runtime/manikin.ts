@@ -348,6 +348,8 @@ export class Manikin {
   // Network scheduling.
   private _nextTick = Number.NaN;
   private readonly _tickPos = new Float32Array(MAX_POINT_NUMBERS);
+  /** The tick's interpolation weight, at [WEIGHT] (slerp64 reads it there). */
+  private readonly _tickWeight = new Float64Array(WEIGHT + 1);
   private readonly _tickRot = new Float32Array(12);
   private readonly _lastTickPos = new Float32Array(MAX_POINT_NUMBERS);
   private readonly _lastTickRot = new Float32Array(12);
@@ -702,7 +704,7 @@ export class Manikin {
       if (h.status === 'recovering') {
         const done = this._recoverPosition(h.times, h.fromPos, h.pos);
         // (slerp64: gl-matrix's shared slerp, met with both kinds of typed array, boxes)
-        slerp64(this._s64, h.fromRot, IDENTITY_Q64, h.times);
+        slerp64(this._s64, h.fromRot, 0, IDENTITY_Q64, 0, h.times);
         quat.multiply(this._q, this._s64 as unknown as quat, this._rawRot as unknown as quat);
         quat.normalize(this._q, this._q);
         for (let k = 0; k < 4; k++) h.rot[k] = this._q[k]!;
@@ -737,7 +739,7 @@ export class Manikin {
         const a = h.times[WEIGHT]!;
         for (let k = 0; k < 3; k++) h.pos[k] = this._head[k]! + this._v[k]! + (h.fromPos[k]! - this._head[k]! - this._v[k]!) * a;
         for (let k = 0; k < 4; k++) this._s64[k] = this._q[k]!;
-        slerp64(h.rot, this._s64, h.fromRot, h.times);
+        slerp64(h.rot, this._s64, 0, h.fromRot, 0, h.times);
       }
     }
     this.pose.tracking[SIDES[s]!] = h.status;
@@ -838,9 +840,11 @@ export class Manikin {
     while (this._nextTick <= t + TICK_SLACK) {
       const w = fresh || t0 !== t0 || t <= t0 ? 1 : Math.min(1, (this._nextTick - t0) / (t - t0));
       for (let i = 0; i < this._np; i++) this._tickPos[i] = this._prevPos[i]! + (this._curPos[i]! - this._prevPos[i]!) * w;
+      // (slerp64 on offsets: no subarray views, no gl-matrix slerp shared with Float32 arrays.)
+      this._tickWeight[WEIGHT] = w;
       for (let k = 0; k < 3; k++) {
-        quat.slerp(this._q, this._prevRot.subarray(4 * k, 4 * k + 4) as unknown as quat, this._curRot.subarray(4 * k, 4 * k + 4) as unknown as quat, w);
-        for (let c = 0; c < 4; c++) this._tickRot[4 * k + c] = this._q[c]!;
+        slerp64(this._s64, this._prevRot, 4 * k, this._curRot, 4 * k, this._tickWeight);
+        for (let c = 0; c < 4; c++) this._tickRot[4 * k + c] = this._s64[c]!;
       }
       if (!this._haveLastTick) {
         this._lastTickPos.set(this._tickPos);
@@ -1280,14 +1284,15 @@ function slerpInto(out: Float64Array, at: number, a: ArrayLike<number>, ai: numb
 }
 
 /**
- * out = slerp(a, b, times[WEIGHT]) (a hand's weight this frame), all Float64Arrays (out may be a or b): gl-matrix's quat.slerp written
- * out, because that shared function, met with Float32 and Float64 arrays on the lost-hand path,
- * boxed the numbers it read (docs/RESULTS.md, Pipeline).
+ * out = slerp(a[ai..ai+4], b[bi..bi+4], times[WEIGHT]) (a hand's weight this frame, or a network
+ * tick's), all Float64Arrays (out may be a or b): gl-matrix's quat.slerp written out, because that
+ * shared function, met with Float32 and Float64 arrays on the lost-hand path, boxed the numbers it
+ * read (docs/RESULTS.md, Pipeline); offsets rather than subarray views, which allocate.
  */
-function slerp64(out: Float64Array, a: Float64Array, b: Float64Array, times: Float64Array): void {
+function slerp64(out: Float64Array, a: Float64Array, ai: number, b: Float64Array, bi: number, times: Float64Array): void {
   const w = times[WEIGHT]!; // (in an array: a double argument is boxed where the call is not inlined)
-  const ax = a[0]!, ay = a[1]!, az = a[2]!, aw = a[3]!;
-  let bx = b[0]!, by = b[1]!, bz = b[2]!, bw = b[3]!;
+  const ax = a[ai]!, ay = a[ai + 1]!, az = a[ai + 2]!, aw = a[ai + 3]!;
+  let bx = b[bi]!, by = b[bi + 1]!, bz = b[bi + 2]!, bw = b[bi + 3]!;
   let cos = ax * bx + ay * by + az * bz + aw * bw;
   if (cos < 0) {
     cos = -cos;

@@ -151,6 +151,11 @@ export class NetworkOutput {
   }
 }
 
+/** n numbers from `at` of `src` into `out` (a loop: no subarray view per network step). */
+function copyAt(out: Float32Array, src: Float32Array, at: number, n: number): void {
+  for (let i = 0; i < n; i++) out[i] = src[at + i]!;
+}
+
 const m3 = mat3.create();
 const q4 = quat.create();
 /** Row-major 3 x 3 at `at` of `src` into a unit quaternion (w >= 0) at `outAt` of `out`. */
@@ -337,15 +342,15 @@ export class NetworkModel {
     }
     const torso = r.torso_rotations!.data as Float32Array;
     for (let j = 0; j < TORSO_COUNT; j++) matrixToQuat(torso, 9 * (TORSO_COUNT * t + j), out.torsoRotations, 4 * j);
-    out.swivelCosSin.set((r.swivel_cos_sin!.data as Float32Array).subarray(8 * t, 8 * t + 8));
+    copyAt(out.swivelCosSin, r.swivel_cos_sin!.data as Float32Array, 8 * t, 8);
     if (this.info.fivePoint) {
       const wr = r.wrist_rotations!.data as Float32Array;
       for (let s = 0; s < 2; s++) matrixToQuat(wr, 9 * (2 * t + s), out.wristRotations, 4 * s);
     } else {
-      out.ankleTargets.set((r.ankle_targets!.data as Float32Array).subarray(6 * t, 6 * t + 6));
+      copyAt(out.ankleTargets, r.ankle_targets!.data as Float32Array, 6 * t, 6);
     }
-    out.toeDirections.set((r.toe_directions!.data as Float32Array).subarray(6 * t, 6 * t + 6));
-    out.contacts.set((r.contacts!.data as Float32Array).subarray(2 * t, 2 * t + 2));
+    copyAt(out.toeDirections, r.toe_directions!.data as Float32Array, 6 * t, 6);
+    copyAt(out.contacts, r.contacts!.data as Float32Array, 2 * t, 2);
   }
 
   /**
