@@ -18,7 +18,8 @@ A `pop` term (weight 0 unless a config sets it) penalises an elbow or knee that 
 POP_MARGIN_M farther between consecutive frames than the ground truth's does (a hinge, cm): the
 flips and snaps that eval's Pops counts at 5 cm, including the step out of a primed stream start;
 `pop_start` (weight 0 unless set) is the same hinge on that first step alone, since a window's
-start is one step in sixty of the `pop` mean.
+start is one step in sixty of the `pop` mean. `hand_reach` (weight 0 unless set) is the distance
+of each solved wrist from its tracker, zero wherever the torso leaves the hand in reach.
 
 A config may add a `finetune` stage (its own minutes, learning rate, steps per epoch and loss
 weights over the main ones), or a list of them (each one's weights over the stage before), that
@@ -47,6 +48,7 @@ from .training_data import FrameSet, WindowSampler, eval_set, limb_specs, traini
 FEET = [int(Joint.LEFT_ANKLE), int(Joint.RIGHT_ANKLE), int(Joint.LEFT_FOOT), int(Joint.RIGHT_FOOT)]
 TOES = [int(Joint.LEFT_FOOT), int(Joint.RIGHT_FOOT)]
 MIDS = [int(Joint.LEFT_ELBOW), int(Joint.RIGHT_ELBOW), int(Joint.LEFT_KNEE), int(Joint.RIGHT_KNEE)]
+WRISTS = [int(Joint.LEFT_WRIST), int(Joint.RIGHT_WRIST)]
 #: Step excess (m) over the ground truth's that the `pop` term lets pass.
 POP_MARGIN_M = 0.02
 
@@ -70,7 +72,7 @@ class TrainConfig:
     noise_position_m: float = 0.002
     noise_rotation_deg: float = 1.0
     weights: dict = field(default_factory=lambda: {"position": 1.0, "velocity": 1.0, "rotation": 2.0, "swivel": 2.0, "ankle": 1.0, "toe": 2.0,
-                                                   "contact": 0.5, "skate": 1.0, "floor": 1.0, "swivel_angle": 1.0, "pop": 0.0, "pop_start": 0.0})
+                                                   "contact": 0.5, "skate": 1.0, "floor": 1.0, "swivel_angle": 1.0, "pop": 0.0, "pop_start": 0.0, "hand_reach": 0.0})
     #: Optional later stages: {"minutes", "lr", "steps_per_epoch", "epochs", "weights"} over the
     #: stage before, one dict or a list of them.
     finetune: dict | list = field(default_factory=dict)
@@ -232,6 +234,8 @@ def losses(cfg: TrainConfig, out: dict, wp: torch.Tensor, batch: dict) -> dict:
     feet_v = (wp[:, 1:, TOES] - wp[:, :-1, TOES])[..., [0, 2]].norm(dim=-1)
     terms["skate"] = (feet_v * planted).sum() / planted.sum().clamp_min(1.0) * cm
     terms["floor"] = torch.relu(-wp[..., FEET, 1]).mean() * cm
+    if w.get("hand_reach", 0.0):
+        terms["hand_reach"] = hand_miss(wp, batch["tracker_positions"]).mean()
     if w.get("pop", 0.0) or w.get("pop_start", 0.0):
         excess = pop_excess(wp, gt)
         terms["pop"] = excess.mean()
@@ -239,6 +243,14 @@ def losses(cfg: TrainConfig, out: dict, wp: torch.Tensor, batch: dict) -> dict:
         terms["pop_start"] = excess[:, 0].mean()
     total = sum(w.get(k, 0.0) * v for k, v in terms.items())
     return {"total": total, **{k: v.detach() for k, v in terms.items()}}
+
+
+def hand_miss(wp: torch.Tensor, trackers: torch.Tensor) -> torch.Tensor:
+    """(B, T, 2): cm between each solved wrist and its tracker (the solver's target), 0 wherever
+    the torso leaves it in reach: the `hand_reach` term, which pulls the torso (and the collar's
+    reach assist) toward a hand it left out of reach."""
+    d = wp[:, :, WRISTS] - trackers[:, :, 1:3]
+    return (d * d).sum(-1).clamp_min(1e-12).sqrt() * 100.0
 
 
 def pop_excess(wp: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:

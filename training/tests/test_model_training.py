@@ -185,6 +185,24 @@ def test_the_pop_hinge_counts_a_mid_joint_step_beyond_the_ground_truths():
     assert torch.allclose(e, torch.tensor([[[0.0, 0.0, 7.0, 0.0], [0.0, 0.0, 0.0, 0.0]]], dtype=torch.float64))
 
 
+def test_the_hand_reach_term_is_the_solved_wrists_distance_from_their_trackers():
+    import torch
+
+    from manikin_train.train import WRISTS, hand_miss
+
+    wp = torch.zeros(1, 2, 22, 3, dtype=torch.float64, requires_grad=False)
+    trackers = torch.zeros(1, 2, 3, 3, dtype=torch.float64)
+    trackers[0, :, 1:] = 0.3
+    wp = wp.clone()
+    wp[0, :, WRISTS] = 0.3  # both hands on their trackers ...
+    wp[0, 1, WRISTS[1], 2] = 0.3 - 0.04  # ... but the right one 4 cm short on the second frame
+    wp.requires_grad_(True)
+    m = hand_miss(wp, trackers)
+    assert torch.allclose(m, torch.tensor([[[0.0, 0.0], [0.0, 4.0]]], dtype=torch.float64), atol=1e-3)  # (a 1e-4 cm floor keeps the gradient finite)
+    m.sum().backward()
+    assert torch.isfinite(wp.grad).all() and wp.grad[0, 1, WRISTS[1], 2] < 0  # pulls the wrist toward the tracker
+
+
 def test_onnx_export_matches_torch(trained, tmp_path):
     pytest.importorskip("onnxruntime")
     from manikin_train.export import check_parity, export_onnx
