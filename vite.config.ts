@@ -13,6 +13,7 @@ export default defineConfig({
   optimizeDeps: { exclude: ['onnxruntime-web'] },
   test: {
     include: ['tests/**/*.test.ts'],
+    globalSetup: ['tests/build-lib.setup.ts'],
     testTimeout: 60_000,
   },
 });

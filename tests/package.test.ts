@@ -16,7 +16,7 @@ const npm = (args: string[], cwd: string) => execFileSync('npm', args, { cwd, en
 describe('npm package', () => {
   it('packs, installs, imports in Node and builds with Vite with its assets', { timeout: 300_000 }, () => {
     const dir = mkdtempSync(join(tmpdir(), 'manikin-pack-'));
-    npm(['run', '--silent', 'build:lib'], ROOT);
+    // (dist/ is built once for all test files by tests/build-lib.setup.ts.)
     const packed = JSON.parse(npm(['pack', '--json', '--ignore-scripts', '--pack-destination', dir], ROOT)) as { filename: string; files: { path: string }[] }[];
     const files = packed[0]!.files.map((f) => f.path);
     for (const f of ['dist/index.js', 'dist/ik/wasm-ik.wasm', 'dist/models/manikin-s.onnx', 'dist/models/manikin-5p.onnx', 'dist/avatar/manikin-avatar.glb', 'bin/manikin.js', 'schemas/track.schema.json']) expect(files).toContain(f);
