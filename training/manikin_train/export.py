@@ -131,9 +131,10 @@ def check_parity(model: StreamingModel, path: Path, *, frames: int = 50, batch: 
     return worst
 
 
-def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | None, onnx_path: Path, finetune: dict | None = None) -> str:
+def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | None, onnx_path: Path, finetune: dict | list | None = None) -> str:
     cfg = model.config
-    tuned = ", ".join(f"{k} {v:g}" for k, v in (finetune or {}).get("weights", {}).items()) or "the main weights"
+    stages = [finetune] if isinstance(finetune, dict) else list(finetune or [])
+    tuned = "; then ".join(", ".join(f"{k} {v:g}" for k, v in st.get("weights", {}).items()) or "the main weights" for st in stages) or "the main weights"
     lines = [
         f"# {name}",
         "",

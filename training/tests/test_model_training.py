@@ -203,6 +203,21 @@ def test_the_hand_reach_term_is_the_solved_wrists_distance_from_their_trackers()
     assert torch.isfinite(wp.grad).all() and wp.grad[0, 1, WRISTS[1], 2] < 0  # pulls the wrist toward the tracker
 
 
+def test_the_model_card_names_each_fine_tuning_stage(trained, tmp_path):
+    from manikin_train.export import export_onnx, model_card
+    from manikin_train.train import load_model
+
+    _, runs = trained
+    _, summary, run = runs["manikin"]
+    model = load_model(run / "best.pt")
+    path = export_onnx(model, tmp_path / "m.onnx")
+    summary = {**summary, "stage_minutes": [1.0, 0.5, 0.25]}
+    card = model_card("m", model, summary, None, path, [{"weights": {"pop": 30.0}}, {"weights": {"pop_start": 5.0}}])
+    assert "fine-tuning with loss weights pop 30; then pop_start 5" in card
+    card = model_card("m", model, {**summary, "stage_minutes": [1.0, 0.5]}, None, path, {"weights": {"pop": 30.0}})
+    assert "fine-tuning with loss weights pop 30)" in card
+
+
 def test_onnx_export_matches_torch(trained, tmp_path):
     pytest.importorskip("onnxruntime")
     from manikin_train.export import check_parity, export_onnx
