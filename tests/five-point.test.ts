@@ -33,6 +33,13 @@ function pointsFrame(track: Track, i: number): FivePointFrame {
   return { time: track.times[i]!, head: p(track.head.positions), left: p(track.left.positions), right: p(track.right.positions), feet: { left: p(track.feet!.left.positions), right: p(track.feet!.right.positions) } };
 }
 
+/** The device pose that puts the joint at (p, q) through `offset` (the inverse of applyOffset). */
+function device(p: number[], q: number[], offset: DeviceOffset): { position: number[]; orientation: number[] } {
+  const qd = quat.multiply(quat.create(), quat.fromValues(q[0]!, q[1]!, q[2]!, q[3]!), quat.invert(quat.create(), offset.rotation as unknown as quat));
+  const o = vec3.transformQuat(vec3.create(), offset.position as unknown as vec3, qd);
+  return { position: [p[0]! - o[0]!, p[1]! - o[1]!, p[2]! - o[2]!], orientation: Array.from(qd) };
+}
+
 describe('five-point mode', () => {
   it('loads a five-point model in five-point mode and refuses a model of the other kind', async () => {
     expect(m.mode).toBe('five-point');
@@ -99,12 +106,6 @@ describe('five-point mode', () => {
   });
 
   it('moves a headset or controller pose with its orientation to its joint first', async () => {
-    // The device pose that puts the joint at (p, q) through `offset` (the inverse of applyOffset).
-    const device = (p: number[], q: number[], offset: DeviceOffset) => {
-      const qd = quat.multiply(quat.create(), quat.fromValues(q[0]!, q[1]!, q[2]!, q[3]!), quat.invert(quat.create(), offset.rotation as unknown as quat));
-      const o = vec3.transformQuat(vec3.create(), offset.position as unknown as vec3, qd);
-      return { position: [p[0]! - o[0]!, p[1]! - o[1]!, p[2]! - o[2]!], orientation: Array.from(qd) };
-    };
     m.reset();
     let worst = 0;
     for (let i = 0; i < 40; i++) {
@@ -120,11 +121,6 @@ describe('five-point mode', () => {
   });
 
   it("draws the demo's targets on the joints, a headset or controller pose moved by its offset", () => {
-    const device = (p: number[], q: number[], offset: DeviceOffset) => {
-      const qd = quat.multiply(quat.create(), quat.fromValues(q[0]!, q[1]!, q[2]!, q[3]!), quat.invert(quat.create(), offset.rotation as unknown as quat));
-      const o = vec3.transformQuat(vec3.create(), offset.position as unknown as vec3, qd);
-      return { position: [p[0]! - o[0]!, p[1]! - o[1]!, p[2]! - o[2]!], rotation: Array.from(qd) };
-    };
     // The walk track re-recorded as a headset and Quest controllers (joints unchanged).
     const vr: Track = structuredClone(walk);
     const trackers = [[vr.head, headOffset('headset'), 'headset'], [vr.left, handOffset('controller', 'left', 'meta-quest-touch-plus'), 'controller'], [vr.right, handOffset('controller', 'right', 'meta-quest-touch-plus'), 'controller']] as const;
@@ -132,7 +128,7 @@ describe('five-point mode', () => {
       for (let i = 0; i < vr.frames; i++) {
         const d = device(t.positions.slice(3 * i, 3 * i + 3), t.rotations.slice(4 * i, 4 * i + 4), offset);
         t.positions.splice(3 * i, 3, ...d.position);
-        t.rotations.splice(4 * i, 4, ...d.rotation);
+        t.rotations.splice(4 * i, 4, ...d.orientation);
       }
       (t as { device: string }).device = kind;
       if (kind === 'controller') (t as { profile?: string }).profile = 'meta-quest-touch-plus';

@@ -255,12 +255,15 @@ function poseProblem(name: string, p: TrackerPoseInput): string | null {
   return null;
 }
 
+/** HandState and PointState `times` before anything is lost or found (see PointState.times). */
+const FRESH_TIMES: readonly number[] = [-Infinity, -Infinity, 0.25, 0];
+
 /** Per-hand state of the lost-tracking and device-switch logic. */
 class HandState {
   status: HandTracking = 'relaxed';
   device: HandDevice | null = null;
   /** As PointState.times. */
-  readonly times = new Float64Array([-Infinity, -Infinity, 0.25, 0]);
+  readonly times = Float64Array.from(FRESH_TIMES);
   readonly heldLocal = new Float64Array(3); // wrist - head, in the heading frame
   readonly heldLocalRot = new Float64Array(4); // heading^-1 * wrist rotation
   readonly fromPos = new Float64Array(3);
@@ -268,6 +271,13 @@ class HandState {
   readonly pos = new Float64Array(3); // effective wrist pose this frame
   readonly rot = new Float64Array([0, 0, 0, 1]);
   everTracked = false;
+
+  forget(): void {
+    this.status = 'relaxed';
+    this.device = null;
+    this.times.set(FRESH_TIMES);
+    this.everTracked = false;
+  }
 }
 
 /** Per-point state of five-point mode's lost-tracking logic (a wrist or an ankle: positions only). */
@@ -279,7 +289,7 @@ class PointState {
    * a typed array, as doubles in object fields and doubles passed to calls are boxed on the
    * per-frame path (seen by the pipeline bench).
    */
-  readonly times = new Float64Array([-Infinity, -Infinity, 0.25, 0]);
+  readonly times = Float64Array.from(FRESH_TIMES);
   everTracked = false;
   /** Held: a wrist's offset from the head, an ankle's world position. */
   readonly held = new Float64Array(3);
@@ -290,7 +300,7 @@ class PointState {
 
   forget(): void {
     this.status = 'relaxed';
-    this.times.set([-Infinity, -Infinity, 0.25, 0]);
+    this.times.set(FRESH_TIMES);
     this.everTracked = false;
   }
 }
@@ -464,11 +474,7 @@ export class Manikin {
   reset(): void {
     this._resetStream();
     this._lastTime = Number.NaN;
-    for (let s = 0; s < 2; s++) {
-      const fresh = new HandState();
-      Object.assign(this._hands[s]!, { status: fresh.status, device: null, everTracked: false });
-      this._hands[s]!.times.set(fresh.times);
-    }
+    for (const h of this._hands) h.forget();
     for (const p of this._points) p.forget();
     this.pose.valid = false;
   }

@@ -190,10 +190,9 @@ def test_the_hand_reach_term_is_the_solved_wrists_distance_from_their_trackers()
 
     from manikin_train.train import WRISTS, hand_miss
 
-    wp = torch.zeros(1, 2, 22, 3, dtype=torch.float64, requires_grad=False)
+    wp = torch.zeros(1, 2, 22, 3, dtype=torch.float64)
     trackers = torch.zeros(1, 2, 3, 3, dtype=torch.float64)
     trackers[0, :, 1:] = 0.3
-    wp = wp.clone()
     wp[0, :, WRISTS] = 0.3  # both hands on their trackers ...
     wp[0, 1, WRISTS[1], 2] = 0.3 - 0.04  # ... but the right one 4 cm short on the second frame
     wp.requires_grad_(True)
