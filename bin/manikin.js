@@ -72,7 +72,7 @@ program
   .command('eval')
   .description("metrics of the shipped runtime on tracks with ground truth (METHOD.md section 5)")
   .argument('<tracks...>', 'track files with groundTruth')
-  .option('--models <names>', 'comma-separated: manikin-s, direct, manikin-5p, direct-5p, heuristic, or .onnx paths', 'manikin-s')
+  .option('--models <names>', 'comma-separated: manikin-s, direct, manikin-5p, direct-5p, heuristic, heuristic-5p, or .onnx paths', 'manikin-s')
   .option('--model-dir <dir>', 'where named models are (default: the bundled ones)')
   .option('--json', 'print JSON (the same shape as the Python eval)')
   .action(async (tracks, o) => {

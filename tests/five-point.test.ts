@@ -13,6 +13,8 @@ import { ModelLoadError } from '../src/runtime/network-model.js';
 import { trackBody, trackFrames } from '../src/tracks/track-frames.js';
 import type { Track } from '../src/tracks/track-format.js';
 import { trackPoints } from '../src/demo/five-point.js';
+import { heuristicMotion } from '../src/baselines/heuristic.js';
+import { LimbSolver } from '../src/ik/limb-solver.js';
 
 const MODEL = new URL('../public/models/manikin-5p.onnx', import.meta.url);
 const SOLVER = new URL('../src/ik/wasm-ik.wasm', import.meta.url);
@@ -38,6 +40,22 @@ function device(p: number[], q: number[], offset: DeviceOffset): { position: num
   const qd = quat.multiply(quat.create(), quat.fromValues(q[0]!, q[1]!, q[2]!, q[3]!), quat.invert(quat.create(), offset.rotation as unknown as quat));
   const o = vec3.transformQuat(vec3.create(), offset.position as unknown as vec3, qd);
   return { position: [p[0]! - o[0]!, p[1]! - o[1]!, p[2]! - o[2]!], orientation: Array.from(qd) };
+}
+
+/** The track re-recorded as a headset and Quest controllers (joints unchanged). */
+function asVr(track: Track): Track {
+  const vr: Track = structuredClone(track);
+  const trackers = [[vr.head, headOffset('headset'), 'headset'], [vr.left, handOffset('controller', 'left', 'meta-quest-touch-plus'), 'controller'], [vr.right, handOffset('controller', 'right', 'meta-quest-touch-plus'), 'controller']] as const;
+  for (const [t, offset, kind] of trackers) {
+    for (let i = 0; i < vr.frames; i++) {
+      const d = device(t.positions.slice(3 * i, 3 * i + 3), t.rotations.slice(4 * i, 4 * i + 4), offset);
+      t.positions.splice(3 * i, 3, ...d.position);
+      t.rotations.splice(4 * i, 4, ...d.orientation);
+    }
+    (t as { device: string }).device = kind;
+    if (kind === 'controller') (t as { profile?: string }).profile = 'meta-quest-touch-plus';
+  }
+  return vr;
 }
 
 describe('five-point mode', () => {
@@ -121,18 +139,7 @@ describe('five-point mode', () => {
   });
 
   it("draws the demo's targets on the joints, a headset or controller pose moved by its offset", () => {
-    // The walk track re-recorded as a headset and Quest controllers (joints unchanged).
-    const vr: Track = structuredClone(walk);
-    const trackers = [[vr.head, headOffset('headset'), 'headset'], [vr.left, handOffset('controller', 'left', 'meta-quest-touch-plus'), 'controller'], [vr.right, handOffset('controller', 'right', 'meta-quest-touch-plus'), 'controller']] as const;
-    for (const [t, offset, kind] of trackers) {
-      for (let i = 0; i < vr.frames; i++) {
-        const d = device(t.positions.slice(3 * i, 3 * i + 3), t.rotations.slice(4 * i, 4 * i + 4), offset);
-        t.positions.splice(3 * i, 3, ...d.position);
-        t.rotations.splice(4 * i, 4, ...d.orientation);
-      }
-      (t as { device: string }).device = kind;
-      if (kind === 'controller') (t as { profile?: string }).profile = 'meta-quest-touch-plus';
-    }
+    const vr = asVr(walk);
     const out = new Float64Array(15);
     let worst = 0;
     let moved = 0;
@@ -148,10 +155,39 @@ describe('five-point mode', () => {
     expect(trackPoints(noFeet as Track, 0, out)).toBeNull();
   });
 
-  it('refuses to score a track without feet (eval)', async () => {
+  it('refuses to score a track without feet (eval), the five-point heuristic too', async () => {
     const { feet: _feet, ...noFeet } = walk;
     void _feet;
     await expect(evaluateTracks([noFeet as Track], { 'manikin-5p': MODEL })).rejects.toThrow(/no feet entries/);
+    await expect(evaluateTracks([noFeet as Track], { 'heuristic-5p': null }, { solver: SOLVER })).rejects.toThrow(/heuristic-5p needs the feet's positions.*no feet entries/);
+  });
+
+  it('poses the heuristic-5p rig from the five points alone: head and ankles on their points, devices moved to their joints, a missing point held or refused', async () => {
+    const solver = await LimbSolver.load(SOLVER);
+    const body = trackBody(walk);
+    const a = heuristicMotion(solver, body, trackFrames(walk), 'throw', 'five-point');
+    const n = walk.frames;
+    let head = 0;
+    const ankle: number[] = [];
+    for (let i = 0; i < n; i++) {
+      head = Math.max(head, dist(a.positions, 66 * i + 3 * Joint.head, walk.head.positions, 3 * i));
+      ankle.push(dist(a.positions, 66 * i + 3 * Joint.left_ankle, walk.feet!.left.positions, 3 * i), dist(a.positions, 66 * i + 3 * Joint.right_ankle, walk.feet!.right.positions, 3 * i));
+    }
+    expect(head).toBeLessThan(1e-9);
+    ankle.sort((x, y) => x - y);
+    expect(ankle[Math.floor(ankle.length / 2)]!).toBeLessThan(1e-6);
+    // The same walk from a headset and controllers: the same body (the rig reads the joints).
+    const b = heuristicMotion(solver, body, trackFrames(asVr(walk)), 'throw', 'five-point');
+    let worst = 0;
+    for (let k = 0; k < a.positions.length; k++) worst = Math.max(worst, Math.abs(a.positions[k]! - b.positions[k]!));
+    expect(worst).toBeLessThan(1e-5);
+    // A frame without a foot: an error naming it, or the pose before held.
+    const frames = trackFrames(walk);
+    frames[5]!.feet = { left: null, right: frames[5]!.feet!.right };
+    expect(() => heuristicMotion(solver, body, frames, 'throw', 'five-point')).toThrow(/heuristic-5p: frame 5 lacks a point/);
+    const held = heuristicMotion(solver, body, frames, 'hold', 'five-point');
+    expect(Array.from(held.positions.subarray(66 * 5, 66 * 6))).toEqual(Array.from(held.positions.subarray(66 * 4, 66 * 5)));
+    solver.dispose();
   });
 
   it('rejects a stream that starts without a point, and a bad point, with its reason, and keeps the last good pose', async () => {

@@ -5,14 +5,18 @@
  * spine; the head joint takes the headset's rotation; two-bone arms with a fixed elbow pole (down
  * and back); ankles straight under the hips, knees toward a pole in front. Limbs are placed with
  * the wasm solver (the swivel read off the pole-rule elbow).
+ *
+ * `heuristic-5p` is the same rig on five-point frames (positions of the head, wrist and ankle
+ * joints only): the heading from the line across the body (left minus right, hands plus feet),
+ * the head and wrists turned to it, the legs reaching the given ankles.
  */
 import { quat, vec3 } from 'gl-matrix';
 import type { Body } from '../body/body-model.js';
 import { forwardKinematics } from '../body/kinematics.js';
 import { JOINT_COUNT, Joint, LIMB_JOINTS, PARENTS } from '../body/skeleton.js';
 import { LimbInput, LimbResult, LimbSolver } from '../ik/limb-solver.js';
-import { applyOffset, handOffset, headOffset } from '../runtime/devices.js';
-import type { TrackerFrame } from '../runtime/manikin.js';
+import { applyOffset, handOffset, hasDeviceOffset, headOffset, type HandDevice, type HeadDevice } from '../runtime/devices.js';
+import type { FivePointFrame, ManikinMode, PointInput, TrackerFrame } from '../runtime/manikin.js';
 
 const ARM_POLE = vec3.fromValues(0, -1, -0.6);
 const KNEE_POLE = vec3.fromValues(0, 0, 1);
@@ -30,6 +34,9 @@ export class HeuristicRig {
   private readonly _out = new LimbResult();
   private readonly _len: [number, number][] = [];
   private _body!: Body;
+  /** The five-point heading's yaw of the frame before (held where a frame's line gives none). */
+  private _yaw = 0;
+  private readonly _heading = new Float64Array(4);
 
   constructor(readonly solver: LimbSolver, body: Body) {
     this.setBody(body);
@@ -48,8 +55,33 @@ export class HeuristicRig {
     }
   }
 
-  /** Pose from the head joint and both wrists (positions 3, rotations 4 each). */
-  solve(head: ArrayLike<number>, headRot: ArrayLike<number>, wrists: readonly [ArrayLike<number>, ArrayLike<number>], wristRots: readonly [ArrayLike<number>, ArrayLike<number>]): this {
+  /**
+   * `heuristic-5p`: the pose from five-point joint positions (15 numbers: head, left and right
+   * wrist, left and right ankle). The heading faces along (left - right) x up, summed over the
+   * hands and the feet (a stride turns the feet's line one way, the swinging arms' the other); a
+   * frame whose line gives no heading keeps the last one (a new rig starts facing +z).
+   */
+  solveFivePoint(points: ArrayLike<number>): this {
+    const fx = -(points[5]! - points[8]! + points[11]! - points[14]!);
+    const fz = points[3]! - points[6]! + points[9]! - points[12]!;
+    if (Math.hypot(fx, fz) > 1e-6) this._yaw = Math.atan2(fx, fz);
+    const h = this._heading;
+    h[0] = 0;
+    h[1] = Math.sin(this._yaw / 2);
+    h[2] = 0;
+    h[3] = Math.cos(this._yaw / 2);
+    const at = (k: number) => [points[3 * k]!, points[3 * k + 1]!, points[3 * k + 2]!];
+    return this.solve(at(0), h, [at(1), at(2)], [h, h], [at(3), at(4)]);
+  }
+
+  /** Pose from the head joint and both wrists (positions 3, rotations 4 each); the legs reach `ankles` where given, else stand under the hips. */
+  solve(
+    head: ArrayLike<number>,
+    headRot: ArrayLike<number>,
+    wrists: readonly [ArrayLike<number>, ArrayLike<number>],
+    wristRots: readonly [ArrayLike<number>, ArrayLike<number>],
+    ankles?: readonly [ArrayLike<number>, ArrayLike<number>],
+  ): this {
     const rest = this._rest;
     const local = this.localRotations;
     local.fill(0);
@@ -92,7 +124,9 @@ export class HeuristicRig {
         inp.aim.fill(0);
         vec3.transformQuat(pole, ARM_POLE, hq);
       } else {
-        vec3.set(target, wp[3 * base]!, ankleY, wp[3 * base + 2]!);
+        const a = ankles ? ankles[l - 2]! : null;
+        if (a) vec3.set(target, a[0]!, a[1]!, a[2]!);
+        else vec3.set(target, wp[3 * base]!, ankleY, wp[3 * base + 2]!);
         inp.targetRotation.fill(0);
         inp.targetRotation[3] = 1;
         const aim = vec3.transformQuat(vec3.create(), TOE_AIM, hq);
@@ -138,17 +172,25 @@ export interface HeuristicMotion {
 
 /**
  * The heuristic rig over recorded frames (device offsets applied as the runtime does). A frame
- * without all three trackers holds the previous pose with `missing: 'hold'`, or is an error.
+ * without all three trackers (in 'five-point' mode, `heuristic-5p`: all five points, read by
+ * position as the runtime reads them) holds the previous pose with `missing: 'hold'`, or is an error.
  */
-export function heuristicMotion(solver: LimbSolver, body: Body, frames: readonly TrackerFrame[], missing: 'hold' | 'throw' = 'throw'): HeuristicMotion {
+export function heuristicMotion(
+  solver: LimbSolver,
+  body: Body,
+  frames: readonly (TrackerFrame | FivePointFrame)[],
+  missing: 'hold' | 'throw' = 'throw',
+  mode: ManikinMode = 'three-point',
+): HeuristicMotion {
   const rig = new HeuristicRig(solver, body);
+  if (mode === 'five-point') return fivePointMotion(rig, frames as readonly FivePointFrame[], missing);
   const n = frames.length;
   const out = { positions: new Float64Array(66 * n), rotations: new Float64Array(88 * n), roots: new Float64Array(3 * n) };
   const head = new Float64Array(3), headRot = new Float64Array(4);
   const w = [new Float64Array(3), new Float64Array(3)] as const;
   const wr = [new Float64Array(4), new Float64Array(4)] as const;
   for (let i = 0; i < n; i++) {
-    const f = frames[i]!;
+    const f = frames[i]! as TrackerFrame;
     if (f.head && f.left && f.right) {
       applyOffset(f.head.position, f.head.orientation, headOffset(f.head.device ?? 'headset'), head, headRot);
       applyOffset(f.left.position, f.left.orientation, handOffset(f.left.device ?? 'controller', 'left', f.left.profile), w[0], wr[0]);
@@ -156,6 +198,37 @@ export function heuristicMotion(solver: LimbSolver, body: Body, frames: readonly
       rig.solve(head, headRot, w, wr);
     } else if (missing === 'throw') {
       throw new Error(`heuristic: frame ${i} lacks a tracker (the heuristic needs all three)`);
+    }
+    out.positions.set(rig.worldPositions, 66 * i);
+    out.rotations.set(rig.localRotations, 88 * i);
+    out.roots.set(rig.rootPosition, 3 * i);
+  }
+  return out;
+}
+
+function fivePointMotion(rig: HeuristicRig, frames: readonly FivePointFrame[], missing: 'hold' | 'throw'): HeuristicMotion {
+  const n = frames.length;
+  const out = { positions: new Float64Array(66 * n), rotations: new Float64Array(88 * n), roots: new Float64Array(3 * n) };
+  const points = new Float64Array(15);
+  const p = new Float64Array(3), r = new Float64Array(4);
+  // A point's joint position: a device pose with its orientation moved to its joint, as the runtime does.
+  const joint = (k: number, q: PointInput) => {
+    if (k < 3 && hasDeviceOffset(q)) {
+      const offset = k === 0 ? headOffset(q.device as HeadDevice) : handOffset(q.device as HandDevice, k === 1 ? 'left' : 'right', q.profile);
+      applyOffset(q.position, q.orientation!, offset, p, r);
+      points.set(p, 3 * k);
+    } else {
+      for (let c = 0; c < 3; c++) points[3 * k + c] = q.position[c]!;
+    }
+  };
+  for (let i = 0; i < n; i++) {
+    const f = frames[i]!;
+    const all = [f.head, f.left, f.right, f.feet ? f.feet.left : null, f.feet ? f.feet.right : null];
+    if (all.every((q) => q)) {
+      all.forEach((q, k) => joint(k, q!));
+      rig.solveFivePoint(points);
+    } else if (missing === 'throw') {
+      throw new Error(`heuristic-5p: frame ${i} lacks a point (the five-point heuristic needs the head, both wrists and both ankles)`);
     }
     out.positions.set(rig.worldPositions, 66 * i);
     out.rotations.set(rig.localRotations, 88 * i);

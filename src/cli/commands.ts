@@ -6,7 +6,7 @@
 import { readFile, writeFile } from 'node:fs/promises';
 import { extname } from 'node:path';
 import { JOINT_NAMES } from '../body/skeleton.js';
-import { evaluateTracks, type EvalResult } from '../eval/evaluate.js';
+import { evaluateTracks, HEURISTICS, type EvalResult } from '../eval/evaluate.js';
 import { motionToBvh } from '../io/bvh-writer.js';
 import { createManikin, type ManikinMode, type ManikinOptions, type SolvedMotion } from '../runtime/manikin.js';
 import { parseTrack, type Track } from '../tracks/track-format.js';
@@ -94,7 +94,7 @@ export async function evalTrackFiles(paths: readonly string[], models: readonly 
   const tracks = await Promise.all(paths.map(readTrackFile));
   const sources: Record<string, URL | null> = {};
   for (const name of models) {
-    if (name === 'heuristic') sources[name] = null;
+    if (HEURISTICS.includes(name)) sources[name] = null;
     else if (name.endsWith('.onnx')) sources[name] = new URL(name, `file://${process.cwd()}/`);
     else sources[name] = modelDir ? new URL(`${name}.onnx`, `file://${modelDir.replace(/\/?$/, '/')}`) : new URL(`../models/${name}.onnx`, import.meta.url);
   }

@@ -44,11 +44,11 @@ const SLOTS: readonly Slot[] = ['main', 'direct', 'heuristic'];
 const OFFSET_X: Record<Slot, number> = { main: 0, direct: -1.1, heuristic: 1.1 };
 const MODEL_NAMES: Record<ManikinMode, Record<Slot, string>> = {
   'three-point': { main: 'manikin-s', direct: 'direct', heuristic: 'heuristic' },
-  'five-point': { main: 'manikin-5p', direct: 'direct-5p', heuristic: 'heuristic' },
+  'five-point': { main: 'manikin-5p', direct: 'direct-5p', heuristic: 'heuristic-5p' },
 };
 /** The slot that shows a model (by name) in the current mode. */
 function slotOf(model: string): Slot {
-  if (model === 'heuristic') return 'heuristic';
+  if (model.startsWith('heuristic')) return 'heuristic';
   return model.startsWith('direct') ? 'direct' : 'main';
 }
 
@@ -176,7 +176,7 @@ async function solveTrack(track: Track): Promise<Solved> {
   pipelines.direct.setBody(body);
   const d = await pipelines.direct.solveFrames(frames);
   out.direct = { positions: d.worldPositions, rotations: d.localRotations, roots: d.rootPositions };
-  out.heuristic = heuristicMotion(heuristicSolver, body, frames, 'hold');
+  out.heuristic = heuristicMotion(heuristicSolver, body, frames, 'hold', mode);
   return { track, mode, motions: out, networkMs: (t1 - t0) / Math.max(1, frames.length) };
 }
 
@@ -295,6 +295,7 @@ async function useTrack(track: Track, label: string, licence: string): Promise<v
   if (targets.posing) setPosing(false);
   $('legend-main').textContent = MODEL_NAMES[mode].main;
   $('legend-direct').textContent = MODEL_NAMES[mode].direct;
+  $('legend-heuristic').textContent = MODEL_NAMES[mode].heuristic;
   current = solved;
   followInit = false;
   time = 0;

@@ -80,14 +80,18 @@ export function resampleTrack(track: Track, fps: number): Resampled {
   return out;
 }
 
+/** The learning-free baselines, by name: `heuristic` (three trackers) and `heuristic-5p` (five points). */
+export const HEURISTICS: readonly string[] = Object.freeze(['heuristic', 'heuristic-5p']);
+
 /**
- * Metrics of each model over the tracks (models: name -> ManikinOptions.model source; the name
- * `heuristic` with any value is the heuristic baseline).
+ * Metrics of each model over the tracks (models: name -> ManikinOptions.model source; the names
+ * `heuristic` and `heuristic-5p` with any value are the heuristic baselines).
  */
 export async function evaluateTracks(tracks: readonly Track[], models: Record<string, NonNullable<ManikinOptions['model']> | null>, options: Pick<ManikinOptions, 'solver'> = {}): Promise<EvalResult> {
   const result: EvalResult = { models: {}, sequences: tracks.length, frames: 0 };
   for (const [name, model] of Object.entries(models)) {
-    if (name === 'heuristic' || model === null) {
+    if (HEURISTICS.includes(name) || model === null) {
+      const five = name === 'heuristic-5p';
       const solver = await LimbSolver.load(options.solver);
       const seqs: SequenceMetrics[] = [];
       let frames = 0;
@@ -95,7 +99,8 @@ export async function evaluateTracks(tracks: readonly Track[], models: Record<st
         const r = resampleTrack(track, 30);
         let motion;
         try {
-          motion = heuristicMotion(solver, trackBody(track), r.frames);
+          if (five && !track.feet) throw new Error(`${name} needs the feet's positions, and the track has no feet entries`);
+          motion = heuristicMotion(solver, trackBody(track), r.frames, 'throw', five ? 'five-point' : 'three-point');
         } catch (e) {
           throw new Error(`eval: ${(e as Error).message} ("${track.source.name}")`);
         }

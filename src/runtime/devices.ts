@@ -153,6 +153,15 @@ export function handOffset(device: HandDevice, side: Side, profile?: readonly st
   return controllerProfile(profile)[side];
 }
 
+/**
+ * Whether a five-point head or hand input is a device pose (with an offset to its joint: it names
+ * a device other than a mocap joint and gives its orientation), not the joint itself.
+ */
+export function hasDeviceOffset(p: { readonly device?: string; readonly orientation?: ArrayLike<number> }): boolean {
+  const d = p.device;
+  return d !== undefined && d !== 'mocap-head' && d !== 'mocap-wrist' && p.orientation !== undefined;
+}
+
 export function headOffset(device: HeadDevice): DeviceOffset {
   return device === 'headset' ? HEADSET_TO_HEAD : IDENTITY;
 }

@@ -28,7 +28,7 @@ import { createBody, defaultBody, standingHeight, type Body } from '../body/body
 import { forwardKinematics, restHeadHeight } from '../body/kinematics.js';
 import { JOINT_COUNT, Joint, LIMB_JOINTS, PARENTS } from '../body/skeleton.js';
 import { BodyInput, BodyResult, LimbSolver, LimbState, type SolverSource } from '../ik/limb-solver.js';
-import { applyOffset, handOffset, headOffset, type HandDevice, type HeadDevice, type Side } from './devices.js';
+import { applyOffset, handOffset, hasDeviceOffset, headOffset, type HandDevice, type HeadDevice, type Side } from './devices.js';
 import { describeSource, ModelLoadError, NetworkModel, NetworkOutput, TORSO_COUNT, type ModelSource, type NetworkModelOptions, type SequenceOutputs } from './network-model.js';
 
 /** One tracker's pose as a device reports it. Quaternions are (x, y, z, w). */
@@ -215,12 +215,6 @@ function pointProblem(name: string, p: PointInput | null | undefined, needed: bo
   if (!p.position || p.position.length < 3) return `${name}: needs a position (3 numbers)`;
   if (hasDeviceOffset(p)) return poseProblem(name, p as TrackerPoseInput);
   return positionProblem(name, p.position);
-}
-
-/** A five-point head or hand input that is a device pose (with an offset to its joint), not the joint. */
-function hasDeviceOffset(p: PointInput): boolean {
-  const d = p.device;
-  return d !== undefined && d !== 'mocap-head' && d !== 'mocap-wrist' && p.orientation !== undefined;
 }
 
 /**

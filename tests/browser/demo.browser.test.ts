@@ -149,11 +149,14 @@ describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium'
       const d = (window as unknown as { __manikinDemo: Demo & { fivePoint: { targets(): number[] } } }).__manikinDemo;
       d.pause();
       d.rendered('manikin-5p', 20);
-      return { targets: d.fivePoint.targets(), joints: d.positions('manikin-5p', 20) };
+      return { targets: d.fivePoint.targets(), joints: d.positions('manikin-5p', 20), heuristic: d.positions('heuristic-5p', 20) };
     });
     const joint = (p: number[], j: number) => p.slice(3 * j, 3 * j + 3);
     const gap = (a: number[], b: number[]) => Math.hypot(a[0]! - b[0]!, a[1]! - b[1]!, a[2]! - b[2]!);
     for (const [k, j] of [[1, 20], [2, 21], [3, 7], [4, 8]] as const) expect(gap(joint(shown.targets, k), joint(shown.joints, j)), `target ${k}`).toBeLessThan(5e-3);
+    // The heuristic rig beside it is the five-point one: its feet are on the ankle targets too.
+    expect(await page.textContent('#legend-heuristic')).toBe('heuristic-5p');
+    for (const [k, j] of [[3, 7], [4, 8]] as const) expect(gap(joint(shown.targets, k), joint(shown.heuristic, j)), `heuristic target ${k}`).toBeLessThan(5e-3);
     // Drag the left foot target with the mouse.
     await page.click('#drag-targets');
     await page.waitForFunction(() => (window as unknown as { __manikinDemo: { fivePoint: Five } }).__manikinDemo.fivePoint.pose().valid, undefined, { timeout: 20_000 });

@@ -10,8 +10,9 @@ every k-th frame; other rates are resampled (positions linearly, rotations by no
 Prints {"models": {name: metrics}, "sequences": n, "frames": n, "by_content": {name: {label:
 metrics}}} with the metrics of `metrics.py`.
 
-Five-point models (`manikin-5p`, `direct-5p`) see the head, wrist and ankle positions only: the
-splits' ankles, or a track's `feet` entries (a track without them cannot score a five-point model).
+Five-point models (`manikin-5p`, `direct-5p`, and the `heuristic-5p` baseline) see the head,
+wrist and ankle positions only: the splits' ankles, or a track's `feet` entries (a track without
+them cannot score a five-point model).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import torch
 
 from .body import JOINT_COUNT, LIMB_JOINTS, PARENTS
 from .examples import TORSO_JOINTS
-from .heuristic import heuristic_pose
+from .heuristic import heuristic_pose, heuristic_pose_5p
 from .limb_solver import limb_spec, new_state
 from .limb_solver import solve as ls_solve
 from .retarget import forward_kinematics as forward_kinematics_np
@@ -94,9 +95,13 @@ def _prime_inputs(frames: list[np.ndarray], steps: int) -> list[np.ndarray]:
     return [np.concatenate([np.repeat(f[:1], steps, axis=0), f]) for f in frames]
 
 
+#: The learning-free baselines, by name: three-point and five-point (`heuristic.py`).
+HEURISTICS = ("heuristic", "heuristic-5p")
+
+
 def resolve_model(name: str):
-    if name == "heuristic":
-        return "heuristic"
+    if name in HEURISTICS:
+        return name
     p = Path(name)
     if p.suffix == ".pt":
         return TorchModel(p)
@@ -116,10 +121,13 @@ def predict_sequence(model, ex: dict, offsets: np.ndarray, scale: float) -> tupl
     rot = rot / np.linalg.norm(rot, axis=-1, keepdims=True)
     if model == "heuristic":
         return heuristic_pose(offsets, pos, rot)
+    five_point = model == "heuristic-5p" or model.model_config.five_point
+    if five_point and ("ankle_targets" not in ex or not np.isfinite(ex["ankle_targets"]).all()):
+        raise ValueError(f"eval: {model if isinstance(model, str) else model.kind} needs the feet's positions (a track's `feet` entries)")
+    if model == "heuristic-5p":
+        return heuristic_pose_5p(offsets, np.concatenate([pos, np.asarray(ex["ankle_targets"], dtype=np.float64)], axis=1))
     cfg: ModelConfig = model.model_config
     if cfg.five_point:
-        if "ankle_targets" not in ex or not np.isfinite(ex["ankle_targets"]).all():
-            raise ValueError(f"eval: {model.kind} needs the feet's positions (a track's `feet` entries)")
         feet = np.asarray(ex["ankle_targets"], dtype=np.float64)
         out = model.run([np.concatenate([pos, feet], axis=1)], scale)
         # What the model predicted stands in for the rotations it was not given.

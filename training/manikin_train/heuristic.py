@@ -10,6 +10,12 @@
 - Legs: the ankles straight under the hips at standing ankle height, toes along the heading,
   knees bent toward a pole in front.
 
+`heuristic-5p` (`heuristic_pose_5p`) is the same rig on the five-point task's positions only (head,
+wrists, ankles): the heading from the line across the body (left minus right, hands plus feet:
+a stride turns the feet's line one way and the swinging arms' the other), the head and the
+wrists turned to it (no orientations are given), and the legs reaching the given ankles with the
+same knee pole, what a typical rig does with position-only full-body trackers.
+
 Limbs are placed with the project's limb solver (the swivel read off the pole-rule elbow), so
 hands land on the trackers; the pole rule, not the solver, decides where elbows and knees go.
 """
@@ -62,8 +68,10 @@ def _pole_elbow(base, target, l1, l2, pole):
     return base + n * a[:, None] + side * h[:, None]
 
 
-def heuristic_pose(offsets: np.ndarray, tracker_positions: np.ndarray, tracker_rotations: np.ndarray, ankle_height: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """World positions (T, 22, 3) and local rotations (T, 22, 4) from trackers (T, 3, 3|4)."""
+def heuristic_pose(offsets: np.ndarray, tracker_positions: np.ndarray, tracker_rotations: np.ndarray, ankle_height: float | None = None,
+                   ankles: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """World positions (T, 22, 3) and local rotations (T, 22, 4) from trackers (T, 3, 3|4); the
+    legs reach `ankles` (T, 2, 3) where given, else stand under the hips."""
     off = np.asarray(offsets, dtype=np.float64)
     tp = np.asarray(tracker_positions, dtype=np.float64)
     tq = np.asarray(tracker_rotations, dtype=np.float64)
@@ -101,8 +109,11 @@ def heuristic_pose(offsets: np.ndarray, tracker_positions: np.ndarray, tracker_r
             target, target_rot, aim = tp[:, 1 + limb], tq[:, 1 + limb], None
             pole = quat_rotate(h, np.broadcast_to(ARM_POLE, (t, 3)))
         else:
-            target = wp[:, base].copy()
-            target[:, 1] = ankle_y
+            if ankles is not None:
+                target = np.asarray(ankles, dtype=np.float64)[:, limb - 2]
+            else:
+                target = wp[:, base].copy()
+                target[:, 1] = ankle_y
             target_rot = np.tile([0.0, 0.0, 0.0, 1.0], (t, 1))
             aim = quat_rotate(h, np.broadcast_to([0.0, -0.45, 1.0], (t, 3)))
             pole = quat_rotate(h, np.broadcast_to(KNEE_POLE, (t, 3)))
@@ -114,4 +125,34 @@ def heuristic_pose(offsets: np.ndarray, tracker_positions: np.ndarray, tracker_r
     return wp, local
 
 
-__all__ = ["heuristic_pose"]
+def five_point_heading(points: np.ndarray) -> np.ndarray:
+    """(T, 4) heading quaternions (about +y) of five-point frames (T, 5, 3: head, left and right
+    wrist, left and right ankle): facing along (left - right) x up, summed over hands and feet. A
+    frame whose line is vertical or zero keeps the frame before's heading (the first: +z)."""
+    p = np.asarray(points, dtype=np.float64)
+    across = (p[:, 1] - p[:, 2]) + (p[:, 3] - p[:, 4])
+    # forward = across x up = (-across_z, 0, across_x)
+    fx, fz = -across[:, 2], across[:, 0]
+    ok = np.hypot(fx, fz) > 1e-6
+    yaw = np.arctan2(fx, fz)
+    last = 0.0
+    for i in range(len(yaw)):
+        if ok[i]:
+            last = yaw[i]
+        else:
+            yaw[i] = last
+    q = np.zeros((len(yaw), 4))
+    q[:, 1], q[:, 3] = np.sin(yaw / 2), np.cos(yaw / 2)
+    return q
+
+
+def heuristic_pose_5p(offsets: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`heuristic-5p`: the rig from five-point frames (T, 5, 3: head, left and right wrist, left
+    and right ankle joints), positions only."""
+    p = np.asarray(points, dtype=np.float64)
+    h = five_point_heading(p)
+    rot = np.repeat(h[:, None], 3, axis=1)
+    return heuristic_pose(offsets, p[:, :3], rot, ankles=p[:, 3:5])
+
+
+__all__ = ["five_point_heading", "heuristic_pose", "heuristic_pose_5p"]

@@ -352,6 +352,35 @@ def test_heuristic_baseline_stands_under_the_head_and_reaches_the_hands(clip):
     assert feet.min() > 0.0
 
 
+def test_five_point_heuristic_faces_the_body_and_reaches_the_ankles(clip):
+    """heuristic-5p from the head, wrist and ankle positions alone: the heading it reads off the
+    line across the body follows the pelvis's (mean error under 20 deg on the walk fixture), the
+    head joint is on its point, the ankles on theirs wherever the leg reaches, and turning the
+    points about the vertical turns the body with them."""
+    from manikin_train.heuristic import five_point_heading, heuristic_pose_5p
+    from manikin_train.limb_solver import quat_rotate
+
+    fs = frame_set([clip], 1.6715)
+    ex = fs.clip(0)
+    points = np.concatenate([ex["tracker_positions"], ex["ankle_targets"]], axis=1)
+    wp, local = heuristic_pose_5p(fs.offsets[0], points)
+    assert np.isfinite(wp).all() and np.isfinite(local).all()
+    assert np.abs(wp[:, int(Joint.HEAD)] - points[:, 0]).max() < 1e-9
+    ankles = [int(Joint.LEFT_ANKLE), int(Joint.RIGHT_ANKLE)]
+    err = np.linalg.norm(wp[:, ankles] - points[:, 3:], axis=-1)
+    assert np.median(err) < 1e-6
+    # The pelvis's heading in the ground truth: its +z turned about y.
+    gt_fwd = quat_rotate(ex["joint_rotations"][:, 0], np.broadcast_to([0.0, 0.0, 1.0], (len(points), 3)))
+    fwd = quat_rotate(five_point_heading(points), np.broadcast_to([0.0, 0.0, 1.0], (len(points), 3)))
+    yaw = np.degrees(np.angle(np.exp(1j * (np.arctan2(fwd[:, 0], fwd[:, 2]) - np.arctan2(gt_fwd[:, 0], gt_fwd[:, 2])))))
+    assert np.abs(yaw).mean() < 20.0, np.abs(yaw).mean()
+    # Turned 90 deg about +y (x -> -z, z -> x) about the origin: the same body, turned.
+    turn = np.array([0.0, math.sin(math.pi / 4), 0.0, math.cos(math.pi / 4)])
+    turned = quat_rotate(np.broadcast_to(turn, points.shape[:-1] + (4,)), points)
+    wp2, _ = heuristic_pose_5p(fs.offsets[0], turned)
+    np.testing.assert_allclose(wp2, quat_rotate(np.broadcast_to(turn, wp.shape[:-1] + (4,)), wp), atol=1e-6)
+
+
 def test_tracks_with_ground_truth_evaluate_like_the_split(tmp_path, clip):
     from manikin_train.dataset import BANDAI_LICENCE, clip_to_track
     from manikin_train.track_format import write_track
