@@ -70,7 +70,7 @@ program
 
 program
   .command('eval')
-  .description("metrics of the shipped runtime on tracks with ground truth (METHOD.md section 5)")
+  .description("metrics of the shipped runtime on tracks with ground truth (defined in docs/model.md, Evaluation)")
   .argument('<tracks...>', 'track files with groundTruth')
   .option('--models <names>', 'comma-separated: manikin-s, direct, manikin-5p, direct-5p, heuristic, heuristic-5p, or .onnx paths', 'manikin-s')
   .option('--model-dir <dir>', 'where named models are (default: the bundled ones)')

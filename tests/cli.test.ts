@@ -101,6 +101,25 @@ describe('manikin solve', () => {
     const r2 = spawnSync(process.execPath, [CLI, 'solve', TRACK, '--out', join(dir, 'x.fbx')], { encoding: 'utf8' });
     expect(r2.status).toBe(1);
     expect(r2.stderr).toMatch(/unsupported output/);
+    // An output folder that is not there: said before the solve, not after it.
+    const r3 = spawnSync(process.execPath, [CLI, 'solve', TRACK, '--out', join(dir, 'no-such-folder', 'x.bvh')], { encoding: 'utf8' });
+    expect(r3.status).toBe(1);
+    expect(r3.stderr).toMatch(/^manikin: --out .*x\.bvh: the folder .*no-such-folder does not exist\n$/);
+    expect(r3.stderr).not.toMatch(/frames/);
+  });
+
+  it('refuses an unknown or empty model name in eval, naming the ones it knows', () => {
+    for (const [models, message] of [
+      ['nope', /--models: unknown model "nope" \(names: the bundled manikin-s, direct, manikin-5p, direct-5p, the baselines heuristic, heuristic-5p, or a path to an \.onnx file\)/],
+      ['manikin-s,', /--models: an empty name in "manikin-s,"/],
+    ] as const) {
+      const r = spawnSync(process.execPath, [CLI, 'eval', TRACK, '--models', models], { encoding: 'utf8' });
+      expect(r.status, models).toBe(1);
+      expect(r.stderr).toMatch(message);
+    }
+    const r = spawnSync(process.execPath, [CLI, 'eval', TRACK, '--models', 'manikin-s', '--model-dir', dir], { encoding: 'utf8' });
+    expect(r.status).toBe(1);
+    expect(r.stderr).toMatch(/--models: no model "manikin-s" in .* \(no manikin-s\.onnx there\)/);
   });
 
   it('solves a five-point track (--mode five-point, manikin-5p) with the wrists and ankles on its points', () => {

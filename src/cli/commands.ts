@@ -3,8 +3,10 @@
  * into solved motion (JSON, BVH), `eval` scores the shipped runtime on tracks with ground truth.
  * Runs in Node with the same runtime code as the browser.
  */
+import { existsSync, statSync } from 'node:fs';
 import { readFile, writeFile } from 'node:fs/promises';
-import { extname } from 'node:path';
+import { dirname, extname, resolve } from 'node:path';
+import { fileURLToPath } from 'node:url';
 import { JOINT_NAMES } from '../body/skeleton.js';
 import { evaluateTracks, HEURISTICS, type EvalResult } from '../eval/evaluate.js';
 import { motionToBvh } from '../io/bvh-writer.js';
@@ -64,6 +66,9 @@ export function motionJson(track: Track, solved: SolvedMotion, model: string) {
 export async function solveTrackFile(trackPath: string, outPath: string, options: SolveOptions = {}): Promise<{ frames: number; rejected: number; seconds: number; out: string }> {
   const ext = extname(outPath).toLowerCase();
   if (!['.json', '.bvh', '.glb'].includes(ext)) throw new Error(`--out ${outPath}: unsupported output; use .json (motion), .bvh or .glb (the avatar with the motion)`);
+  // Checked before the solve, which can take a while on a long track.
+  const folder = dirname(resolve(outPath));
+  if (!existsSync(folder) || !statSync(folder).isDirectory()) throw new Error(`--out ${outPath}: the folder ${folder} does not exist`);
   const track = await readTrackFile(trackPath);
   const body = trackBody(track);
   const mopts: ManikinOptions = { body, outputTiming: 'latest' };
@@ -90,13 +95,24 @@ export async function solveTrackFile(trackPath: string, outPath: string, options
   return { frames: solved.frames, rejected: solved.reasons.filter((r) => r).length, seconds, out: outPath };
 }
 
+/** The networks bundled with the package (dist/models). */
+export const BUNDLED_MODELS: readonly string[] = Object.freeze(['manikin-s', 'direct', 'manikin-5p', 'direct-5p']);
+
 export async function evalTrackFiles(paths: readonly string[], models: readonly string[], modelDir?: string): Promise<EvalResult> {
-  const tracks = await Promise.all(paths.map(readTrackFile));
   const sources: Record<string, URL | null> = {};
+  const known = `the bundled ${BUNDLED_MODELS.join(', ')}, the baselines ${HEURISTICS.join(', ')}, or a path to an .onnx file`;
   for (const name of models) {
+    if (!name) throw new Error(`--models: an empty name in "${models.join(',')}" (names: ${known})`);
     if (HEURISTICS.includes(name)) sources[name] = null;
     else if (name.endsWith('.onnx')) sources[name] = new URL(name, `file://${process.cwd()}/`);
-    else sources[name] = modelDir ? new URL(`${name}.onnx`, `file://${modelDir.replace(/\/?$/, '/')}`) : new URL(`../models/${name}.onnx`, import.meta.url);
+    else {
+      const url = modelDir ? new URL(`${name}.onnx`, `file://${resolve(modelDir)}/`) : new URL(`../models/${name}.onnx`, import.meta.url);
+      if (!existsSync(fileURLToPath(url))) {
+        throw new Error(modelDir ? `--models: no model "${name}" in ${modelDir} (no ${name}.onnx there)` : `--models: unknown model "${name}" (names: ${known})`);
+      }
+      sources[name] = url;
+    }
   }
+  const tracks = await Promise.all(paths.map(readTrackFile));
   return evaluateTracks(tracks, sources);
 }

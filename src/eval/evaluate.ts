@@ -1,5 +1,5 @@
 /**
- * `manikin eval`: METHOD.md's metrics of the shipped runtime against tracks with ground truth,
+ * `manikin eval`: the metrics of docs/model.md (Evaluation) of the shipped runtime against tracks with ground truth,
  * the same JSON shape as `python -m manikin_train eval` and the same protocol: each track at the
  * model's rate (every k-th frame where its rate is a whole multiple, else resampled), streamed
  * online from a fresh state, the network's newest output on each frame ('latest' timing), the

@@ -1,5 +1,5 @@
 /**
- * Evaluation metrics (METHOD.md section 5), the TypeScript twin of
+ * Evaluation metrics (defined in docs/model.md, Evaluation), the TypeScript twin of
  * `training/manikin_train/metrics.py`: same definitions, same units, per sequence, averaged per
  * sequence and then over sequences (`summarize`). Positions are frame-major (T x 22 x 3, metres).
  */

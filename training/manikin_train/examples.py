@@ -8,7 +8,7 @@ metadata (`layout_json()`), so training and the browser runtime read the same la
 
 Frames: world = the canonical frame (WebXR: right-handed, y up, metres, floor at y = 0).
 Quaternions are (x, y, z, w). Nothing here is made head-relative yet: expressing positions
-against the head's horizontal position and heading (METHOD.md section 4) is the model input's
+against the head's horizontal position and heading (docs/model.md, Input features) is the model input's
 job, done on these world arrays.
 
 The labels are exactly what the analytic solver needs to rebuild the whole body
@@ -43,7 +43,7 @@ TOE_JOINTS: tuple[Joint, ...] = (Joint.LEFT_FOOT, Joint.RIGHT_FOOT)
 #: - spine1, spine2, spine3: the spine chain from the pelvis up to the thorax (where the neck and
 #:   both collars hang), so they place the neck, head and shoulders;
 #: - neck, head: carry the head joint from the thorax to the headset; with the pelvis rotation
-#:   they give FK_head, from which the root translation follows (METHOD.md section 4);
+#:   they give FK_head, from which the root translation follows (docs/model.md, Input features);
 #: - left_collar, right_collar: the arm's parent frame (the solver's `parent_rot`) and the
 #:   shoulder (the arm's base position) hang off them; the swivel reference of an arm is in it.
 #: The legs need nothing more: a hip's parent is the pelvis itself, whose world rotation is the

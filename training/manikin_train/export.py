@@ -159,7 +159,7 @@ def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | 
         f"- training time: {summary.get('minutes', '?')} minutes on a 2-core CPU ({summary.get('epochs', '?')} epochs, stopped by {summary.get('stopped_by', '?')}"
         + (f"; stages {' + '.join(f'{m:g}' for m in summary['stage_minutes'])} min: the main stage, then fine-tuning with loss weights {tuned}" if len(summary.get("stage_minutes", [])) > 1 else "") + ")",
         f"- final training loss: {summary.get('final', {}).get('train', {}).get('total', float('nan')):.4f}; validation MPJPE {summary.get('final', {}).get('val', {}).get('MPJPE', float('nan')):.3f} cm",
-        "- command: `python -m manikin_train train --config training/configs/" + f"{name}.json`",
+        f"- command (in `training/`): `python -m manikin_train train --config configs/{name}.json`",
         "",
         "## Licence",
         "",
@@ -186,7 +186,10 @@ def card_metrics(name: str, results_dir: Path) -> dict | None:
         doc = json.loads(f.read_text())
         m = doc["result"]["models"].get(name)
         if m:
-            rows[f"{f.stem[5:]} ({doc['result']['sequences']} sequences, {doc['result']['frames']} frames)"] = m
+            # The set as `eval` names it (a split, else the file's name: eval-<set>.json).
+            tracks = doc.get("tracks") or []
+            label = tracks[0] if len(tracks) == 1 and not str(tracks[0]).endswith(".json") else f.stem[5:]
+            rows[f"{label} ({doc['result']['sequences']} sequences, {doc['result']['frames']} frames)"] = m
     return rows or None
 
 

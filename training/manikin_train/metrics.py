@@ -1,4 +1,4 @@
-"""Evaluation metrics (METHOD.md section 5), per sequence; `summarize` averages per sequence and
+"""Evaluation metrics (docs/model.md, Evaluation), per sequence; `summarize` averages per sequence and
 then over sequences, as the reference code does.
 
 Positions are world joint positions (T, 22, 3) in metres, reported in cm; the frame rate is the

@@ -12,9 +12,9 @@ the head's twist about the vertical axis, at the head's horizontal position, flo
 - rotational velocity R_prev^T R as 6D, 6;
 - position, times the body scale (training body height / user height), 3;
 - velocity (m/s at the model rate), times the body scale, 3.
-3 x 18 = 54 numbers a frame (METHOD.md section 4, with EgoPoser's head-relative frame).
+3 x 18 = 54 numbers a frame (docs/model.md, Input features; EgoPoser's head-relative frame).
 
-Five-point models (`manikin-5p`, `direct-5p`, the second task of METHOD.md section 5) take
+Five-point models (`manikin-5p`, `direct-5p`, the MANIKIN paper's second task) take
 positions only: head, left wrist, right wrist, left ankle, right ankle. Their heading frame comes
 from the positions (`point_heading`: the horizontal direction from the right wrist and ankle to
 the left ones), at the head's horizontal position; per point, position and velocity (6), plus

@@ -1,7 +1,7 @@
 """`python -m manikin_train train --config <file.json>`: training with a fixed seed, a progress
 bar, checkpoints (resumed when the run folder has one), validation each epoch and a run log.
 
-Losses (all L1, METHOD.md section 4), on the body the runtime would build: the torso by forward
+Losses (all L1, docs/model.md, Training), on the body the runtime would build: the torso by forward
 kinematics, the root placed so that the head joint is on the headset, the limbs by the
 differentiable analytic solver (`torch_kinematics.BodySolver`) with the hands on the wrist
 trackers. Terms: world joint positions after the solver (cm), velocities at frame gaps 1, 3 and
