@@ -13,7 +13,7 @@ export type { TrackerName } from './tracks/index.js';
 export { TrackRecorder } from './tracks/index.js';
 export type { RecordedPose, RecorderDevices } from './tracks/index.js';
 export { Manikin, ManikinPose, SolvedMotion, createManikin, calibrateBody, MAX_POSITION, REACH_MAX_TURN } from './runtime/manikin.js';
-export type { HandInput, HandTracking, HeadInput, ManikinOptions, TrackerFrame, TrackerPoseInput } from './runtime/manikin.js';
+export type { FeetInput, FivePointFrame, HandInput, HandTracking, HeadInput, ManikinMode, ManikinOptions, PointInput, TrackerFrame, TrackerPoseInput } from './runtime/manikin.js';
 export { ModelLoadError, NetworkModel, NetworkOutput } from './runtime/network-model.js';
 export type { ModelInfo, ModelKind, ModelSource, NetworkModelOptions } from './runtime/network-model.js';
 export { CONTROLLER_PROFILES, GENERIC_CONTROLLER, HAND_WRIST, HEADSET_TO_HEAD, META_QUEST_TOUCH, applyOffset, controllerProfile, handOffset, headOffset } from './runtime/devices.js';

@@ -24,62 +24,19 @@
  *   three-point mode.
  */
 import { quat, vec3 } from 'gl-matrix';
-import { createBody, defaultBody, standingHeight, type Body } from '../body/body-model.js';
+import { defaultBody, type Body } from '../body/body-model.js';
 import { forwardKinematics, restHeadHeight } from '../body/kinematics.js';
 import { JOINT_COUNT, Joint, LIMB_JOINTS, PARENTS } from '../body/skeleton.js';
 import { BodyInput, BodyResult, LimbSolver, LimbState, type SolverSource } from '../ik/limb-solver.js';
 import { applyOffset, handOffset, hasDeviceOffset, headOffset, type HandDevice, type HeadDevice, type Side } from './devices.js';
 import { describeSource, ModelLoadError, NetworkModel, NetworkOutput, TORSO_COUNT, type ModelSource, type NetworkModelOptions, type SequenceOutputs } from './network-model.js';
+import { calibrateBody } from './calibration.js';
+import { isFiniteNumber, pointsProblem, poseProblem, type FivePointFrame, type HandInput, type HeadInput, type ManikinMode, type PointInput, type TrackerFrame } from './tracker-input.js';
 
-/** One tracker's pose as a device reports it. Quaternions are (x, y, z, w). */
-export interface TrackerPoseInput {
-  position: ArrayLike<number>;
-  orientation: ArrayLike<number>;
-}
-export interface HeadInput extends TrackerPoseInput {
-  /** 'headset' (a WebXR viewer pose; default) or 'mocap-head' (the head joint itself). */
-  device?: HeadDevice;
-}
-export interface HandInput extends TrackerPoseInput {
-  /** 'controller' (grip pose; default), 'hand' (WebXR hand tracking's wrist joint) or 'mocap-wrist'. */
-  device?: HandDevice;
-  /** WebXR input profile ids of a controller (XRInputSource.profiles). */
-  profile?: readonly string[] | string;
-}
-/**
- * A point followed by position only (five-point mode: the head, wrist and ankle joints
- * themselves). A head or hand point that names a device with an offset ('headset',
- * 'controller', 'hand') and gives its orientation is moved to the joint as in three-point mode.
- */
-export interface PointInput {
-  position: ArrayLike<number>;
-  orientation?: ArrayLike<number>;
-  device?: HeadDevice | HandDevice;
-  profile?: readonly string[] | string;
-}
-/** The feet's ankle joints (five-point mode); a track's `feet` entries. */
-export interface FeetInput {
-  left: PointInput | null;
-  right: PointInput | null;
-}
-/** One display frame: time in seconds and the three trackers; null (or a missing hand) = not tracked. */
-export interface TrackerFrame {
-  time: number;
-  head: HeadInput | null;
-  left: HandInput | null;
-  right: HandInput | null;
-  /** The ankles, where a recording has them (used in five-point mode). */
-  feet?: FeetInput | null;
-}
-/** One frame of five-point mode: positions of the head joint, both wrists and both ankles. */
-export interface FivePointFrame {
-  time: number;
-  head: PointInput | null;
-  left: PointInput | null;
-  right: PointInput | null;
-  feet: FeetInput | null;
-}
-export type ManikinMode = 'three-point' | 'five-point';
+export type { FeetInput, FivePointFrame, HandInput, HeadInput, ManikinMode, PointInput, TrackerFrame, TrackerPoseInput } from './tracker-input.js';
+export { MAX_POSITION } from './tracker-input.js';
+export { calibrateBody };
+
 
 export type HandTracking = 'tracked' | 'held' | 'easing' | 'relaxed' | 'recovering';
 
@@ -162,8 +119,6 @@ const MAX_POINT_NUMBERS = 15;
 /** Seconds by which a network tick may fall after a frame and still run on it. */
 const TICK_SLACK = 1e-4;
 
-/** Largest accepted position coordinate (m): beyond it a pose is absurd, not a room. */
-export const MAX_POSITION = 1e4;
 
 const TORSO_JOINTS = [Joint.spine1, Joint.spine2, Joint.spine3, Joint.neck, Joint.head, Joint.left_collar, Joint.right_collar] as const;
 const SIDES: readonly Side[] = ['left', 'right'];
@@ -171,14 +126,6 @@ const IDENTITY_Q64 = new Float64Array([0, 0, 0, 1]);
 /** A found hand blends back no faster than this (m/s), however short recoverSeconds is. */
 const RECOVER_SPEED = 1.2;
 
-/**
- * Number.isFinite without the call: V8 boxes a double passed to the Number.isFinite/isNaN
- * builtins on the per-frame path (seen as allocation in the pipeline benchmark). `x !== x` is
- * the NaN test used below for the same reason.
- */
-function isFiniteNumber(x: unknown): x is number {
-  return typeof x === 'number' && x - x === 0;
-}
 
 /** dst[at..at+n) = src[0..n): an element loop (no view objects on the per-frame path). */
 function copy(dst: Float64Array | Float32Array, at: number, src: ArrayLike<number>, n: number): void {
@@ -198,55 +145,6 @@ function headingOf(out: quat, q: ArrayLike<number>): quat {
   out[2] = 0;
   out[3] = w / n;
   return out;
-}
-
-function positionProblem(name: string, pos: ArrayLike<number>): string | null {
-  for (let k = 0; k < 3; k++) {
-    const x = pos[k]!;
-    if (!isFiniteNumber(x)) return `${name}: position[${k}] is ${x}`;
-    if (Math.abs(x) > MAX_POSITION) return `${name}: position[${k}] = ${x} m is beyond ${MAX_POSITION} m`;
-  }
-  return null;
-}
-
-/** What is wrong with a five-point point, or null; a missing one is wrong only where it is `needed`. */
-function pointProblem(name: string, p: PointInput | null | undefined, needed: boolean): string | null {
-  if (!p) return needed ? `five-point: the ${name} is not tracked (a stream starts with all five points): the pose is held` : null;
-  if (!p.position || p.position.length < 3) return `${name}: needs a position (3 numbers)`;
-  if (hasDeviceOffset(p)) return poseProblem(name, p as TrackerPoseInput);
-  return positionProblem(name, p.position);
-}
-
-/**
- * What is wrong with a five-point frame's points, or null (no allocation when nothing is): the
- * head is always needed, a wrist or ankle until it has been tracked (`seen`: left and right
- * wrist, left and right ankle).
- */
-function pointsProblem(frame: FivePointFrame, seen: readonly PointState[]): string | null {
-  const feet = frame.feet;
-  return (
-    pointProblem('head', frame.head, true) ??
-    pointProblem('left wrist', frame.left, !seen[0]!.everTracked) ??
-    pointProblem('right wrist', frame.right, !seen[1]!.everTracked) ??
-    pointProblem('left foot', feet ? feet.left : null, !seen[2]!.everTracked) ??
-    pointProblem('right foot', feet ? feet.right : null, !seen[3]!.everTracked)
-  );
-}
-
-function poseProblem(name: string, p: TrackerPoseInput): string | null {
-  const pos = p.position;
-  const q = p.orientation;
-  if (!pos || !q || pos.length < 3 || q.length < 4) return `${name}: needs a position (3 numbers) and an orientation (4 numbers) (positions only are five-point mode's input)`;
-  const badPosition = positionProblem(name, pos);
-  if (badPosition) return badPosition;
-  let n2 = 0;
-  for (let k = 0; k < 4; k++) {
-    const x = q[k]!;
-    if (!isFiniteNumber(x)) return `${name}: orientation[${k}] is ${x}`;
-    n2 += x * x;
-  }
-  if (Math.abs(Math.sqrt(n2) - 1) > 0.01) return `${name}: orientation is not a unit quaternion (length ${Math.sqrt(n2).toFixed(4)})`;
-  return null;
 }
 
 /** HandState and PointState `times` before anything is lost or found (see PointState.times). */
@@ -1313,49 +1211,6 @@ function slerp64(out: Float64Array, a: Float64Array, ai: number, b: Float64Array
   out[1] = s0 * ay + s1 * by;
   out[2] = s0 * az + s1 * bz;
   out[3] = s0 * aw + s1 * bw;
-}
-
-/** The body of a T-pose calibration sample (see Manikin.calibrate). */
-export function calibrateBody(sample: { head: HeadInput; left: HandInput; right: HandInput }, floorHeight = 0): Body {
-  const head = new Float64Array(3);
-  const headRot = new Float64Array(4);
-  const l = new Float64Array(3);
-  const r = new Float64Array(3);
-  const rot = new Float64Array(4);
-  applyOffset(sample.head.position, sample.head.orientation, headOffset(sample.head.device ?? 'headset'), head, headRot);
-  applyOffset(sample.left.position, sample.left.orientation, handOffset(sample.left.device ?? 'controller', 'left', sample.left.profile), l, rot);
-  applyOffset(sample.right.position, sample.right.orientation, handOffset(sample.right.device ?? 'controller', 'right', sample.right.profile), r, rot);
-  const base = defaultBody();
-  const headOverSole = (b: Body) => {
-    let top = 0;
-    for (let j = Joint.head; j > 0; j = PARENTS[j]!) top += b.offsets[3 * j + 1]!;
-    let sole = -b.ankleHeight;
-    for (let j = Joint.left_ankle; j > 0; j = PARENTS[j]!) sole += b.offsets[3 * j + 1]!;
-    return top - sole;
-  };
-  const measured = head[1]! - floorHeight;
-  const height = (measured / headOverSole(base)) * standingHeight(base);
-  if (!(height > 1.0 && height < 2.4)) throw new RangeError(`calibrate: the head joint is ${measured.toFixed(3)} m over the floor, a standing height of ${height.toFixed(2)} m: stand straight on the floor`);
-  for (const [name, w] of [['left', l], ['right', r]] as const) {
-    const dy = Math.abs(w[1]! - (head[1]! - 0.2));
-    if (dy > 0.35) throw new RangeError(`calibrate: the ${name} wrist is ${(w[1]! - head[1]!).toFixed(2)} m from head height: hold the arms out to the sides`);
-  }
-  const scaled = createBody({ height });
-  const span = Math.hypot(l[0]! - r[0]!, l[1]! - r[1]!, l[2]! - r[2]!);
-  const shoulders = Math.abs(shoulderX(scaled, 0) - shoulderX(scaled, 1));
-  const arm = (span - shoulders) / 2;
-  const len = (j: number) => Math.hypot(scaled.offsets[3 * j]!, scaled.offsets[3 * j + 1]!, scaled.offsets[3 * j + 2]!);
-  const upper = len(Joint.left_elbow);
-  const fore = len(Joint.left_wrist);
-  const k = arm / (upper + fore);
-  if (!(k > 0.75 && k < 1.3)) throw new RangeError(`calibrate: a ${span.toFixed(2)} m wrist-to-wrist span gives arms ${(100 * (k - 1)).toFixed(0)}% off the proportions of a ${height.toFixed(2)} m body: hold the arms straight out`);
-  return createBody({ height, upperArm: upper * k, forearm: fore * k });
-}
-
-function shoulderX(b: Body, side: number): number {
-  let x = 0;
-  for (let j = side === 0 ? Joint.left_shoulder : Joint.right_shoulder; j > 0; j = PARENTS[j]!) x += b.offsets[3 * j]!;
-  return x;
 }
 
 /** Load the model and the solver and make a pipeline (see `Manikin`). */
