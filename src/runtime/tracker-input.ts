@@ -60,8 +60,8 @@ export const MAX_POSITION = 1e4;
 
 /**
  * Number.isFinite without the call: V8 boxes a double passed to the Number.isFinite/isNaN
- * builtins on the per-frame path (seen as allocation in the pipeline benchmark). `x !== x` is
- * the NaN test used below for the same reason.
+ * builtins on the per-frame path (seen as allocation in the pipeline benchmark); the runtime's
+ * `x !== x` NaN tests are written out for the same reason.
  */
 export function isFiniteNumber(x: unknown): x is number {
   return typeof x === 'number' && x - x === 0;
