@@ -15,8 +15,8 @@ import type { Body } from '../body/body-model.js';
 import { forwardKinematics } from '../body/kinematics.js';
 import { JOINT_COUNT, Joint, LIMB_JOINTS, PARENTS } from '../body/skeleton.js';
 import { LimbInput, LimbResult, LimbSolver } from '../ik/limb-solver.js';
-import { applyOffset, handOffset, hasDeviceOffset, headOffset, type HandDevice, type HeadDevice } from '../runtime/devices.js';
-import type { FivePointFrame, ManikinMode, PointInput, TrackerFrame } from '../runtime/manikin.js';
+import { applyOffset, handOffset, headOffset, pointJoint } from '../runtime/devices.js';
+import type { FivePointFrame, ManikinMode, TrackerFrame } from '../runtime/manikin.js';
 
 const ARM_POLE = vec3.fromValues(0, -1, -0.6);
 const KNEE_POLE = vec3.fromValues(0, 0, 1);
@@ -183,21 +183,16 @@ export function heuristicMotion(
   mode: ManikinMode = 'three-point',
 ): HeuristicMotion {
   const rig = new HeuristicRig(solver, body);
-  if (mode === 'five-point') return fivePointMotion(rig, frames as readonly FivePointFrame[], missing);
+  const pose = mode === 'five-point' ? fivePointPoser(rig) : threePointPoser(rig);
   const n = frames.length;
   const out = { positions: new Float64Array(66 * n), rotations: new Float64Array(88 * n), roots: new Float64Array(3 * n) };
-  const head = new Float64Array(3), headRot = new Float64Array(4);
-  const w = [new Float64Array(3), new Float64Array(3)] as const;
-  const wr = [new Float64Array(4), new Float64Array(4)] as const;
   for (let i = 0; i < n; i++) {
-    const f = frames[i]! as TrackerFrame;
-    if (f.head && f.left && f.right) {
-      applyOffset(f.head.position, f.head.orientation, headOffset(f.head.device ?? 'headset'), head, headRot);
-      applyOffset(f.left.position, f.left.orientation, handOffset(f.left.device ?? 'controller', 'left', f.left.profile), w[0], wr[0]);
-      applyOffset(f.right.position, f.right.orientation, handOffset(f.right.device ?? 'controller', 'right', f.right.profile), w[1], wr[1]);
-      rig.solve(head, headRot, w, wr);
-    } else if (missing === 'throw') {
-      throw new Error(`heuristic: frame ${i} lacks a tracker (the heuristic needs all three)`);
+    if (!pose(frames[i]!) && missing === 'throw') {
+      throw new Error(
+        mode === 'five-point'
+          ? `heuristic-5p: frame ${i} lacks a point (the five-point heuristic needs the head, both wrists and both ankles)`
+          : `heuristic: frame ${i} lacks a tracker (the heuristic needs all three)`,
+      );
     }
     out.positions.set(rig.worldPositions, 66 * i);
     out.rotations.set(rig.localRotations, 88 * i);
@@ -206,33 +201,39 @@ export function heuristicMotion(
   return out;
 }
 
-function fivePointMotion(rig: HeuristicRig, frames: readonly FivePointFrame[], missing: 'hold' | 'throw'): HeuristicMotion {
-  const n = frames.length;
-  const out = { positions: new Float64Array(66 * n), rotations: new Float64Array(88 * n), roots: new Float64Array(3 * n) };
+/** Poses the rig from a three-point frame's device poses; false (the rig untouched) without all three. */
+function threePointPoser(rig: HeuristicRig): (frame: TrackerFrame | FivePointFrame) => boolean {
+  const head = new Float64Array(3), headRot = new Float64Array(4);
+  const w = [new Float64Array(3), new Float64Array(3)] as const;
+  const wr = [new Float64Array(4), new Float64Array(4)] as const;
+  return (frame) => {
+    const f = frame as TrackerFrame;
+    if (!f.head || !f.left || !f.right) return false;
+    applyOffset(f.head.position, f.head.orientation, headOffset(f.head.device ?? 'headset'), head, headRot);
+    applyOffset(f.left.position, f.left.orientation, handOffset(f.left.device ?? 'controller', 'left', f.left.profile), w[0], wr[0]);
+    applyOffset(f.right.position, f.right.orientation, handOffset(f.right.device ?? 'controller', 'right', f.right.profile), w[1], wr[1]);
+    rig.solve(head, headRot, w, wr);
+    return true;
+  };
+}
+
+/** Poses the rig from a five-point frame's joints, read as the runtime reads them (`pointJoint`); false without all five. */
+function fivePointPoser(rig: HeuristicRig): (frame: TrackerFrame | FivePointFrame) => boolean {
   const points = new Float64Array(15);
   const p = new Float64Array(3), r = new Float64Array(4);
-  // A point's joint position: a device pose with its orientation moved to its joint, as the runtime does.
-  const joint = (k: number, q: PointInput) => {
-    if (k < 3 && hasDeviceOffset(q)) {
-      const offset = k === 0 ? headOffset(q.device as HeadDevice) : handOffset(q.device as HandDevice, k === 1 ? 'left' : 'right', q.profile);
-      applyOffset(q.position, q.orientation!, offset, p, r);
-      points.set(p, 3 * k);
-    } else {
-      for (let c = 0; c < 3; c++) points[3 * k + c] = q.position[c]!;
-    }
-  };
-  for (let i = 0; i < n; i++) {
-    const f = frames[i]!;
+  return (frame) => {
+    const f = frame as FivePointFrame;
     const all = [f.head, f.left, f.right, f.feet ? f.feet.left : null, f.feet ? f.feet.right : null];
-    if (all.every((q) => q)) {
-      all.forEach((q, k) => joint(k, q!));
-      rig.solveFivePoint(points);
-    } else if (missing === 'throw') {
-      throw new Error(`heuristic-5p: frame ${i} lacks a point (the five-point heuristic needs the head, both wrists and both ankles)`);
-    }
-    out.positions.set(rig.worldPositions, 66 * i);
-    out.rotations.set(rig.localRotations, 88 * i);
-    out.roots.set(rig.rootPosition, 3 * i);
-  }
-  return out;
+    if (!all.every((q) => q)) return false;
+    all.forEach((q, k) => {
+      if (k < 3) {
+        pointJoint(q!, k === 0 ? null : k === 1 ? 'left' : 'right', p, r);
+        points.set(p, 3 * k);
+      } else {
+        for (let c = 0; c < 3; c++) points[3 * k + c] = q!.position[c]!;
+      }
+    });
+    rig.solveFivePoint(points);
+    return true;
+  };
 }

@@ -15,15 +15,9 @@ export function calibrateBody(sample: { head: HeadInput; left: HandInput; right:
   applyOffset(sample.left.position, sample.left.orientation, handOffset(sample.left.device ?? 'controller', 'left', sample.left.profile), l, rot);
   applyOffset(sample.right.position, sample.right.orientation, handOffset(sample.right.device ?? 'controller', 'right', sample.right.profile), r, rot);
   const base = defaultBody();
-  const headOverSole = (b: Body) => {
-    let top = 0;
-    for (let j = Joint.head; j > 0; j = PARENTS[j]!) top += b.offsets[3 * j + 1]!;
-    let sole = -b.ankleHeight;
-    for (let j = Joint.left_ankle; j > 0; j = PARENTS[j]!) sole += b.offsets[3 * j + 1]!;
-    return top - sole;
-  };
   const measured = head[1]! - floorHeight;
-  const height = (measured / headOverSole(base)) * standingHeight(base);
+  // The head joint over the sole is the standing height less the head's top.
+  const height = (measured / (standingHeight(base) - base.headTop)) * standingHeight(base);
   if (!(height > 1.0 && height < 2.4)) throw new RangeError(`calibrate: the head joint is ${measured.toFixed(3)} m over the floor, a standing height of ${height.toFixed(2)} m: stand straight on the floor`);
   for (const [name, w] of [['left', l], ['right', r]] as const) {
     const dy = Math.abs(w[1]! - (head[1]! - 0.2));

@@ -162,6 +162,25 @@ export function hasDeviceOffset(p: { readonly device?: string; readonly orientat
   return d !== undefined && d !== 'mocap-head' && d !== 'mocap-wrist' && p.orientation !== undefined;
 }
 
+/**
+ * A five-point head (`side` null) or wrist point's joint position into `outPosition`: a device pose
+ * with its orientation moved by the device's offset (`outRotation` takes the joint's rotation), or
+ * the point itself.
+ */
+export function pointJoint(
+  p: { readonly position: ArrayLike<number>; readonly device?: string; readonly orientation?: ArrayLike<number>; readonly profile?: readonly string[] | string },
+  side: Side | null,
+  outPosition: Float64Array,
+  outRotation: Float64Array,
+): void {
+  if (!hasDeviceOffset(p)) {
+    for (let c = 0; c < 3; c++) outPosition[c] = p.position[c]!;
+    return;
+  }
+  const offset = side === null ? headOffset(p.device as HeadDevice) : handOffset(p.device as HandDevice, side, p.profile);
+  applyOffset(p.position, p.orientation!, offset, outPosition, outRotation);
+}
+
 export function headOffset(device: HeadDevice): DeviceOffset {
   return device === 'headset' ? HEADSET_TO_HEAD : IDENTITY;
 }

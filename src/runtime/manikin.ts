@@ -28,7 +28,7 @@ import { defaultBody, type Body } from '../body/body-model.js';
 import { forwardKinematics, restHeadHeight } from '../body/kinematics.js';
 import { JOINT_COUNT, Joint, LIMB_JOINTS, PARENTS } from '../body/skeleton.js';
 import { BodyInput, BodyResult, LimbSolver, LimbState, type SolverSource } from '../ik/limb-solver.js';
-import { applyOffset, handOffset, hasDeviceOffset, headOffset, type HandDevice, type HeadDevice, type Side } from './devices.js';
+import { applyOffset, handOffset, headOffset, pointJoint, type HandDevice, type Side } from './devices.js';
 import { describeSource, ModelLoadError, NetworkModel, NetworkOutput, TORSO_COUNT, type ModelSource, type NetworkModelOptions, type SequenceOutputs } from './network-model.js';
 import { calibrateBody } from './calibration.js';
 import { isFiniteNumber, pointsProblem, poseProblem, type FivePointFrame, type HandInput, type HeadInput, type ManikinMode, type PointInput, type TrackerFrame } from './tracker-input.js';
@@ -36,7 +36,6 @@ import { isFiniteNumber, pointsProblem, poseProblem, type FivePointFrame, type H
 export type { FeetInput, FivePointFrame, HandInput, HeadInput, ManikinMode, PointInput, TrackerFrame, TrackerPoseInput } from './tracker-input.js';
 export { MAX_POSITION } from './tracker-input.js';
 export { calibrateBody };
-
 
 export type HandTracking = 'tracked' | 'held' | 'easing' | 'relaxed' | 'recovering';
 
@@ -119,13 +118,11 @@ const MAX_POINT_NUMBERS = 15;
 /** Seconds by which a network tick may fall after a frame and still run on it. */
 const TICK_SLACK = 1e-4;
 
-
 const TORSO_JOINTS = [Joint.spine1, Joint.spine2, Joint.spine3, Joint.neck, Joint.head, Joint.left_collar, Joint.right_collar] as const;
 const SIDES: readonly Side[] = ['left', 'right'];
 const IDENTITY_Q64 = new Float64Array([0, 0, 0, 1]);
 /** A found hand blends back no faster than this (m/s), however short recoverSeconds is. */
 const RECOVER_SPEED = 1.2;
-
 
 /** dst[at..at+n) = src[0..n): an element loop (no view objects on the per-frame path). */
 function copy(dst: Float64Array | Float32Array, at: number, src: ArrayLike<number>, n: number): void {
@@ -442,8 +439,7 @@ export class Manikin {
       const bad = pointsProblem(frame as FivePointFrame, this._points);
       if (bad) return this._reject(bad);
       const head = frame.head as PointInput;
-      if (hasDeviceOffset(head)) applyOffset(head.position, head.orientation!, headOffset(head.device as HeadDevice), this._head, this._rawRot);
-      else copy(this._head, 0, head.position, 3);
+      pointJoint(head, null, this._head, this._rawRot);
     } else {
       const f = frame as TrackerFrame;
       const head = f.head!;
@@ -654,7 +650,7 @@ export class Manikin {
     const s = this._points[k]!;
     const st = s.times;
     if (p) {
-      if (k < 2 && hasDeviceOffset(p)) applyOffset(p.position, p.orientation!, handOffset(p.device as HandDevice, SIDES[k]!, p.profile), this._raw, this._rawRot);
+      if (k < 2) pointJoint(p, SIDES[k]!, this._raw, this._rawRot);
       else copy(this._raw, 0, p.position, 3);
       if (!fresh && s.everTracked && s.status !== 'tracked' && s.status !== 'recovering') {
         // (Inline as in `_hand`.)

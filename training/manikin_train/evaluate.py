@@ -121,15 +121,16 @@ def predict_sequence(model, ex: dict, offsets: np.ndarray, scale: float) -> tupl
     rot = rot / np.linalg.norm(rot, axis=-1, keepdims=True)
     if model == "heuristic":
         return heuristic_pose(offsets, pos, rot)
-    five_point = model == "heuristic-5p" or model.model_config.five_point
-    if five_point and ("ankle_targets" not in ex or not np.isfinite(ex["ankle_targets"]).all()):
-        raise ValueError(f"eval: {model if isinstance(model, str) else model.kind} needs the feet's positions (a track's `feet` entries)")
-    if model == "heuristic-5p":
-        return heuristic_pose_5p(offsets, np.concatenate([pos, np.asarray(ex["ankle_targets"], dtype=np.float64)], axis=1))
+    if model == "heuristic-5p" or model.model_config.five_point:
+        if "ankle_targets" not in ex or not np.isfinite(ex["ankle_targets"]).all():
+            raise ValueError(f"eval: {getattr(model, 'kind', model)} needs the feet's positions (a track's `feet` entries)")
+        feet = np.asarray(ex["ankle_targets"], dtype=np.float64)
+        points = np.concatenate([pos, feet], axis=1)
+        if model == "heuristic-5p":
+            return heuristic_pose_5p(offsets, points)
     cfg: ModelConfig = model.model_config
     if cfg.five_point:
-        feet = np.asarray(ex["ankle_targets"], dtype=np.float64)
-        out = model.run([np.concatenate([pos, feet], axis=1)], scale)
+        out = model.run([points], scale)
         # What the model predicted stands in for the rotations it was not given.
         if cfg.solver:
             rot = rot.copy()
