@@ -31,7 +31,7 @@ from torch import nn
 
 from .examples import TORSO_JOINTS, layout_json
 from .model import StreamingModel, flops_per_frame, parameter_count
-from .train import load_model
+from .train import finetune_stages, load_model
 
 INPUT_NAMES = ["tracker_positions", "tracker_rotations", "prev_positions", "prev_rotations", "scale", "state"]
 POINT_INPUT_NAMES = ["point_positions", "prev_points", "scale", "state"]
@@ -133,8 +133,7 @@ def check_parity(model: StreamingModel, path: Path, *, frames: int = 50, batch: 
 
 def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | None, onnx_path: Path, finetune: dict | list | None = None) -> str:
     cfg = model.config
-    stages = [finetune] if isinstance(finetune, dict) else list(finetune or [])
-    tuned = "; then ".join(", ".join(f"{k} {v:g}" for k, v in st.get("weights", {}).items()) or "the main weights" for st in stages) or "the main weights"
+    tuned = "; then ".join(", ".join(f"{k} {v:g}" for k, v in st.get("weights", {}).items()) or "the main weights" for st in finetune_stages(finetune)) or "the main weights"
     lines = [
         f"# {name}",
         "",

@@ -245,6 +245,12 @@ def losses(cfg: TrainConfig, out: dict, wp: torch.Tensor, batch: dict) -> dict:
     return {"total": total, **{k: v.detach() for k, v in terms.items()}}
 
 
+def finetune_stages(finetune: dict | list | None) -> list[dict]:
+    """A config's `finetune` (one stage's dict, a list of them, or nothing) as its list of stages."""
+    stages = [finetune] if isinstance(finetune, dict) else list(finetune or [])
+    return [st for st in stages if st]
+
+
 def hand_miss(wp: torch.Tensor, trackers: torch.Tensor) -> torch.Tensor:
     """(B, T, 2): cm between each solved wrist and its tracker (the solver's target), 0 wherever
     the torso leaves it in reach: the `hand_reach` term, which pulls the torso (and the collar's
@@ -365,9 +371,7 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                 model.head[-1].bias[at : at + 8] = mean_cs * 2.0
     log(f"{cfg.name}: {parameter_count(model):,} parameters, {train_set.clips} training clips ({int(train_set.lengths.sum()):,} frames)")
     stages = [cfg]
-    for ft in [cfg.finetune] if isinstance(cfg.finetune, dict) else cfg.finetune:
-        if not ft:
-            continue
+    for ft in finetune_stages(cfg.finetune):
         ft = dict(ft)
         stages.append(replace(cfg, lr=ft.pop("lr", cfg.lr), steps_per_epoch=ft.pop("steps_per_epoch", cfg.steps_per_epoch),
                               max_minutes=ft.pop("minutes", cfg.max_minutes), epochs=ft.pop("epochs", cfg.epochs),
