@@ -5,8 +5,8 @@
  *
  * The conversion is the Python importer's (`training/manikin_train/mocap/bvh.py`, `retarget.py`)
  * for the parts a track needs: position channels replace the offset (as the Python reader; three's
- * BVHLoader adds them, which is undone here), positions scaled to metres (centimetres when the
- * hips stand more than 20 units above the lowest joint in the first frame), y up, the floor under
+ * BVHLoader adds them, which is undone here), positions scaled to metres (the unit guess of the
+ * Python reader: the candidate unit that stands the hips nearest 0.95 m high), y up, the floor under
  * the toes (5th percentile less the foot clearance); each tracker's rotation is the source joint's
  * world rotation times a constant correction that turns the canonical T-pose bone direction into
  * the source's (the elbow->wrist bone for a wrist, neck->head for the head, averaged over the clip
@@ -16,12 +16,83 @@
  * forward kinematics of its canonical body (median bone lengths) after clamping the torso to its
  * range of motion, so the two agree to about a centimetre (tests/bvh-track.test.ts). No ground truth.
  */
-import { quat, vec3 } from 'gl-matrix';
+import { mat3, quat, vec3 } from 'gl-matrix';
 import * as THREE from 'three';
 import { BVHLoader } from 'three/addons/loaders/BVHLoader.js';
 import { createBody, defaultBody, standingHeight } from '../body/body-model.js';
 import { Joint } from '../body/skeleton.js';
 import { TRACK_FORMAT, TRACK_VERSION, validateTrack, type Track } from '../tracks/track-format.js';
+
+/** Upright frames (hips-to-neck within this many degrees of vertical) for levelling the head, widest last. */
+const UPRIGHT_DEG = [25, 45, 60] as const;
+const MIN_UPRIGHT_FRAMES = 10;
+
+/**
+ * Turns the head's correction `c` (in place) so that over the clip's upright frames the head
+ * faces the way the shoulders face with its up vertical, as a headset's frame does when its
+ * wearer looks ahead: the Python importer's `calibration.level_head` (there the mean is the
+ * quaternions' principal eigenvector, here their sign-aligned normalized sum; for rotations as
+ * close together as a clip's they agree to a fraction of a degree). Leaves `c` when fewer than
+ * MIN_UPRIGHT_FRAMES frames are upright.
+ */
+function levelHead(c: quat, headWorld: Float64Array, at: (n: string, i: number) => Float64Array, map: BvhJointMap, frames: number): void {
+  const spine = vec3.create();
+  const left = vec3.create();
+  const fwd = vec3.create();
+  const l2 = vec3.create();
+  const up = vec3.fromValues(0, 1, 0);
+  const h = quat.create();
+  const t = quat.create();
+  const rel = quat.create();
+  const m = mat3.create();
+  for (const angle of UPRIGHT_DEG) {
+    const sum = [0, 0, 0, 0];
+    let n = 0;
+    const cos = Math.cos((angle * Math.PI) / 180);
+    for (let i = 0; i < frames; i++) {
+      const a = at(map.hips, i);
+      const b = at(map.neck, i);
+      vec3.set(spine, b[0]! - a[0]!, b[1]! - a[1]!, b[2]! - a[2]!);
+      if (!(spine[1] > cos * vec3.length(spine))) continue;
+      const ls = at(map.left.shoulder, i);
+      const rs = at(map.right.shoulder, i);
+      vec3.set(left, ls[0]! - rs[0]!, ls[1]! - rs[1]!, ls[2]! - rs[2]!);
+      vec3.cross(fwd, left, up);
+      if (vec3.length(fwd) < 1e-9) continue;
+      vec3.normalize(fwd, fwd);
+      vec3.cross(l2, up, fwd);
+      // Columns left, up, forward: the level frame facing the shoulders' way.
+      mat3.set(m, l2[0], l2[1], l2[2], up[0], up[1], up[2], fwd[0], fwd[1], fwd[2]);
+      quat.normalize(t, quat.fromMat3(t, m));
+      quat.multiply(h, headWorld.subarray(4 * i, 4 * i + 4) as unknown as quat, c);
+      quat.multiply(rel, quat.conjugate(h, quat.normalize(h, h)), t);
+      const sign = n > 0 && rel[0] * sum[0]! + rel[1] * sum[1]! + rel[2] * sum[2]! + rel[3] * sum[3]! < 0 ? -1 : 1;
+      for (let k = 0; k < 4; k++) sum[k] = sum[k]! + sign * rel[k]!;
+      n++;
+    }
+    if (n >= MIN_UPRIGHT_FRAMES) {
+      const d = quat.normalize(quat.create(), sum as unknown as quat);
+      quat.multiply(c, c, d);
+      return;
+    }
+  }
+}
+
+/** Length units a BVH may be in, metres per unit (the Python reader's `UNIT_CANDIDATES`). */
+export const UNIT_CANDIDATES: Readonly<Record<string, number>> = { m: 1, cm: 0.01, mm: 0.001, in: 0.0254, 'cmu-0.45in': 0.0254 / 0.45 };
+const TYPICAL_HIPS_HEIGHT = 0.95;
+
+/** The unit of `UNIT_CANDIDATES` nearest (by ratio) to hips standing `TYPICAL_HIPS_HEIGHT` high. */
+export function guessUnitToMetres(hipsHeight: number): number {
+  if (!(hipsHeight > 0 && Number.isFinite(hipsHeight))) return 1;
+  let best = 1;
+  let bestErr = Infinity;
+  for (const u of Object.values(UNIT_CANDIDATES)) {
+    const err = Math.abs(Math.log((hipsHeight * u) / TYPICAL_HIPS_HEIGHT));
+    if (err < bestErr) [best, bestErr] = [u, err];
+  }
+  return best;
+}
 
 /** Source joint names for the joints a track needs (left side; `right` derives the right). */
 export interface BvhJointMap {
@@ -192,10 +263,11 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
   const v = new THREE.Vector3();
   const q = new THREE.Quaternion();
   const s = new THREE.Vector3();
-  let lowest0 = Infinity; // the lowest joint of any kind in the first frame (for the units)
+  const lowest = new Float64Array(frames); // the lowest joint of any kind per frame (for the units)
   for (let i = 0; i < frames; i++) {
     pose(i);
-    if (i === 0) for (const b of bones) lowest0 = Math.min(lowest0, b.getWorldPosition(v).y);
+    lowest[i] = Infinity;
+    for (const b of bones) lowest[i] = Math.min(lowest[i]!, b.getWorldPosition(v).y);
     for (const n of needed) {
       bone(n).matrixWorld.decompose(v, q, s);
       const w = world.get(n)!;
@@ -205,8 +277,11 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
   }
   const at = (n: string, i: number) => world.get(n)!.p.subarray(3 * i, 3 * i + 3);
 
-  // Units: centimetres when the hips stand more than 20 units above the lowest joint (frame 0).
-  const unit = at(map.hips, 0)[1]! - lowest0 > 20 ? 0.01 : 1;
+  // Units: the candidate that puts the hips nearest 0.95 m above the lowest joint at their
+  // highest over the clip (the Python reader's guess_unit_to_metres).
+  let hipsHeight = 0;
+  for (let i = 0; i < frames; i++) hipsHeight = Math.max(hipsHeight, at(map.hips, i)[1]! - lowest[i]!);
+  const unit = guessUnitToMetres(hipsHeight);
 
   // Corrections: canonical bone direction (the default body's offset) to the source's, in the
   // parent joint's frame, averaged over the clip.
@@ -240,6 +315,7 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
       quat.multiply(cHead, cHead, n);
     }
   }
+  levelHead(cHead, world.get(names.head)!.q, at, map, frames);
   // Floor: the toes' 5th percentile low point less the foot clearance (scaled by the legs).
   const lows: number[] = [];
   for (let i = 0; i < frames; i++) lows.push(Math.min(at(map.left.foot, i)[1]!, at(map.right.foot, i)[1]!) * unit);

@@ -50,16 +50,16 @@ export const RANGE_OF_MOTION: readonly JointRom[] = Object.freeze([
   { kind: 'free', twistAxis: Y, twist: Z2, swingAxis: Z3, swing1: Z2, swing2: Z2, hingeAxis: Z3, hinge: Z2, enforced: false },
   ball(NY, [-40, 40], X, [-120, 30], [-30, 50], false), // left_hip
   ball(NY, [-40, 40], X, [-120, 30], [-50, 30], false), // right_hip
-  ball(Y, [-15, 15], X, [-10, 30], [-15, 15], false), // spine1
+  ball(Y, [-20, 20], X, [-40, 60], [-20, 20], false), // spine1
   hinge(NY, Z2, X, [0, 150]), // left_knee
   hinge(NY, Z2, X, [0, 150]), // right_knee
-  ball(Y, [-15, 15], X, [-10, 30], [-15, 15], false), // spine2
+  ball(Y, [-35, 35], X, [-30, 50], [-30, 30], false), // spine2
   ball(NY, [-30, 30], X, [-30, 40], [-20, 20], true), // left_ankle
   ball(NY, [-30, 30], X, [-30, 40], [-20, 20], true), // right_ankle
-  ball(Y, [-15, 15], X, [-10, 30], [-15, 15], false), // spine3
+  ball(Y, [-20, 20], X, [-30, 30], [-20, 20], false), // spine3
   hinge(Z, Z2, X, [-30, 30], false), // left_foot (toes)
   hinge(Z, Z2, X, [-30, 30], false), // right_foot (toes)
-  ball(Y, [-40, 40], X, [-30, 30], [-25, 25], false), // neck
+  ball(Y, [-50, 50], X, [-35, 50], [-30, 30], false), // neck
   ball(X, [-35, 35], Z, [-10, 45], [-30, 30], false), // left_collar
   ball(NX, [-35, 35], Z, [-45, 10], [-30, 30], false), // right_collar
   ball(Y, [-40, 40], X, [-35, 25], [-20, 20], false), // head

@@ -1,9 +1,9 @@
 """Command line: `python -m manikin_train <command>`.
 
-  track <mocap file> [--asf skeleton.asf] [--map preset|file.json] --out track.json
-  data build [--bandai DIR] [--cmu DIR] [--cache DIR]
+  track <mocap file> [--asf skeleton.asf] [--map preset|file.json] [--accept-correction] --out track.json
+  data build [--bandai DIR] [--cmu DIR] [--extra DIR] [--cache DIR] [--accept-correction | --skip-rejected]
   data stats [--cache DIR] [--json]
-  data splits [--bandai DIR] [--cmu DIR]
+  data splits [--bandai DIR] [--cmu DIR] [--extra DIR]
   train --config configs/<name>.json [--cache DIR] [--run-dir DIR] [--epochs N] [--max-minutes M]
   export [--runs DIR] [--out public/models] [--models manikin-s,direct,manikin-5p,direct-5p] [--results docs/results] [--cards-only]
   samples [--out public/tracks]
@@ -25,12 +25,12 @@ def _track(a: argparse.Namespace) -> int:
     from .dataset import BANDAI_LICENCE, CMU_TRACK_LICENCE, clip_to_track, load_clip
     from .track_format import write_track
 
-    clip, report = load_clip(a.file, asf=a.asf, joint_map=a.map)
+    clip, report = load_clip(a.file, asf=a.asf, joint_map=a.map, accept_correction=a.accept_correction)
     if a.licence:
         licence = (a.licence, a.attribution or "")
     elif Path(a.file).suffix.lower() == ".amc":
         licence = CMU_TRACK_LICENCE
-    elif (a.map or "bandai") == "bandai":
+    elif report.calibration["joint_map"] == "bandai":
         licence = BANDAI_LICENCE
     else:
         licence = ("unknown", a.attribution or "")
@@ -42,8 +42,8 @@ def _track(a: argparse.Namespace) -> int:
 def _build(a: argparse.Namespace) -> int:
     from .dataset import build_cache
 
-    m = build_cache(a.bandai, a.cmu, a.cache)
-    print(json.dumps({k: m[k] for k in ("files", "frames", "build_seconds", "reused")}))
+    m = build_cache(a.bandai, a.cmu, a.cache, extra=a.extra, accept_correction=a.accept_correction, skip_rejected=a.skip_rejected)
+    print(json.dumps({**{k: m[k] for k in ("files", "frames", "build_seconds", "reused")}, "rejected": len(m.get("rejected", []))}))
     return 0
 
 
@@ -66,6 +66,11 @@ def _splits(a: argparse.Namespace) -> int:
         print(write_splits("bandai", [str(p) for p in Path(a.bandai).glob("**/data/*.bvh")]))
     if a.cmu:
         print(write_splits("cmu-02", [str(p) for p in Path(a.cmu).glob("**/*.amc")]))
+    if a.extra:
+        from .dataset import extra_files
+        from .splits import write_people
+
+        print(write_people(extra_files(a.extra)))
     return 0
 
 
@@ -136,17 +141,21 @@ def main(argv: list[str] | None = None) -> int:
     t = sub.add_parser("track", help="turn a mocap file into a track with ground truth")
     t.add_argument("file")
     t.add_argument("--asf", help="ASF skeleton of an AMC motion")
-    t.add_argument("--map", help="joint map: a preset (bandai, cmu-asf, cmu-bvh, mixamo) or a JSON file")
+    t.add_argument("--map", help="joint map: a preset (bandai, cmu-asf, cmu-bvh, cmu-daz, cmu-asf-bvh, hdm05, mixamo) or a JSON file; a BVH without one gets the preset its joint names fit")
     t.add_argument("--licence", help="licence id for other sources")
     t.add_argument("--attribution", help="attribution text for other sources")
     t.add_argument("--out", required=True)
+    t.add_argument("--accept-correction", action="store_true", help="write the track even when the correction moved the head, wrists or ankles over 2 cm (any joint over 5 cm) on average")
     t.set_defaults(run=_track)
     d = sub.add_parser("data", help="the training data cache")
     dsub = d.add_subparsers(dest="data_command", required=True)
     b = dsub.add_parser("build", help="build the cache from the mocap folders")
     b.add_argument("--bandai", type=Path, help="folder with the extracted Bandai sets")
     b.add_argument("--cmu", type=Path, help="folder with CMU subject 02 (02.asf and the .amc files)")
+    b.add_argument("--extra", type=Path, help="folder with the extracted extra set (cmu-daz/, cmu-mb-08-09/, hdm05/)")
     b.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
+    b.add_argument("--accept-correction", action="store_true", help="keep clips whose correction moved the body past the limits")
+    b.add_argument("--skip-rejected", action="store_true", help="leave out clips whose correction moved the body past the limits (listed in the manifest)")
     b.set_defaults(run=_build)
     s = dsub.add_parser("stats", help="frames and hours per split and content, correction figures")
     s.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
@@ -155,6 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     sp = dsub.add_parser("splits", help="rebuild training/splits/*.json (refuses to move files)")
     sp.add_argument("--bandai", type=Path)
     sp.add_argument("--cmu", type=Path)
+    sp.add_argument("--extra", type=Path)
     sp.set_defaults(run=_splits)
     tr = sub.add_parser("train", help="train a model from a config (resumes a run folder's checkpoint)")
     tr.add_argument("--config", type=Path, required=True)

@@ -3,7 +3,12 @@
 On clips (`retarget.CanonicalMotion`), before `examples.make_example`:
 - `rotate_yaw`: a turn about the vertical axis through the origin;
 - `mirror`: left-right reflection across the x = 0 plane (a different, equally valid person);
-- `scale_body`: other bone lengths, the same local rotations, feet kept on the floor.
+- `scale_body`: other bone lengths, the same local rotations, feet kept on the floor;
+- `time_warp`: the clip played faster or slower (0.8-1.25x in training), resampled to a rate by
+  interpolating the root and slerping each local rotation;
+- `perturb_torso`: pose-space variation of a real clip: smooth, slow random bends and twists of
+  the spine, neck and head (leaning, bending, looking around) within their ranges of motion,
+  the limbs carried along; the trackers follow from the perturbed body.
 Each keeps the clip valid: its positions are forward kinematics of its rotations and offsets, so
 the example made from it has trackers equal to what its labels rebuild
 (tests/test_examples_augment.py checks it for each transform and random compositions).
@@ -54,6 +59,79 @@ SEGMENTS: dict[str, tuple[Joint, ...]] = {
 _LEGS = ((Joint.LEFT_HIP, Joint.LEFT_KNEE, Joint.LEFT_ANKLE), (Joint.RIGHT_HIP, Joint.RIGHT_KNEE, Joint.RIGHT_ANKLE))
 _TOES = [int(Joint.LEFT_FOOT), int(Joint.RIGHT_FOOT)]
 #: Percentile of the lowest toe height that `scale_body` keeps on the floor (as retarget does).
+
+
+def _slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Per-row slerp of unit quaternions a, b (N, ..., 4) by t (N,), on the shorter arc."""
+    t = t.reshape((-1,) + (1,) * (a.ndim - 1))
+    d = np.sum(a * b, axis=-1, keepdims=True)
+    b = np.where(d < 0, -b, b)
+    d = np.abs(d)
+    theta = np.arccos(np.clip(d, -1.0, 1.0))
+    sin = np.sin(theta)
+    small = sin < 1e-6
+    wa = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / np.where(small, 1.0, sin))
+    wb = np.where(small, t, np.sin(t * theta) / np.where(small, 1.0, sin))
+    return quat_normalize(wa * a + wb * b)
+
+
+def time_warp(clip: CanonicalMotion, speed: float, fps: float | None = None) -> CanonicalMotion:
+    """The clip played `speed` times as fast, sampled at `fps` (default: the clip's own): frame
+    k of the result is the clip at time k * speed / fps, the root interpolated linearly and each
+    local rotation slerped between the two nearest frames; positions by forward kinematics."""
+    fps = float(fps or clip.fps)
+    if not (speed > 0 and np.isfinite(speed)):
+        raise ValueError(f"time_warp: speed must be positive, got {speed}")
+    src = np.arange(0.0, (clip.frames - 1) / clip.fps + 1e-9, speed / fps) * clip.fps
+    i0 = np.minimum(np.floor(src).astype(int), clip.frames - 1)
+    i1 = np.minimum(i0 + 1, clip.frames - 1)
+    t = src - i0
+    root = (1.0 - t)[:, None] * clip.positions[i0, 0] + t[:, None] * clip.positions[i1, 0]
+    local = _slerp(np.asarray(clip.local_rotations[i0], np.float64), np.asarray(clip.local_rotations[i1], np.float64), t)
+    positions, _ = forward_kinematics(clip.offsets, root, local)
+    return replace(clip, fps=fps, positions=positions, local_rotations=local, offsets=np.array(clip.offsets, dtype=np.float64), labels=dict(clip.labels))
+
+
+#: Joints `perturb_torso` bends, with the largest bend (degrees) about each of the joint's
+#: (twist, sagittal, lateral) axes: about a third of each range, so the sum stays human.
+TORSO_PERTURBATION = {Joint.SPINE1: (5.0, 15.0, 7.0), Joint.SPINE2: (8.0, 12.0, 8.0), Joint.SPINE3: (5.0, 8.0, 5.0),
+                      Joint.NECK: (20.0, 12.0, 8.0), Joint.HEAD: (15.0, 10.0, 6.0)}
+
+
+def _smooth_noise(rng: np.random.Generator, frames: int, fps: float, slowest_s: float = 6.0, fastest_s: float = 1.5) -> np.ndarray:
+    """(frames,) a sum of three sinusoids with random periods in [fastest_s, slowest_s] and
+    phases, scaled to peak at most 1: slow, smooth motion."""
+    t = np.arange(frames) / fps
+    out = np.zeros(frames)
+    for _ in range(3):
+        period = rng.uniform(fastest_s, slowest_s)
+        out += rng.uniform(0.3, 1.0) * np.sin(2 * np.pi * t / period + rng.uniform(0, 2 * np.pi))
+    peak = np.abs(out).max()
+    return out / max(peak, 1.0) if peak > 1.0 else out
+
+
+def perturb_torso(clip: CanonicalMotion, rng: np.random.Generator, amount: float = 1.0) -> CanonicalMotion:
+    """The clip with smooth random bends of the torso joints (TORSO_PERTURBATION times
+    `amount`), each applied in the joint's own (twist, sagittal, lateral) axes and then
+    clamped into its range of motion (`correction.clamp_ball_joint`). The root stays, the legs
+    and arms keep their local rotations (the arms follow the chest, the feet stay on the
+    floor); the clip's positions are forward kinematics of the result."""
+    from .body import ROM
+    from .correction import clamp_ball_joint
+
+    local = np.array(clip.local_rotations, dtype=np.float64)
+    for j, amplitudes in TORSO_PERTURBATION.items():
+        rom = ROM[j]
+        twist_axis = np.asarray(rom.twist_axis, float)
+        swing_axis = np.asarray(rom.swing_axis, float)
+        axes = (twist_axis, swing_axis, np.cross(twist_axis, swing_axis))
+        q = local[:, j]
+        for axis, amp in zip(axes, amplitudes):
+            angle = np.radians(amp * amount) * _smooth_noise(rng, clip.frames, clip.fps)
+            q = quat_multiply(q, quat_from_axis_angle(axis, angle))
+        local[:, j], _ = clamp_ball_joint(canonical(quat_normalize(q)), rom)
+    positions, _ = forward_kinematics(clip.offsets, clip.positions[:, 0], local)
+    return replace(clip, positions=positions, local_rotations=local, offsets=np.array(clip.offsets, dtype=np.float64), labels=dict(clip.labels))
 
 
 def _yaw_quat(angle: float) -> np.ndarray:
@@ -209,11 +287,15 @@ def tracker_noise(
     return out
 
 
+#: Sigmas of a device's fixed offset from its joint, per tracker (head, left wrist, right wrist).
+DEVICE_OFFSET_SIGMAS = {"position_m": (0.01, 0.02, 0.02), "rotation_deg": (3.0, 10.0, 10.0)}
+
+
 def device_offset(
     example: Mapping[str, np.ndarray],
     rng: np.random.Generator,
-    pos_sigma=(0.01, 0.02, 0.02),
-    rot_sigma_deg=(3.0, 10.0, 10.0),
+    pos_sigma=DEVICE_OFFSET_SIGMAS["position_m"],
+    rot_sigma_deg=DEVICE_OFFSET_SIGMAS["rotation_deg"],
 ) -> dict[str, np.ndarray]:
     """A copy of `example` whose trackers sit at one fixed random offset from their joints for the
     whole clip, as a headset worn a little differently or a tracker gripped or strapped another

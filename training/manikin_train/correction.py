@@ -43,10 +43,14 @@ class CorrectionReport:
     moved_max: dict[str, float] = field(default_factory=dict)
     limit_frames: dict[str, dict[str, int]] = field(default_factory=dict)
     swivels: np.ndarray | None = None  # (T, 4) the swivel angle of each limb, per frame
+    calibration: dict | None = None  # the rig calibration the clip was retargeted with (dataset.load_clip)
 
     def as_dict(self) -> dict:
         cm = lambda d: {k: round(100 * v, 4) for k, v in d.items()}  # noqa: E731
-        return {"frames": self.frames, "moved_mean_cm": cm(self.moved_mean), "moved_max_cm": cm(self.moved_max), "limit_frames": self.limit_frames}
+        out = {"frames": self.frames, "moved_mean_cm": cm(self.moved_mean), "moved_max_cm": cm(self.moved_max), "limit_frames": self.limit_frames}
+        if self.calibration is not None:
+            out["calibration"] = self.calibration
+        return out
 
 
 def _swing_twist(q: np.ndarray, rom):

@@ -23,15 +23,16 @@ from .body import DEFAULT_ANKLE_HEIGHT, DEFAULT_HEAD_TOP, DEFAULT_OFFSETS, JOINT
 from .correction import CorrectionReport, correct
 from .mocap.asf_amc import CMU_LICENCE, read_amc, read_asf
 from .mocap.bvh import read_bvh
-from .mocap.joint_maps import load_joint_map, apply_joint_map
-from .retarget import CanonicalMotion, forward_kinematics, retarget
+from .mocap.joint_maps import apply_joint_map, detect_joint_map, load_joint_map
+from .calibration import CorrectionError, calibrated_retarget, check_correction, level_head
+from .retarget import CanonicalMotion, forward_kinematics
 from .rotations import matrix_to_quat
-from .splits import SPLIT_NAMES, load_splits
+from .splits import EXTRA_DATASETS, SPLIT_NAMES, load_people, load_splits, person_of
 
 BANDAI_LICENCE = ("CC-BY-NC-4.0", "Bandai-Namco-Research-Motiondataset, Bandai Namco Research Inc., CC BY-NC 4.0")
 CMU_TRACK_LICENCE = ("CMU-mocap", CMU_LICENCE)
 # Bump when the cached arrays would change for the same input files.
-CACHE_VERSION = 3  # 3: torso clamped to its ranges
+CACHE_VERSION = 5  # 3: torso clamped to its ranges; 4: the extra people, per-clip people, calibration measured where a map has none; 5: head levelled
 # Foot contact: the toe joint below this height (m) and slower than this (m/s).
 CONTACT_HEIGHT = 0.06
 CONTACT_SPEED = 0.25
@@ -51,13 +52,17 @@ def bandai_labels(bvh: Path) -> dict:
     return out
 
 
-def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str | None = None) -> tuple[CanonicalMotion, CorrectionReport]:
-    """One mocap file as a corrected canonical clip, and the correction report. BVH uses the
-    `bandai` joint map unless told otherwise; AMC needs its ASF skeleton and uses `cmu-asf`."""
+def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str | None = None, accept_correction: bool = False) -> tuple[CanonicalMotion, CorrectionReport]:
+    """One mocap file as a corrected canonical clip, and the correction report (with the
+    calibration used, `report.calibration`). A BVH without `joint_map` gets the preset whose
+    joint names it has (`joint_maps.detect_joint_map`); AMC needs its ASF skeleton and uses
+    `cmu-asf`. Constants the map lacks are measured from the clip (`calibration`). Raises
+    `calibration.CorrectionError` when the correction moved the body past its limits, unless
+    `accept_correction`."""
     path = Path(path)
     if path.suffix.lower() == ".bvh":
-        motion = read_bvh(path)
-        jm = load_joint_map(joint_map or "bandai")
+        motion = read_bvh(path, end_sites=True)
+        jm = load_joint_map(joint_map) if joint_map else detect_joint_map(motion.skeleton.names, motion.source)
         licence = BANDAI_LICENCE if jm.name == "bandai" else ("unknown", "")
         labels = bandai_labels(path) if jm.name == "bandai" else {}
     elif path.suffix.lower() == ".amc":
@@ -69,8 +74,13 @@ def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str
     else:
         raise ValueError(f"load_clip: {path.name}: unsupported file type {path.suffix!r} (expected .bvh or .amc)")
     p, r = apply_joint_map(motion, jm)
-    c = retarget(p, r, fps=motion.fps, unit_to_metres=motion.unit_to_metres, up=motion.up, right_side_roll=jm.right_side_roll, torso_neutral=jm.torso_neutral, source=path.name, licence=licence[1], labels=labels)
+    c, calibration = calibrated_retarget(p, r, fps=motion.fps, unit_to_metres=motion.unit_to_metres, up=motion.up, right_side_roll=jm.right_side_roll,
+                                         torso_neutral=jm.torso_neutral, source=path.name, licence=licence[1], labels=labels)
     fixed, report = correct(c)
+    fixed, level = level_head(fixed, jm.head_level)
+    report.calibration = {"joint_map": jm.name, "unit_to_metres": motion.unit_to_metres, **calibration.as_dict(), **level}
+    if not accept_correction:
+        check_correction(path.name, report.moved_mean, calibration)
     fixed.licence = licence[1]
     return fixed, report
 
@@ -126,13 +136,27 @@ def clip_to_track(c: CanonicalMotion, licence: tuple[str, str]) -> dict:
 @dataclass
 class SourceFile:
     path: Path
-    dataset: str  # "bandai" or "cmu-02"
+    dataset: str  # "bandai", "cmu-02", or an extra set's ("cmu-daz", "cmu-mb", "hdm05")
     split: str
+    person: str = ""  # who moves in it ("cmu:08", "hdm05:bd"); "" where the source does not say (Bandai)
+
+    @property
+    def skeleton(self) -> Path | None:
+        """The ASF an AMC file is read with, else None."""
+        if self.path.suffix.lower() != ".amc":
+            return None
+        return hdm05_skeleton(self.path) if self.dataset == "hdm05" else cmu_skeleton(self.path)
+
+    @property
+    def joint_map(self) -> str | None:
+        """The preset a file is read with (None: detected from a BVH's joint names)."""
+        return "hdm05" if self.dataset == "hdm05" else None
 
 
-def source_files(bandai: Path | None, cmu: Path | None) -> list[SourceFile]:
-    """Every mocap file of the Bandai folder (both sets) and the CMU subject 02 folder, with its
-    committed split. A file missing from the committed split table is an error."""
+def source_files(bandai: Path | None, cmu: Path | None, extra: Path | None = None) -> list[SourceFile]:
+    """Every mocap file of the Bandai folder (both sets), the CMU subject 02 folder and the extra
+    set's folder (`cmu-daz/`, `cmu-mb-08-09/`, `hdm05/`), with its committed split. A file
+    missing from the committed split tables is an error."""
     out: list[SourceFile] = []
     for dataset, root, pattern in (("bandai", bandai, "**/data/*.bvh"), ("cmu-02", cmu, "**/*.amc")):
         if root is None:
@@ -141,12 +165,29 @@ def source_files(bandai: Path | None, cmu: Path | None) -> list[SourceFile]:
         for p in sorted(Path(root).glob(pattern)):
             if p.name not in table:
                 raise KeyError(f"source_files: {p.name} is not in training/splits/{dataset}.json")
-            out.append(SourceFile(p, dataset, table[p.name]))
+            out.append(SourceFile(p, dataset, table[p.name], "cmu:02" if dataset == "cmu-02" else ""))
+    if extra is not None:
+        people = load_people()
+        found = extra_files(extra)
+        if not found:
+            raise FileNotFoundError(f"source_files: no .bvh or .amc files under {extra}/{{{','.join(EXTRA_DATASETS)}}}")
+        for rel in found:
+            if rel not in people["files"]:
+                raise KeyError(f"source_files: {rel} is not in training/splits/people.json (run `data splits --extra`)")
+            person = people["files"][rel]
+            out.append(SourceFile(Path(extra) / rel, person_of(rel)[0], people["people"][person], person))
     return out
 
 
-def _fingerprint(files: list[SourceFile]) -> str:
-    h = hashlib.sha256(f"v{CACHE_VERSION}".encode())
+def extra_files(extra: Path) -> list[str]:
+    """The mocap files of the extra set, as paths relative to its folder."""
+    root = Path(extra)
+    return sorted(p.relative_to(root).as_posix() for folder in EXTRA_DATASETS for p in (root / folder).glob("**/*")
+                  if p.suffix.lower() in (".bvh", ".amc"))
+
+
+def _fingerprint(files: list[SourceFile], options: str = "") -> str:
+    h = hashlib.sha256(f"v{CACHE_VERSION}:{options}".encode())
     for code in sorted(Path(__file__).parent.glob("**/*.py")):
         h.update(code.read_bytes())
     for f in files:
@@ -154,13 +195,21 @@ def _fingerprint(files: list[SourceFile]) -> str:
         deps = [f.path]
         if f.dataset == "bandai":
             deps += [f.path.with_suffix(".json"), *sorted((f.path.parent.parent / "cfg").glob("*.txt"))]
-        else:
-            deps.append(cmu_skeleton(f.path))
+        elif f.skeleton is not None:
+            deps.append(f.skeleton)
         for d in deps:
             if d.exists():
                 st = d.stat()
                 h.update(f"{d}:{st.st_size}:{st.st_mtime_ns}:{f.split}".encode())
     return h.hexdigest()
+
+
+def hdm05_skeleton(amc: Path) -> Path:
+    """The ASF of an HDM05 motion: `HDM_<actor>.asf` next to `HDM_<actor>_<motion>_<n>_120.amc`."""
+    asf = amc.parent / ("_".join(amc.stem.split("_")[:2]) + ".asf")
+    if not asf.exists():
+        raise FileNotFoundError(f"hdm05_skeleton: {amc.name} has no {asf.name} beside it")
+    return asf
 
 
 def cmu_skeleton(amc: Path) -> Path:
@@ -171,20 +220,25 @@ def cmu_skeleton(amc: Path) -> Path:
     return asf
 
 
-def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, progress: bool = True) -> dict:
+def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, extra: Path | None = None, accept_correction: bool = False,
+                skip_rejected: bool = False, progress: bool = True) -> dict:
     """Build (or reuse) the cache: per (dataset, split) an npz of all clips concatenated along
-    time with clip boundaries, plus manifest.json with the figures. Returns the manifest."""
+    time with clip boundaries, plus manifest.json with the figures. Returns the manifest.
+
+    A clip whose correction moves the body past the limits (`calibration.check_correction`)
+    fails the build, unless `accept_correction` (kept as corrected) or `skip_rejected` (left
+    out, and listed in the manifest's `rejected` with the reason)."""
     from tqdm import tqdm
 
     from .examples import FEATURE_LAYOUT, layout_json, make_example  # examples uses foot_contacts from here
 
-    files = source_files(bandai, cmu)
+    files = source_files(bandai, cmu, extra)
     if not files:
-        raise FileNotFoundError("build_cache: no mocap files found (give --bandai and/or --cmu folders)")
+        raise FileNotFoundError("build_cache: no mocap files found (give --bandai, --cmu and/or --extra folders)")
     cache = Path(cache)
     cache.mkdir(parents=True, exist_ok=True)
     manifest_path = cache / "manifest.json"
-    fingerprint = _fingerprint(files)
+    fingerprint = _fingerprint(files, f"accept={accept_correction}:skip={skip_rejected}")
     if manifest_path.exists():
         manifest = json.loads(manifest_path.read_text())
         present = all((cache / f"{e['dataset']}-{e['split']}{suffix}.npz").exists() for e in manifest.get("splits", []) for suffix in ("", "-examples"))
@@ -200,9 +254,15 @@ def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, progress:
     moved_max = np.zeros(len(JOINT_NAMES))
     limit_frames: dict[str, dict[str, int]] = {}
     frames_total = 0
+    rejected = []
     for f in tqdm(files, desc="clips", unit="file", disable=not progress):
-        asf = cmu_skeleton(f.path) if f.dataset == "cmu-02" else None
-        clip, report = load_clip(f.path, asf=asf)
+        try:
+            clip, report = load_clip(f.path, asf=f.skeleton, joint_map=f.joint_map, accept_correction=accept_correction)
+        except CorrectionError as e:
+            if not skip_rejected:
+                raise CorrectionError(f"build_cache: {e} (or pass --skip-rejected to leave such clips out)") from None
+            rejected.append({"file": _clip_name(f), "dataset": f.dataset, "split": f.split, "reason": str(e).split(": the converted")[0]})
+            continue
         groups.setdefault((f.dataset, f.split), []).append((f, clip))
         moved_sum += np.array([report.moved_mean[n] for n in JOINT_NAMES]) * clip.frames
         moved_max = np.maximum(moved_max, [report.moved_max[n] for n in JOINT_NAMES])
@@ -222,8 +282,9 @@ def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, progress:
             contacts=np.concatenate([foot_contacts(c) for _, c in clips]),
             clip_lengths=lengths,
             fps=np.array([c.fps for _, c in clips]),
-            names=np.array([f.path.name for f, _ in clips]),
+            names=np.array([_clip_name(f) for f, _ in clips]),
             content=np.array([_content(f, c) for f, c in clips]),
+            people=np.array([f.person for f, _ in clips]),
         )
         examples = [make_example(c) for _, c in clips]
         per_frame = [k for k, v in FEATURE_LAYOUT.items() if v["per_frame"]]
@@ -237,7 +298,7 @@ def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, progress:
         )
         entries.append({"dataset": dataset, "split": split, "clips": len(clips), "frames": int(lengths.sum()),
                         "hours": float(sum(c.frames / c.fps for _, c in clips) / 3600),
-                        "content": _content_table(clips)})
+                        "content": _content_table(clips), "people": _people_table(clips)})
     manifest = {
         "fingerprint": fingerprint,
         "cache_version": CACHE_VERSION,
@@ -250,14 +311,39 @@ def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, progress:
             "moved_max_cm": {n: round(100 * moved_max[j], 4) for j, n in enumerate(JOINT_NAMES)},
             "limit_frames": limit_frames,
         },
+        "rejected": rejected,
         "reused": False,
     }
     manifest_path.write_text(json.dumps(manifest, indent=1) + "\n")
     return manifest
 
 
+def _clip_name(f: SourceFile) -> str:
+    """A clip's name in the cache: the file name, with its group folder for the extra set (its
+    Daz folders reuse names: salsa/03.bvh, martial/03.bvh)."""
+    return f.path.name if f.dataset in ("bandai", "cmu-02") else f"{f.path.parent.name}/{f.path.name}"
+
+
 def _content(f: SourceFile, c: CanonicalMotion) -> str:
-    return c.labels.get("content", "cmu" if f.dataset == "cmu-02" else "unlabelled")
+    """A clip's content label: Bandai's own labels; HDM05's motion class from the file name;
+    the Daz conversion's group folder; otherwise the dataset."""
+    if "content" in c.labels:
+        return c.labels["content"]
+    if f.dataset == "hdm05":
+        return f.path.stem.split("_")[2]
+    if f.dataset == "cmu-daz" and f.path.parent.name in ("salsa", "martial", "indian"):
+        return f.path.parent.name
+    return "cmu" if f.dataset == "cmu-02" else f.dataset
+
+
+def _people_table(clips) -> dict:
+    out: dict[str, dict] = {}
+    for f, c in clips:
+        row = out.setdefault(f.person or "unnamed", {"clips": 0, "frames": 0, "hours": 0.0})
+        row["clips"] += 1
+        row["frames"] += c.frames
+        row["hours"] += c.frames / c.fps / 3600
+    return out
 
 
 def _content_table(clips) -> dict:
@@ -278,10 +364,17 @@ def cache_stats(cache: Path) -> dict:
         raise FileNotFoundError(f"cache_stats: {path} not found: build the cache with `python -m manikin_train data build`")
     m = json.loads(path.read_text())
     by_split = {s: {"frames": 0, "hours": 0.0} for s in SPLIT_NAMES}
+    by_dataset: dict[str, dict] = {}
+    by_person: dict[str, dict] = {}
     for e in m["splits"]:
         key = e["split"] if e["dataset"] == "bandai" else f"{e['dataset']}-{e['split']}"
         row = by_split.setdefault(key, {"frames": 0, "hours": 0.0})
         row["frames"] += e["frames"]
         row["hours"] += e["hours"]
+        by_dataset.setdefault(e["dataset"], {})[e["split"]] = {"clips": e["clips"], "frames": e["frames"], "hours": round(e["hours"], 4)}
+        for person, p in e.get("people", {}).items():
+            if person != "unnamed":
+                by_person[person] = {"dataset": e["dataset"], "split": e["split"], "clips": p["clips"], "frames": p["frames"], "hours": round(p["hours"], 4)}
     return {"files": m["files"], "frames": m["frames"], "hours": round(sum(e["hours"] for e in m["splits"]), 4), "build_seconds": m["build_seconds"],
-            "splits": by_split, "by_split_and_content": {f"{e['dataset']}-{e['split']}": e["content"] for e in m["splits"]}, "correction": m["correction"]}
+            "splits": by_split, "by_dataset_and_split": by_dataset, "rejected": m.get("rejected", []), "by_person": dict(sorted(by_person.items())),
+            "by_split_and_content": {f"{e['dataset']}-{e['split']}": e["content"] for e in m["splits"]}, "correction": m["correction"]}

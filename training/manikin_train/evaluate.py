@@ -34,11 +34,12 @@ from .metrics import sequence_metrics, summarize
 from .model import ModelConfig, matrix_to_quat
 from .torch_kinematics import BodySolver, soften_reach
 from .train import predict_pose, root_from_head, torso_local
-from .training_data import FrameSet, eval_set, frame_set, rest_head_height
+from .training_data import FrameSet, eval_set, frame_set, people_set, rest_head_height
 
 REPO = Path(__file__).resolve().parents[2]
 MODELS_DIR = REPO / "public" / "models"
-SPLITS = {"bandai-test": ("bandai", "test"), "bandai-validation": ("bandai", "validation"), "cmu-02": ("cmu-02", "test")}
+SPLITS = {"bandai-test": ("bandai", "test"), "bandai-validation": ("bandai", "validation"), "cmu-02": ("cmu-02", "test"),
+          "people-test": ("people", "test"), "people-validation": ("people", "validation")}
 
 
 class OnnxModel:
@@ -245,23 +246,34 @@ def evaluate(models: list[str], fs: FrameSet, *, progress: bool = False) -> dict
 
     resolved = {name: resolve_model(name) for name in models}
     result: dict = {"models": {}, "sequences": fs.clips, "frames": int(fs.lengths.sum()), "by_content": {}}
+    # Sets of several datasets or people (people-test) are also broken down by each.
+    breakdowns = {key: getattr(fs, key) for key in ("datasets", "people") if len(set(getattr(fs, key))) > 1}
+    for key in breakdowns:
+        result[f"by_{key[:-1] if key == 'datasets' else 'person'}"] = {}
     for name, model in resolved.items():
         per_seq, by_content = [], {}
+        groups: dict[str, dict[str, list]] = {key: {} for key in breakdowns}
         for i in tqdm(range(fs.clips), desc=name, unit="seq", disable=not progress):
             ex = fs.clip(i)
             wp, local = predict_sequence(model, ex, fs.offsets[i], float(fs.scale[i]))
             m = sequence_metrics(wp, ex["joint_positions"], fs.fps, contacts=ex["contacts"], offsets=fs.offsets[i], local_rotations=local)
             per_seq.append(m)
             by_content.setdefault(fs.content[i], []).append(m)
+            for key, labels in breakdowns.items():
+                groups[key].setdefault(labels[i], []).append(m)
         result["models"][name] = summarize(per_seq)
         result["by_content"][name] = {k: summarize(v) for k, v in sorted(by_content.items())}
+        for key, g in groups.items():
+            result[f"by_{key[:-1] if key == 'datasets' else 'person'}"][name] = {k: {**summarize(v), "sequences": len(v)} for k, v in sorted(g.items())}
     return result
 
 
 def evaluation_set(target: list[str], cache: Path, fps: float = 30.0, reference_height: float = 1.6715) -> FrameSet:
-    """A split name (bandai-test, bandai-validation, cmu-02) or track files."""
+    """A split name (bandai-test, bandai-validation, cmu-02, people-test, people-validation) or track files."""
     if len(target) == 1 and target[0] in SPLITS:
         dataset, split = SPLITS[target[0]]
+        if dataset == "people":
+            return people_set(cache, split, fps, reference_height)
         return eval_set(cache, dataset, split, fps, reference_height)
     return tracks_frame_set([Path(t) for t in target], fps, reference_height)
 

@@ -30,7 +30,7 @@ import torch
 from torch import nn
 
 from .examples import TORSO_JOINTS, layout_json
-from .model import StreamingModel, flops_per_frame, parameter_count
+from .model import ModelConfig, StreamingModel, flops_per_frame, parameter_count
 from .train import finetune_stages, load_model
 
 INPUT_NAMES = ["tracker_positions", "tracker_rotations", "prev_positions", "prev_rotations", "scale", "state"]
@@ -206,3 +206,56 @@ def export_run(name: str, run_dir: Path, out_dir: Path, *, results_dir: Path | N
     metrics = card_metrics(name, results_dir) if results_dir else None
     (Path(out_dir) / f"{name}.md").write_text(model_card(name, model, summary, metrics, path, run_config.get("finetune")))
     return {"name": name, "onnx": str(path), "parity_max_abs": worst, "parameters": parameter_count(model)}
+
+
+def onnx_training_minutes(path: Path) -> float:
+    """The training minutes an exported model's metadata records (0 if none)."""
+    import onnx
+
+    meta = {p.key: p.value for p in onnx.load(str(path), load_external_data=False).metadata_props}
+    return float(meta.get("manikin.training_minutes", 0.0))
+
+
+def model_from_onnx(path: Path) -> StreamingModel:
+    """The torch model of an exported streaming model (its config from the ONNX metadata, its
+    weights from the initializers), so that a shipped model can be trained further (a `train`
+    config's `init_from`). The inverse of `export_onnx`: linear weights come back transposed,
+    GRU gates from ONNX's (z, r, h) order to torch's (r, z, n), and each layer's bias split into
+    its input and hidden halves. `tests/test_model_training.py` checks the round trip."""
+    import onnx
+    from onnx import numpy_helper
+
+    m = onnx.load(str(path))
+    meta = {p.key: p.value for p in m.metadata_props}
+    if "manikin.config" not in meta:
+        raise ValueError(f"model_from_onnx: {path} has no manikin.config metadata (not a model this project exported)")
+    model = StreamingModel(ModelConfig(**json.loads(meta["manikin.config"])))
+    init = {i.name: numpy_helper.to_array(i) for i in m.graph.initializer}
+    by_node_input = {}
+    for node in m.graph.node:
+        for k, name in enumerate(node.input):
+            if name in init:
+                by_node_input.setdefault(node.op_type, []).append((name, k))
+    state = {}
+    for key in ("feature_mean", "feature_std", "inp.0.bias", "head.0.bias", "head.2.bias"):
+        state[key] = init[f"model.{key}"]
+    matmuls = [init[n] for n, _ in by_node_input.get("MatMul", [])]
+    linear = ["inp.0.weight", "head.0.weight", "head.2.weight"]
+    if len(matmuls) != len(linear):
+        raise ValueError(f"model_from_onnx: {path}: expected {len(linear)} MatMul weights, found {len(matmuls)}")
+    for key, w in zip(linear, matmuls):
+        state[key] = w.T
+    grus = [n for n in m.graph.node if n.op_type == "GRU"]
+    if len(grus) != model.config.layers:
+        raise ValueError(f"model_from_onnx: {path}: expected {model.config.layers} GRU layers, found {len(grus)}")
+    h = model.config.hidden
+    order = np.concatenate([np.arange(h, 2 * h), np.arange(0, h), np.arange(2 * h, 3 * h)])  # (z, r, h) -> (r, z, n)
+    for layer, node in enumerate(grus):
+        w, r, b = (init[node.input[k]] for k in (1, 2, 3))
+        state[f"gru.weight_ih_l{layer}"] = w[0][order]
+        state[f"gru.weight_hh_l{layer}"] = r[0][order]
+        state[f"gru.bias_ih_l{layer}"] = b[0][: 3 * h][order]
+        state[f"gru.bias_hh_l{layer}"] = b[0][3 * h :][order]
+    model.load_state_dict({k: torch.as_tensor(np.ascontiguousarray(v)) for k, v in state.items()})
+    model.eval()
+    return model

@@ -76,6 +76,20 @@ class TrainConfig:
     #: Optional later stages: {"minutes", "lr", "steps_per_epoch", "epochs", "weights"} over the
     #: stage before, one dict or a list of them.
     finetune: dict | list = field(default_factory=dict)
+    #: Train the extra people's training split too, with the new-people variants
+    #: (`training_data.training_variants`), sampled by `dataset_shares`.
+    breadth: bool = False
+    #: Share of the training windows per dataset ("bandai", "extra"); {} = by length.
+    dataset_shares: dict = field(default_factory=dict)
+    #: Validation sets, the best epoch chosen on their clips together: "bandai-validation",
+    #: "people-validation".
+    validation: list = field(default_factory=lambda: ["bandai-validation"])
+    #: One fixed random offset per training window for each tracker, in its own frame (a
+    #: headset worn differently, a controller gripped another way): `augment.DEVICE_OFFSET_SIGMAS`.
+    device_offsets: bool = False
+    #: Start from an exported model's weights (an ONNX path, relative to the repository), e.g.
+    #: the shipped model: its training minutes (`manikin.training_minutes`) count into this run's.
+    init_from: str = ""
 
     @classmethod
     def load(cls, path: Path, **overrides) -> "TrainConfig":
@@ -151,6 +165,28 @@ def add_noise(batch: dict, rng: torch.Generator, pos_sigma: float, rot_sigma_deg
     from .torch_kinematics import qmul
 
     out["tracker_rotations"] = qmul(dq, q)
+    return out
+
+
+def add_device_offsets(batch: dict, rng: torch.Generator) -> dict:
+    """Per window and tracker one fixed offset in the tracker's own frame (`augment.device_offset`,
+    its sigmas), on every frame of the window and the frame before it: p' = p + R t, R' = R dq."""
+    from .augment import DEVICE_OFFSET_SIGMAS
+    from .torch_kinematics import qmul, qnormalize, qrot
+
+    pos_sigma = torch.tensor(DEVICE_OFFSET_SIGMAS["position_m"], dtype=torch.float32)
+    rot_sigma = torch.tensor([math.radians(x) for x in DEVICE_OFFSET_SIGMAS["rotation_deg"]], dtype=torch.float32)
+    q = batch["tracker_rotations"]
+    b, n = q.shape[0], q.shape[2]
+    shift = torch.randn((b, 1, n, 3), generator=rng) * pos_sigma[None, None, :, None]
+    rv = torch.randn((b, 1, n, 3), generator=rng) * rot_sigma[None, None, :, None]
+    ang = rv.norm(dim=-1, keepdim=True).clamp_min(1e-12)
+    dq = torch.cat([rv / ang * torch.sin(ang / 2), torch.cos(ang / 2)], dim=-1)
+    out = dict(batch)
+    for pk, qk, d, t in (("tracker_positions", "tracker_rotations", dq, shift), ("prev_positions", "prev_rotations", dq[:, 0], shift[:, 0])):
+        rot = batch[qk]
+        out[pk] = batch[pk] + qrot(rot, t.expand(rot.shape[:-1] + (3,)))
+        out[qk] = qnormalize(qmul(rot, d.expand(rot.shape)))
     return out
 
 
@@ -339,13 +375,14 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
     rng = np.random.default_rng(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
     if train_set is None:
-        train_set = training_variants(Path(cfg.cache), cfg.seed, cfg.model.reference_height, progress=progress)
+        train_set = training_variants(Path(cfg.cache), cfg.seed, cfg.model.reference_height, breadth=cfg.breadth, fps=cfg.model.fps, progress=progress)
     if val_set is None:
-        val_set = eval_set(Path(cfg.cache), "bandai", "validation", cfg.model.fps, cfg.model.reference_height)
+        val_set = validation_set(cfg)
     specs = limb_specs(train_set.offsets)
     val_specs = limb_specs(val_set.offsets)
-    sampler = WindowSampler(train_set, cfg.window, rng)
+    sampler = WindowSampler(train_set, cfg.window, rng, cfg.dataset_shares or None)
     model = StreamingModel(cfg.model)
+    prior_minutes = 0.0
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     step = 0
     ckpt = run / "checkpoint.pt"
@@ -361,6 +398,16 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
         gen.set_state(state["torch_rng"])
         sampler.rng = rng
         log(f"resumed {run} at epoch {epoch}, stage {stage} ({elapsed / 60:.1f} min so far)")
+    elif cfg.init_from:
+        from .export import model_from_onnx, onnx_training_minutes
+
+        source = REPO_ROOT / cfg.init_from
+        start = model_from_onnx(source)
+        if start.config.as_dict() != cfg.model.as_dict():
+            raise ValueError(f"train: init_from {cfg.init_from} is a {start.config.as_dict()} model, the config asks for {cfg.model.as_dict()}")
+        model.load_state_dict(start.state_dict())
+        elapsed = prior_minutes = 60.0 * onnx_training_minutes(source)
+        log(f"{cfg.name}: starting from {cfg.init_from} ({prior_minutes / 60:.1f} min of training in it)")
     else:
         feature_statistics(model, train_set, sampler)
         if cfg.model.solver:
@@ -403,7 +450,10 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                 for g in opt.param_groups:
                     g["lr"] = lr
                 c, first = sampler.sample(sc.batch)
-                batch = add_noise(gather_windows(train_set, c, first, sc.window), gen, sc.noise_position_m, sc.noise_rotation_deg, five_point=sc.model.five_point)
+                batch = gather_windows(train_set, c, first, sc.window)
+                if sc.device_offsets and not sc.model.five_point:
+                    batch = add_device_offsets(batch, gen)
+                batch = add_noise(batch, gen, sc.noise_position_m, sc.noise_rotation_deg, five_point=sc.model.five_point)
                 pin = primed(*network_inputs(sc.model, batch), sc.model.prime_steps)
                 out, _ = model(*pin, batch["scale"], model.initial_state(sc.batch))
                 out = drop_primed(out, sc.model.prime_steps)
@@ -450,6 +500,39 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                "stopped_by": stage_stopped}
     (run / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     return summary
+
+
+REPO_ROOT = Path(__file__).resolve().parent.parent.parent
+
+
+def validation_set(cfg: TrainConfig) -> FrameSet:
+    """The config's validation sets' clips together (`cfg.validation`)."""
+    from .training_data import people_set
+
+    sets = []
+    for name in cfg.validation:
+        if name == "people-validation":
+            sets.append(people_set(Path(cfg.cache), "validation", cfg.model.fps, cfg.model.reference_height))
+        elif name == "bandai-validation":
+            sets.append(eval_set(Path(cfg.cache), "bandai", "validation", cfg.model.fps, cfg.model.reference_height))
+        else:
+            raise ValueError(f"TrainConfig: unknown validation set {name!r} (expected bandai-validation, people-validation)")
+    return concat_frame_sets(sets)
+
+
+def concat_frame_sets(sets: list[FrameSet]) -> FrameSet:
+    """Clips of several frame sets in one, alternating between the sets (so that a validation
+    that reads the first N clips sees each set)."""
+    if len(sets) == 1:
+        return sets[0]
+    order = [(k, i) for i in range(max(s.clips for s in sets)) for k, s in enumerate(sets) if i < s.clips]
+    clips = [sets[k].clip(i) for k, i in order]
+    lengths = np.array([sets[k].lengths[i] for k, i in order])
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    arrays = {key: np.concatenate([c[key] for c in clips]) for key in sets[0].arrays}
+    pick = lambda attr: [getattr(sets[k], attr)[i] if getattr(sets[k], attr) else "" for k, i in order]  # noqa: E731
+    return FrameSet(arrays, starts, lengths, np.stack([sets[k].offsets[i] for k, i in order]), np.array([sets[k].scale[i] for k, i in order]),
+                    pick("names"), pick("content"), sets[0].fps, pick("datasets"), pick("people"))
 
 
 def _save(path: Path, state: dict) -> None:

@@ -3,8 +3,13 @@ examples for several body variants, concatenated along time, and windows sampled
 
 Variants of each training clip: as captured, mirrored left-right, and one randomly rescaled
 body (overall factor and per-segment factors, `augment.random_clip_augment` without yaw) of the
-captured or mirrored clip; each variant is re-run through forward kinematics and
-`examples.make_example`, so trackers and labels stay consistent. Rotation about the vertical axis
+captured or mirrored clip; with `breadth` (the extra people's training split in the mix) each
+clip also gets one variant aimed at new people: another random body across the adult range
+(0.8-1.2 overall, segments exp(N(0, 0.08))), played 0.8-1.25x as fast (`augment.time_warp`) and
+with its torso smoothly bent and twisted (`augment.perturb_torso`); the extra clips (120 fps
+mostly) are brought to the model's rate by `time_warp` and get the same variants plus a second
+new-people one. Each variant is re-run through forward kinematics and `examples.make_example`,
+so trackers and labels stay consistent. Rotation about the vertical axis
 needs no variant: the network's features do not depend on it (model.tracker_features). Tracker
 noise is added per batch (`noise`). The variants are cached next to the clips and rebuilt when
 the clip cache or the seed changes.
@@ -14,12 +19,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from .augment import mirror, random_clip_augment
+from .augment import mirror, perturb_torso, random_clip_augment, time_warp
 from .body import PARENTS
 from .examples import make_example
 from .limb_solver import limb_spec
@@ -40,15 +45,20 @@ def rest_head_height(offsets: np.ndarray) -> float:
 
 
 def clips_from_npz(path: Path) -> list[CanonicalMotion]:
+    """The clips of a cache file (`<dataset>-<split>.npz`), each labelled with its content,
+    dataset and person."""
+    dataset = Path(path).stem.rsplit("-", 1)[0]
     with np.load(path) as z:  # each z[key] decompresses the whole array: read each once
         d = {k: z[k] for k in ("positions", "local_rotations", "offsets", "clip_lengths", "fps", "names", "content")}
+        people = z["people"] if "people" in z.files else np.array([""] * len(d["clip_lengths"]))
     out = []
     at = 0
     for i, n in enumerate(d["clip_lengths"]):
         n = int(n)
         out.append(CanonicalMotion(fps=float(d["fps"][i]), positions=d["positions"][at : at + n].astype(np.float64),
                                    local_rotations=d["local_rotations"][at : at + n].astype(np.float64), offsets=d["offsets"][i].astype(np.float64),
-                                   floor_height=0.0, source=str(d["names"][i]), labels={"content": str(d["content"][i])}))
+                                   floor_height=0.0, source=str(d["names"][i]),
+                                   labels={"content": str(d["content"][i]), "dataset": dataset, "person": str(people[i])}))
         at += n
     return out
 
@@ -86,6 +96,9 @@ class FrameSet:
     names: list[str]
     content: list[str]
     fps: float
+    #: Per clip, the dataset it comes from ("bandai", "cmu-daz", ...) and who moves in it.
+    datasets: list[str] = field(default_factory=list)
+    people: list[str] = field(default_factory=list)
 
     @property
     def clips(self) -> int:
@@ -97,53 +110,85 @@ class FrameSet:
 
 
 def frame_set(clips: list[CanonicalMotion], reference_height: float) -> FrameSet:
+    """Examples of `clips` concatenated; each clip's `labels` may name its "dataset" and "person"."""
     exs = [example_arrays(c) for c in clips]
     lengths = np.array([c.frames for c in clips])
     starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
     offsets = np.stack([c.offsets for c in clips]).astype(np.float64)
     scale = np.array([reference_height / rest_head_height(o) for o in offsets])
     arrays = {k: np.concatenate([e[k] for e in exs]) for k in PER_FRAME}
-    return FrameSet(arrays, starts, lengths, offsets, scale, [c.source for c in clips], [c.labels.get("content", "") for c in clips], clips[0].fps if clips else 30.0)
+    return FrameSet(arrays, starts, lengths, offsets, scale, [c.source for c in clips], [c.labels.get("content", "") for c in clips], clips[0].fps if clips else 30.0,
+                    [c.labels.get("dataset", "") for c in clips], [c.labels.get("person", "") for c in clips])
 
 
 def save_frame_set(fs: FrameSet, path: Path, meta: dict) -> None:
     np.savez(path, **{f"a_{k}": v for k, v in fs.arrays.items()}, starts=fs.starts, lengths=fs.lengths, offsets=fs.offsets, scale=fs.scale,
-             names=np.array(fs.names), content=np.array(fs.content), fps=np.array(fs.fps), meta=np.array(json.dumps(meta)))
+             names=np.array(fs.names), content=np.array(fs.content), fps=np.array(fs.fps), meta=np.array(json.dumps(meta)),
+             datasets=np.array(fs.datasets), people=np.array(fs.people))
 
 
 def load_frame_set(path: Path) -> tuple[FrameSet, dict]:
     d = np.load(path)
     arrays = {k[2:]: d[k] for k in d.files if k.startswith("a_")}
-    fs = FrameSet(arrays, d["starts"], d["lengths"], d["offsets"], d["scale"], [str(x) for x in d["names"]], [str(x) for x in d["content"]], float(d["fps"]))
+    fs = FrameSet(arrays, d["starts"], d["lengths"], d["offsets"], d["scale"], [str(x) for x in d["names"]], [str(x) for x in d["content"]], float(d["fps"]),
+                  [str(x) for x in d["datasets"]] if "datasets" in d.files else [], [str(x) for x in d["people"]] if "people" in d.files else [])
     return fs, json.loads(str(d["meta"]))
 
 
-def training_variants(cache: Path, seed: int, reference_height: float, *, progress: bool = True) -> FrameSet:
-    """The training split's variants (see the module docstring), built once and cached."""
+#: The extra set's datasets (cache files `<dataset>-<split>.npz`).
+EXTRA_SETS = ("cmu-daz", "cmu-mb", "hdm05")
+
+
+def new_people_variant(c: CanonicalMotion, rng: np.random.Generator, fps: float) -> CanonicalMotion:
+    """One variant aimed at people the data lacks: a random body across the adult range, a
+    mirror with probability 1/2, 0.8-1.25x speed (brought to `fps`) and a smoothly bent torso."""
+    out = random_clip_augment(c, rng, yaw=False, mirror_p=0.5, scale_range=(0.8, 1.2), segment_sigma=0.08)
+    out = time_warp(out, float(np.exp(rng.uniform(np.log(0.8), np.log(1.25)))), fps)
+    return perturb_torso(out, rng)
+
+
+def training_variants(cache: Path, seed: int, reference_height: float, *, breadth: bool = False, fps: float = 30.0, progress: bool = True) -> FrameSet:
+    """The training split's variants (see the module docstring), built once and cached.
+    `breadth` adds the extra people's training split and the new-people variants."""
     from tqdm import tqdm
 
     cache = Path(cache)
     manifest = json.loads((cache / "manifest.json").read_text())
-    key = hashlib.sha256(f"{manifest['fingerprint']}:{seed}:{reference_height}:v1".encode()).hexdigest()[:16]
+    key = hashlib.sha256(f"{manifest['fingerprint']}:{seed}:{reference_height}:{breadth}:{fps}:v2".encode()).hexdigest()[:16]
     path = cache / f"train-variants-{key}.npz"
     if path.exists():
         return load_frame_set(path)[0]
     rng = np.random.default_rng(seed)
     base = clips_from_npz(cache / "bandai-train.npz")
+    extra = [c for d in EXTRA_SETS if breadth and (cache / f"{d}-train.npz").exists() for c in clips_from_npz(cache / f"{d}-train.npz")]
     out = []
-    for c in tqdm(base, desc="variants", unit="clip", disable=not progress):
-        out.append(c)
-        out.append(mirror(c))
-        out.append(random_clip_augment(c, rng, yaw=False, mirror_p=0.5, scale_range=(0.85, 1.15), segment_sigma=0.06))
-    fs = frame_set(out, reference_height)
+    for c in tqdm(base + extra, desc="variants", unit="clip", disable=not progress):
+        own = time_warp(c, 1.0, fps) if c.fps != fps else c
+        out.append(own)
+        out.append(mirror(own))
+        out.append(random_clip_augment(own, rng, yaw=False, mirror_p=0.5, scale_range=(0.85, 1.15), segment_sigma=0.06))
+        if breadth:
+            out.append(new_people_variant(c, rng, fps))
+            if c.labels.get("dataset") in EXTRA_SETS:
+                out.append(new_people_variant(c, rng, fps))
+    fs = frame_set([c for c in out if c.frames > 1], reference_height)
     for stale in cache.glob("train-variants-*.npz"):
         stale.unlink()
-    save_frame_set(fs, path, {"seed": seed, "clips": len(out)})
+    save_frame_set(fs, path, {"seed": seed, "clips": len(out), "breadth": breadth})
     return fs
 
 
 def eval_set(cache: Path, dataset: str, split: str, fps: float, reference_height: float) -> FrameSet:
     clips = [resample(c, fps) for c in clips_from_npz(Path(cache) / f"{dataset}-{split}.npz")]
+    return frame_set(clips, reference_height)
+
+
+def people_set(cache: Path, split: str, fps: float, reference_height: float) -> FrameSet:
+    """The extra people of one split (`people-test`, `people-validation`): every clip of the
+    extra datasets' `split` in the cache, at `fps` (a 30 fps clip as it is, 120 fps every 4th frame)."""
+    clips = [resample(c, fps) for d in EXTRA_SETS if (Path(cache) / f"{d}-{split}.npz").exists() for c in clips_from_npz(Path(cache) / f"{d}-{split}.npz")]
+    if not clips:
+        raise FileNotFoundError(f"people_set: no {split} clips of {', '.join(EXTRA_SETS)} in {cache}: build the cache with --extra")
     return frame_set(clips, reference_height)
 
 
@@ -153,9 +198,11 @@ def limb_specs(offsets: np.ndarray) -> list:
 
 
 class WindowSampler:
-    """Random windows of `length` frames from the clips that long (chance by length)."""
+    """Random windows of `length` frames from the clips that long: chance by length, and with
+    `dataset_shares` ({dataset or "extra": share}) each dataset's clips together get that share
+    of the windows (the extra datasets together under "extra"), chance by length within it."""
 
-    def __init__(self, fs: FrameSet, length: int, rng: np.random.Generator) -> None:
+    def __init__(self, fs: FrameSet, length: int, rng: np.random.Generator, dataset_shares: dict | None = None) -> None:
         self.fs = fs
         self.length = length
         self.rng = rng
@@ -164,6 +211,14 @@ class WindowSampler:
             raise ValueError(f"WindowSampler: no clip has {length + 1} frames")
         self.clips = ok
         w = (fs.lengths[ok] - length).astype(np.float64)
+        if dataset_shares:
+            group = np.array(["extra" if fs.datasets[i] in EXTRA_SETS else fs.datasets[i] for i in ok])
+            shares = {g: float(dataset_shares.get(g, 0.0)) for g in np.unique(group)}
+            if sum(shares.values()) <= 0:
+                raise ValueError(f"WindowSampler: dataset_shares {dataset_shares} gives no weight to the training set's datasets {sorted(shares)}")
+            for g, share in shares.items():
+                m = group == g
+                w[m] *= share / w[m].sum()
         self.p = w / w.sum()
 
     def sample(self, batch: int) -> tuple[np.ndarray, np.ndarray]:

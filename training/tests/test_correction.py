@@ -64,14 +64,16 @@ def test_a_torso_past_its_range_is_clamped_and_the_hands_stay_on_the_mocap():
     rng = np.random.default_rng(12)
     pos, rot = synthetic_source(rng, frames=40)
     c = retarget(pos, rot, fps=30, unit_to_metres=1.0)
-    # Bend spine2 forward 60 deg (its range allows 30) on every frame.
-    half = np.radians(60) / 2
+    # Bend spine2 forward 100 deg (its range allows 50) on every frame.
+    half = np.radians(100) / 2
     bend = np.array([np.sin(half), 0, 0, np.cos(half)])
     from manikin_train.limb_solver import quat_multiply
     c.local_rotations[:, Joint.SPINE2] = quat_multiply(np.broadcast_to(bend, (40, 4)), c.local_rotations[:, Joint.SPINE2])
     before, _ = forward_kinematics(c.offsets, c.positions[:, 0], c.local_rotations)
+    outside = int(ball_joint_out_of_range(c.local_rotations[:, Joint.SPINE2], ROM[Joint.SPINE2]).sum())
     fixed, report = correct(c)
-    assert report.limit_frames["torso"]["spine2"] == 40
+    assert outside >= 35  # the synthetic source's own random torso leaves a few frames inside
+    assert report.limit_frames["torso"]["spine2"] == outside
     for j in TORSO_CHAIN:
         assert not ball_joint_out_of_range(fixed.local_rotations[:, j], ROM[j]).any()
     assert report.moved_max["head"] > 0.05

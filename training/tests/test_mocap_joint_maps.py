@@ -157,12 +157,17 @@ def check_left_is_left(pos: np.ndarray) -> None:
 
 
 def test_presets_complete_and_round_trip():
-    assert set(PRESETS) == {"bandai", "cmu-asf", "cmu-bvh", "mixamo"}
+    assert set(PRESETS) == {"bandai", "cmu-asf", "cmu-bvh", "cmu-daz", "cmu-asf-bvh", "hdm05", "mixamo"}
     for name, jm in PRESETS.items():
         assert len(jm.sources) == 22
         assert load_joint_map(name) is jm
         again = JointMap.from_dict(json.loads(json.dumps(jm.to_json())), name)
         assert again.sources == jm.sources
+        assert again.right_side_roll == jm.right_side_roll
+        assert (again.torso_neutral is None) == (jm.torso_neutral is None)
+        if jm.torso_neutral:
+            for k, q in jm.torso_neutral.items():
+                assert np.allclose(again.torso_neutral[k], q)
 
 
 def test_bandai_preset_fits_fixture(bandai):

@@ -9,7 +9,7 @@ from manikin_train.__main__ import main
 from manikin_train.body import LIMB_JOINTS, LIMB_NAMES, ROM, Joint
 from manikin_train.correction import ball_joint_out_of_range
 from manikin_train.dataset import load_clip
-from manikin_train.limb_solver import joint_angles, limb_spec
+from manikin_train.limb_solver import joint_angles, limb_spec, quat_multiply
 from manikin_train.mocap.asf_amc import read_amc, read_asf
 from manikin_train.mocap.bvh import read_bvh
 from manikin_train.mocap.joint_maps import apply_joint_map, load_joint_map
@@ -78,7 +78,11 @@ def test_correction_keeps_end_effectors_and_ranges(path, asf):
             assert a[:, k].min() >= lo - 1e-9 and a[:, k].max() <= hi + 1e-9
     assert report.moved_max["right_ankle"] < 1e-8
     for j in TORSO_CHAIN:
-        assert not ball_joint_out_of_range(clip.local_rotations[:, j], ROM[j]).any()
+        local = clip.local_rotations[:, j]
+        if j == Joint.HEAD:  # ranges hold in the rig's neutral frame, before the head is levelled
+            d = np.asarray(report.calibration["head_level"])
+            local = quat_multiply(local, np.broadcast_to(d * [-1, -1, -1, 1], local.shape))
+        assert not ball_joint_out_of_range(local, ROM[j]).any()
 
 
 def test_track_command_writes_a_valid_track(tmp_path):

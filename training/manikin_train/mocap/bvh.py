@@ -39,9 +39,10 @@ Conventions (the de-facto BVH standard):
   `<parent>_end`, with its parent's rotation.
 - `Frame Time` gives fps = 1 / frame time, snapped to the nearest integer when within 0.01 %
   (files print 0.0333333 for 30 fps).
-- Units: unless `unit_to_metres` is given, the hips height in the first frame (height of the
-  first joint with two or more child joints, or of the root, above the lowest joint, along the
-  up axis) decides: above 20 the file is taken as centimetres (0.01), else metres (1.0).
+- Units: unless `unit_to_metres` is given, the unit among metres, centimetres, millimetres,
+  inches and CMU's 0.45-scaled inches that puts the hips (the first joint with two or more
+  child joints, or the root) nearest 0.95 m above the lowest joint, at their highest over the
+  clip (`guess_unit_to_metres`).
 
 Malformed files raise `BvhError` (a `ValueError`) naming the line and what was wrong.
 """
@@ -57,7 +58,7 @@ import numpy as np
 from .motion import MocapFileError, read_text, Motion, Skeleton
 from .euler import intrinsic
 
-__all__ = ["BvhError", "read_bvh", "guess_unit_to_metres"]
+__all__ = ["BvhError", "read_bvh", "guess_unit_to_metres", "UNIT_CANDIDATES"]
 
 _CHANNEL = re.compile(r"^([xyz])(position|rotation)$", re.IGNORECASE)
 _FPS_SNAP = 1e-4
@@ -293,18 +294,30 @@ def _forward(joints: list[_Joint], data: np.ndarray) -> tuple[np.ndarray, np.nda
     return np.stack(gp, axis=1), np.stack(gr, axis=1)
 
 
+#: Length units a BVH may be in, metres per unit: metres, centimetres, millimetres, inches and
+#: the CMU/Acclaim convention of inches times 0.45 (`:units length 0.45`, kept by CMU's
+#: MotionBuilder-friendly BVH conversions).
+UNIT_CANDIDATES = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "cmu-0.45in": 0.0254 / 0.45}
+#: An adult's hips stand about this high (m) when upright: the unit guess aims at it.
+TYPICAL_HIPS_HEIGHT = 0.95
+
+
 def guess_unit_to_metres(positions: np.ndarray, parents: np.ndarray, up: str = "y") -> float:
-    """0.01 (centimetres) if the hips stand more than 20 units above the lowest joint in the
-    first frame, else 1.0 (metres). The hips are the first joint with two or more children
-    (the pelvis branch), or the root."""
+    """The length unit (metres per unit, one of `UNIT_CANDIDATES`) that makes the hips stand
+    nearest `TYPICAL_HIPS_HEIGHT` (by ratio) at their highest over the clip. Hips height is the
+    height of the first joint with two or more children (the pelvis branch), or of the root,
+    above the lowest joint of the same frame, along the up axis; its highest frame is used so
+    that a clip starting crouched or lying down still measures a standing body."""
     parents = np.asarray(parents)
     counts = np.bincount(parents[parents >= 0], minlength=len(parents))
     branching = np.flatnonzero(counts >= 2)
     hips = int(branching[0]) if branching.size else 0
     axis = "xyz".index(up)
-    frame = positions[0, :, axis]
-    height = float(frame[hips] - frame.min())
-    return 0.01 if height > 20.0 else 1.0
+    heights = positions[:, hips, axis] - positions[:, :, axis].min(axis=1)
+    height = float(np.max(heights)) if heights.size else 0.0
+    if not (height > 0 and np.isfinite(height)):
+        return 1.0
+    return min(UNIT_CANDIDATES.values(), key=lambda u: abs(np.log(height * u / TYPICAL_HIPS_HEIGHT)))
 
 
 def _snap_fps(frame_time: float) -> float:
@@ -325,7 +338,7 @@ def read_bvh(
     """Read a BVH file (a path, or the text itself: a `str` containing a line break) into a
     `Motion` with global positions and rotations in the file's axes and units.
 
-    `unit_to_metres` overrides the centimetre/metre guess; `end_sites=True` keeps End Sites as
+    `unit_to_metres` overrides the unit guess; `end_sites=True` keeps End Sites as
     `<parent>_end` joints; `up` is recorded in the Motion (BVH is y-up by convention) and used
     by the unit guess. See the module docstring for the conventions."""
     text, source = read_text(path_or_text, "bvh")

@@ -46,6 +46,7 @@ also finds `mixamorig1:Hips` or a bare `Hips`), provided exactly one joint match
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -55,7 +56,7 @@ import numpy as np
 from ..body import JOINT_NAMES
 from .motion import Motion
 
-__all__ = ["Between", "JointMap", "PRESETS", "load_joint_map", "apply_joint_map", "JointMapError"]
+__all__ = ["Between", "JointMap", "PRESETS", "load_joint_map", "apply_joint_map", "detect_joint_map", "JointMapError"]
 
 
 class JointMapError(ValueError):
@@ -90,10 +91,15 @@ class JointMap:
     name: str
     sources: tuple[Source, ...]
     #: Degrees the right side's bone frames turn about their bones relative to the left side's
-    #: (180 for rigs that mirror joint behaviour, like Bandai's); see retarget.retarget.
-    right_side_roll: float = 0.0
+    #: (180 for rigs that mirror joint behaviour, like Bandai's); see retarget.retarget. None:
+    #: measured from each clip (`calibration.measure_right_side_roll`).
+    right_side_roll: float | None = None
     #: The rig's neutral torso posture ({SMPL torso joint: (x, y, z, w)}), see retarget.retarget.
+    #: None: measured from each clip (`calibration.measure_torso_neutral`).
     torso_neutral: Mapping | None = None
+    #: The turn (x, y, z, w) that levels the head's frame (`calibration.level_head`); None:
+    #: measured from each clip.
+    head_level: tuple | None = None
 
     def __post_init__(self) -> None:
         if len(self.sources) != len(JOINT_NAMES):
@@ -116,8 +122,12 @@ class JointMap:
 
     def to_json(self) -> dict:
         out = {k: (v.to_json() if isinstance(v, Between) else v) for k, v in self.items()}
-        if self.right_side_roll:
+        if self.right_side_roll is not None:
             out["_right_side_roll"] = self.right_side_roll
+        if self.torso_neutral is not None:
+            out["_torso_neutral"] = {k: list(v) for k, v in self.torso_neutral.items()}
+        if self.head_level is not None:
+            out["_head_level"] = list(self.head_level)
         return out
 
     @classmethod
@@ -158,10 +168,37 @@ class JointMap:
                     f"joint map {name}: {k}: expected a source joint name or "
                     f"{{\"between\": [\"A\", \"B\"], \"t\": 0.5}}, got {json.dumps(v)}"
                 )
-        roll = data.get("_right_side_roll", 0.0)
-        if isinstance(roll, bool) or not isinstance(roll, (int, float)):
+        roll = data.get("_right_side_roll")
+        if roll is not None and (isinstance(roll, bool) or not isinstance(roll, (int, float)) or not math.isfinite(roll)):
             raise JointMapError(f"joint map {name}: _right_side_roll must be a number of degrees, got {json.dumps(roll)}")
-        return cls(name, tuple(sources), float(roll))
+        head = data.get("_head_level")
+        if head is not None:
+            head = _unit_quaternion(head, f"joint map {name}: _head_level")
+        return cls(name, tuple(sources), None if roll is None else float(roll), _torso_neutral_from_json(data.get("_torso_neutral"), name), head)
+
+
+def _torso_neutral_from_json(value, name: str) -> dict | None:
+    """`_torso_neutral` of a user map: {torso joint: [x, y, z, w]} (unit quaternions), or None."""
+    if value is None:
+        return None
+    from ..retarget import TORSO_CHAIN
+
+    allowed = [JOINT_NAMES[j] for j in TORSO_CHAIN]
+    if not isinstance(value, Mapping):
+        raise JointMapError(f"joint map {name}: _torso_neutral must be an object {{torso joint: [x, y, z, w]}} ({', '.join(allowed)}), got {json.dumps(value)[:80]}")
+    out = {}
+    for k, q in value.items():
+        if k not in allowed:
+            raise JointMapError(f"joint map {name}: _torso_neutral: {k!r} is not a torso joint (expected: {', '.join(allowed)})")
+        out[k] = _unit_quaternion(q, f"joint map {name}: _torso_neutral.{k}")
+    return out
+
+
+def _unit_quaternion(q, what: str) -> tuple:
+    ok = isinstance(q, list) and len(q) == 4 and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in q)
+    if not ok or abs(math.sqrt(sum(x * x for x in q)) - 1.0) > 1e-3:
+        raise JointMapError(f"{what} must be a unit quaternion [x, y, z, w], got {json.dumps(q)[:80]}")
+    return tuple(float(x) for x in q)
 
 
 def _sided(left: dict[str, Source], right_of) -> dict[str, Source]:
@@ -173,13 +210,20 @@ def _sided(left: dict[str, Source], right_of) -> dict[str, Source]:
     return out
 
 
-def _preset(name: str, entries: dict[str, Source], right_side_roll: float = 0.0, torso_neutral: Mapping | None = None) -> JointMap:
-    return JointMap(name, tuple(entries[k] for k in JOINT_NAMES), right_side_roll, torso_neutral)
+def _preset(name: str, entries: dict[str, Source], right_side_roll: float = 0.0, torso_neutral: Mapping | None = None, head_level: tuple | None = None) -> JointMap:
+    return JointMap(name, tuple(entries[k] for k in JOINT_NAMES), right_side_roll, torso_neutral, head_level)
 
 
 # Neutral torso postures, measured with retarget.measure_torso_neutral (6 decimals): Bandai from
-# the 24 dataset-2 walk_normal clips, CMU from subject 02's walks 02_01 and 02_02.
+# the 24 dataset-2 walk_normal clips, CMU from subject 02's walks 02_01 and 02_02, cmu-bvh from
+# subject 08's 11 walks (MotionBuilder-friendly BVH), cmu-daz from all 57 Daz-rig clips of the
+# extra set (its walks are not labelled), cmu-asf-bvh from subject 16's two clips in that
+# form, hdm05 from the 32 jog and sneak clips of its five actors.
 _BANDAI_TORSO_NEUTRAL = {"spine1": [-0.113127, 0.113127, 0.012966, 0.987034], "spine2": [0.094077, 0.621877, 0.108643, 0.769815], "spine3": [0.043687, -0.714935, 0.048179, 0.696159], "neck": [-0.094086, 0.799651, 0.173093, 0.567225], "head": [0.004713, -0.021146, 0.028908, 0.999347], "left_collar": [0.014841, 0.153593, 0.089705, 0.983942], "right_collar": [0.003324, -0.143052, -0.024533, 0.989406]}
+_CMU_BVH_TORSO_NEUTRAL = {"spine1": [-0.114390, 0.021492, 0.002242, 0.993201], "spine2": [0.118475, 0.027109, 0.009901, 0.992538], "spine3": [-0.047698, 0.005030, 0.002868, 0.998845], "neck": [-0.149544, -0.001730, -0.005725, 0.988737], "left_collar": [0.028374, -0.053224, 0.265555, 0.962207], "right_collar": [0.026235, 0.051837, -0.264766, 0.962561], "head": [0.051562, -0.006391, 0.006571, 0.998628]}
+_CMU_DAZ_TORSO_NEUTRAL = {"spine1": [-0.113868, -0.000000, 0.000000, 0.993496], "spine2": [0.117091, 0.031363, 0.001771, 0.992624], "spine3": [-0.071727, 0.009013, -0.000317, 0.997383], "neck": [0.032721, -0.029208, -0.023408, 0.998763], "left_collar": [0.035127, -0.085457, -0.036829, 0.995041], "right_collar": [0.035127, 0.085457, 0.036829, 0.995041], "head": [-0.134684, -0.051590, 0.064546, 0.987437]}
+_CMU_ASF_BVH_TORSO_NEUTRAL = {"spine1": [-0.113876, -0.002891, -0.000309, 0.993491], "spine2": [0.158607, -0.004237, 0.006651, 0.987310], "spine3": [-0.123166, 0.008244, -0.021106, 0.992127], "neck": [-0.209858, -0.059464, -0.011462, 0.975855], "left_collar": [0.107925, 0.056861, 0.255213, 0.959159], "right_collar": [0.119194, -0.052227, -0.187125, 0.973678], "head": [0.067128, -0.022352, 0.021767, 0.997256]}
+_HDM05_TORSO_NEUTRAL = {"spine1": [-0.113937, -0.002477, -0.000205, 0.993485], "spine2": [0.199792, -0.006250, 0.004321, 0.979809], "spine3": [0.013321, 0.016110, -0.012270, 0.999706], "neck": [-0.247506, 0.028561, -0.024835, 0.968147], "left_collar": [0.018928, -0.005709, 0.153891, 0.987890], "right_collar": [0.018625, 0.006837, -0.114083, 0.993273], "head": [0.008710, 0.010118, 0.011654, 0.999843]}
 _CMU_TORSO_NEUTRAL = {"spine1": [-0.114156, -0.002706, -0.00025, 0.993459], "spine2": [0.141277, -0.006233, 0.007611, 0.989921], "spine3": [-0.013912, -0.013971, -0.001556, 0.999804], "neck": [-0.303443, 0.072799, -0.018603, 0.949882], "head": [0.015707, 0.015558, 0.004662, 0.999745], "left_collar": [0.031605, 0.022711, 0.204583, 0.978075], "right_collar": [0.030606, -0.022264, -0.178204, 0.983265]}
 
 
@@ -243,6 +287,34 @@ _CMU_BVH = _sided(
     lambda s: "Right" + s[4:],
 )
 
+# The CMU "Daz-friendly" BVH conversion: two spine joints (abdomen, chest: spine1 halfway from
+# hip to abdomen, as for Bandai), lButtock a short bone from the hip to the thigh joint (the hip
+# joint is lThigh), lCollar already lateral, no toe joint (the foot's End Site is the toe tip,
+# read with end_sites=True as `lFoot_end`).
+_CMU_DAZ = _sided(
+    {
+        "pelvis": "hip",
+        "spine1": Between("hip", "abdomen", 0.5),
+        "spine2": "abdomen",
+        "spine3": "chest",
+        "neck": "neck",
+        "head": "head",
+        "left_hip": "lThigh",
+        "left_knee": "lShin",
+        "left_ankle": "lFoot",
+        "left_foot": "lFoot_end",
+        "left_collar": "lCollar",
+        "left_shoulder": "lShldr",
+        "left_elbow": "lForeArm",
+        "left_wrist": "lHand",
+    },
+    lambda s: "r" + s[1:],
+)
+
+# CMU's ASF skeleton written as BVH under its own bone names (the root is `hip`): cmu-asf's
+# choices with `hip` for `root`.
+_CMU_ASF_BVH = {k: ("hip" if v == "root" else v) for k, v in _CMU_ASF.items()}
+
 _MIXAMO = _sided(
     {
         "pelvis": "mixamorig:Hips",
@@ -270,9 +342,29 @@ PRESETS: dict[str, JointMap] = {
     # walk come out mirror images with 180, not with 0: tests/test_pipeline.py).
     "bandai": _preset("bandai", _BANDAI, right_side_roll=180.0, torso_neutral=_BANDAI_TORSO_NEUTRAL),
     "cmu-asf": _preset("cmu-asf", _CMU_ASF, torso_neutral=_CMU_TORSO_NEUTRAL),
-    "cmu-bvh": _preset("cmu-bvh", _CMU_BVH),
-    "mixamo": _preset("mixamo", _MIXAMO),
+    "cmu-bvh": _preset("cmu-bvh", _CMU_BVH, torso_neutral=_CMU_BVH_TORSO_NEUTRAL),
+    "cmu-daz": _preset("cmu-daz", _CMU_DAZ, torso_neutral=_CMU_DAZ_TORSO_NEUTRAL),
+    "cmu-asf-bvh": _preset("cmu-asf-bvh", _CMU_ASF_BVH, torso_neutral=_CMU_ASF_BVH_TORSO_NEUTRAL),
+    # HDM05's ASF/AMC is CMU's dialect (Vicon BodyBuilder, the same bone names and axes).
+    "hdm05": _preset("hdm05", _CMU_ASF, torso_neutral=_HDM05_TORSO_NEUTRAL),
+    # Mixamo rigs differ between characters: their neutral posture is measured per clip.
+    "mixamo": _preset("mixamo", _MIXAMO, torso_neutral=None),
 }
+
+#: Presets tried, in this order, for a BVH given without a joint map.
+DETECT_ORDER = ("bandai", "cmu-bvh", "cmu-daz", "cmu-asf-bvh", "mixamo")
+
+
+def detect_joint_map(names: tuple[str, ...], source: str = "") -> JointMap:
+    """The first preset of DETECT_ORDER whose every source joint the skeleton has."""
+    find = _resolver(tuple(names))
+    for key in DETECT_ORDER:
+        if all(find(n) is not None for n in PRESETS[key].source_joints()):
+            return PRESETS[key]
+    raise JointMapError(
+        f"{source or 'this motion'}: no joint map preset fits its joints ({', '.join(names[:12])}{', ...' if len(names) > 12 else ''}); "
+        f"presets: {', '.join(DETECT_ORDER)}; give a JSON joint map with --map (docs/data-pipeline.md)"
+    )
 
 
 def load_joint_map(preset_or_json_path: str | os.PathLike | JointMap) -> JointMap:

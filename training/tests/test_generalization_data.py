@@ -1,0 +1,294 @@
+"""The extra people's data in the pipeline: the new rigs' presets, the unit guess, calibration
+measured from the motion when a joint map has none, the correction check, the person split,
+the dataset-share sampler and the new-people augmentations."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from manikin_train.augment import fk_error, perturb_torso, time_warp
+from manikin_train.body import JOINT_NAMES, ROM
+from manikin_train.calibration import CorrectionError, check_correction, correction_problems
+from manikin_train.correction import ball_joint_out_of_range
+from manikin_train.dataset import clip_to_track, load_clip
+from manikin_train.mocap.bvh import read_bvh
+from manikin_train.mocap.joint_maps import PRESETS, detect_joint_map
+from manikin_train.retarget import TORSO_CHAIN
+from manikin_train.splits import load_people, people_split, people_table, person_of
+
+FIXTURES = Path(__file__).parent / "fixtures" / "mocap"
+BANDAI = FIXTURES / "bandai_walk_normal_001_60f.bvh"
+CMU_AMC, CMU_ASF = FIXTURES / "02_01_60f.amc", FIXTURES / "02.asf"
+MB = FIXTURES / "cmu_mb_08_01_60f.bvh"
+DAZ = FIXTURES / "cmu_daz_10_04_60f.bvh"
+HDM_AMC, HDM_ASF = FIXTURES / "HDM_bd_sneak_60f.amc", FIXTURES / "HDM_bd.asf"
+
+
+def _moved_head_cm(path, **kw) -> float:
+    _, report = load_clip(path, **kw)
+    return 100 * report.moved_mean["head"]
+
+
+# --- presets and units ------------------------------------------------------------------
+
+
+def test_presets_are_detected_from_joint_names():
+    for path, name in ((BANDAI, "bandai"), (MB, "cmu-bvh"), (DAZ, "cmu-daz")):
+        assert detect_joint_map(read_bvh(path, end_sites=True).skeleton.names).name == name
+    with pytest.raises(ValueError, match="no joint map preset fits"):
+        detect_joint_map(("a", "b", "c"), "x.bvh")
+
+
+def test_unit_guess_reads_cmu_scaled_inches_and_centimetres():
+    # The MotionBuilder-friendly rig keeps CMU's ASF unit (inches x 0.45): hips ~16 units high.
+    assert read_bvh(MB).unit_to_metres == pytest.approx(0.0254 / 0.45)
+    assert read_bvh(DAZ).unit_to_metres == 0.01
+    assert read_bvh(BANDAI).unit_to_metres == 0.01
+
+
+@pytest.mark.parametrize("path,kw", [(MB, {}), (DAZ, {}), (HDM_AMC, {"asf": HDM_ASF, "joint_map": "hdm05"}), (CMU_AMC, {"asf": CMU_ASF}), (BANDAI, {})])
+def test_each_preset_converts_its_walks_with_the_head_in_place(path, kw):
+    clip, report = load_clip(path, **kw)
+    assert report.calibration["measured"] == []
+    assert 100 * report.moved_mean["head"] < 1.0
+    # A standing adult: the head joint between 1.2 and 1.8 m over the floor (the MotionBuilder
+    # rig's spine is one segment short of CMU's ASF: its head joint stands about 1.29 m high).
+    assert 1.2 < float(np.median(clip.positions[:, JOINT_NAMES.index("head"), 1])) < 1.8
+
+
+# --- calibration without a preset ----------------------------------------------------------
+
+
+def _as_user_map(tmp_path: Path, preset: str) -> Path:
+    """The preset's joints as a user's JSON map: no roll, no neutral posture."""
+    doc = {k: v for k, v in PRESETS[preset].to_json().items() if not k.startswith("_")}
+    path = tmp_path / f"{preset}-map.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def _track_positions(clip):
+    t = clip_to_track(clip, ("unknown", ""))
+    n = len(t["times"])
+    return np.concatenate([np.asarray(t[k]["positions"]).reshape(n, 3) for k in ("head", "left", "right")]
+                          + [np.asarray(t["groundTruth"]["positions"]).reshape(n, -1, 3).reshape(n * 22, 3)[: n * 22]])
+
+
+@pytest.mark.parametrize("preset,path,kw", [("bandai", BANDAI, {}), ("cmu-asf", CMU_AMC, {"asf": CMU_ASF}), ("cmu-bvh", MB, {}), ("cmu-daz", DAZ, {})])
+def test_json_map_without_constants_gives_the_presets_track(tmp_path, preset, path, kw):
+    ref, _ = load_clip(path, joint_map=preset, **kw)
+    got, report = load_clip(path, joint_map=str(_as_user_map(tmp_path, preset)), **kw)
+    assert set(report.calibration["measured"]) == {"right_side_roll", "torso_neutral"}
+    assert report.calibration["right_side_roll"] == PRESETS[preset].right_side_roll
+    diff = np.linalg.norm(_track_positions(got) - _track_positions(ref), axis=-1)
+    assert diff.max() < 0.01
+    # The hands' rotations agree too (the right hand's roll was measured right). The head's
+    # differs by a constant: the neutral posture measured on this clip against the preset's
+    # from many clips (docs/data-pipeline.md, Calibration).
+    t_ref, t_got = clip_to_track(ref, ("unknown", "")), clip_to_track(got, ("unknown", ""))
+    for k in ("left", "right"):
+        dots = np.abs(np.sum(np.asarray(t_ref[k]["rotations"]).reshape(-1, 4) * np.asarray(t_got[k]["rotations"]).reshape(-1, 4), axis=-1))
+        assert np.degrees(2 * np.arccos(np.clip(dots.min(), -1, 1))) < 1.0
+
+
+def test_bandai_right_side_roll_is_measured_as_a_half_turn(tmp_path):
+    _, report = load_clip(BANDAI, joint_map=str(_as_user_map(tmp_path, "bandai")))
+    left, right = report.calibration["hand_evidence"]
+    assert left < 0 and right < 0  # at roll 0 the right hand is turned: measured 180
+    assert report.calibration["right_side_roll"] == 180.0
+
+
+def test_user_map_constants_are_validated(tmp_path):
+    doc = {k: v for k, v in PRESETS["bandai"].to_json().items() if not k.startswith("_")}
+    for bad, pattern in (({"_torso_neutral": "x"}, "must be an object"), ({"_torso_neutral": {"spine1": [0, 0, 0, 2]}}, "unit quaternion"),
+                         ({"_torso_neutral": {"spine1": None}}, "unit quaternion"), ({"_torso_neutral": {"pelvis": [0, 0, 0, 1]}}, "not a torso joint"),
+                         ({"_right_side_roll": "half"}, "number of degrees")):
+        path = tmp_path / "m.json"
+        path.write_text(json.dumps({**doc, **bad}))
+        with pytest.raises(ValueError, match=pattern):
+            load_clip(BANDAI, joint_map=str(path))
+    # Given constants are used, not measured.
+    path = tmp_path / "given.json"
+    path.write_text(json.dumps(PRESETS["bandai"].to_json()))
+    _, report = load_clip(BANDAI, joint_map=str(path))
+    assert report.calibration["measured"] == []
+
+
+# --- the correction check ------------------------------------------------------------------
+
+
+def test_correction_check_names_joints_amounts_and_causes():
+    moved = {n: 0.0 for n in JOINT_NAMES}
+    assert correction_problems(moved) == []
+    check_correction("ok.bvh", moved)
+    moved.update(head=0.025, left_knee=0.049, spine3=0.06)
+    assert correction_problems(moved) == ["spine3 6.0 cm", "head 2.5 cm"]
+    with pytest.raises(CorrectionError, match=r"x\.bvh: .*spine3 6\.0 cm, head 2\.5 cm.*neutral torso posture.*--accept-correction"):
+        check_correction("x.bvh", moved)
+
+
+def test_a_wrong_neutral_posture_fails_the_conversion_unless_accepted(tmp_path):
+    doc = PRESETS["cmu-bvh"].to_json()
+    # A neutral posture 40 degrees off about the spine: the clamp would move the whole upper body.
+    doc["_torso_neutral"] = {"spine1": [0.0, 0.0, 0.3420201, 0.9396926]}
+    path = tmp_path / "wrong.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(CorrectionError, match="head"):
+        load_clip(MB, joint_map=str(path))
+    _, report = load_clip(MB, joint_map=str(path), accept_correction=True)
+    assert report.moved_mean["head"] > 0.02
+
+
+def test_track_command_refuses_and_accepts(tmp_path):
+    from manikin_train.__main__ import main
+
+    doc = PRESETS["cmu-bvh"].to_json()
+    doc["_torso_neutral"] = {"spine1": [0.0, 0.0, 0.3420201, 0.9396926]}
+    (tmp_path / "wrong.json").write_text(json.dumps(doc))
+    out = tmp_path / "t.json"
+    assert main(["track", str(MB), "--map", str(tmp_path / "wrong.json"), "--out", str(out)]) == 1
+    assert not out.exists()
+    assert main(["track", str(MB), "--map", str(tmp_path / "wrong.json"), "--out", str(out), "--accept-correction"]) == 0
+    assert out.exists()
+
+
+def test_torso_ranges_hold_real_floor_work():
+    # The widened spine ranges (docs/body-model.md): the extra set's 99.9th percentiles inside.
+    for j in TORSO_CHAIN[:3]:
+        assert ROM[j].swing1[1] >= 30.0
+    clip, report = load_clip(HDM_AMC, asf=HDM_ASF, joint_map="hdm05")
+    for j in TORSO_CHAIN[:-1]:  # the head's range holds before it is levelled (test_pipeline)
+        assert not ball_joint_out_of_range(clip.local_rotations[:, j], ROM[j]).any()
+
+
+# --- the person split ------------------------------------------------------------------------
+
+
+def test_person_of_reads_the_path():
+    assert person_of("cmu-daz/przestr-13_10.bvh") == ("cmu-daz", "cmu:13")
+    assert person_of("cmu-daz/salsa/01.bvh") == ("cmu-daz", "cmu:salsa")
+    assert person_of("cmu-mb-08-09/08_01.bvh") == ("cmu-mb", "cmu:08")
+    assert person_of("hdm05/HDM_bd_squat1Reps_001_120.amc") == ("hdm05", "hdm05:bd")
+    with pytest.raises(ValueError):
+        person_of("elsewhere/x.bvh")
+
+
+def test_people_split_rule():
+    five = [f"hdm05:{a}" for a in ("bd", "bk", "dg", "mm", "tr")]
+    split = people_split(five)
+    assert sorted(split.values()) == ["test", "train", "train", "train", "validation"]
+    assert people_split(list(reversed(five))) == split  # order of the input does not matter
+    assert set(people_split(["a", "b"]).values()) == {"test", "validation"}
+
+
+def test_committed_people_table_matches_the_rule_and_never_mixes_a_person():
+    doc = load_people()
+    again = people_table(list(doc["files"]))
+    assert again["people"] == doc["people"]
+    assert again["files"] == doc["files"]
+    splits = {s for s in doc["people"].values()}
+    assert splits == {"train", "validation", "test"}
+    # A person's files are all in that person's split (one split per person, by construction),
+    # and every family has test and validation people.
+    for fam in ("cmu", "hdm05"):
+        fam_splits = {s for p, s in doc["people"].items() if p.startswith(fam + ":")}
+        assert {"test", "validation", "train"} <= fam_splits
+    assert "cmu:02" not in doc["people"]  # CMU 02 stays its own test set
+
+
+# --- sampler and augmentations -------------------------------------------------------------
+
+
+def test_dataset_shares_sampler():
+    from manikin_train.training_data import FrameSet, WindowSampler
+
+    lengths = np.array([1000, 1000, 1000, 100, 100])
+    fs = FrameSet({}, np.concatenate([[0], np.cumsum(lengths)[:-1]]), lengths, np.zeros((5, 22, 3)), np.ones(5), list("abcde"), [""] * 5, 30.0,
+                  ["bandai", "bandai", "bandai", "hdm05", "cmu-daz"], [""] * 5)
+    plain = WindowSampler(fs, 60, np.random.default_rng(0))
+    assert plain.p[3:].sum() < 0.05
+    mixed = WindowSampler(fs, 60, np.random.default_rng(0), {"bandai": 0.5, "extra": 0.5})
+    assert mixed.p[:3].sum() == pytest.approx(0.5) and mixed.p[3:].sum() == pytest.approx(0.5)
+    c, _ = mixed.sample(4000)
+    assert abs(np.mean(c >= 3) - 0.5) < 0.03
+    with pytest.raises(ValueError, match="no weight"):
+        WindowSampler(fs, 60, np.random.default_rng(0), {"other": 1.0})
+
+
+def test_time_warp_keeps_the_clip_valid_and_changes_its_speed():
+    clip, _ = load_clip(BANDAI)
+    same = time_warp(clip, 1.0)
+    np.testing.assert_allclose(same.positions, clip.positions, atol=1e-9)
+    fast = time_warp(clip, 1.25)
+    assert fast.frames == int(np.floor((clip.frames - 1) / 1.25)) + 1
+    assert fk_error(fast) < 1e-9
+    # Frame 4 of the fast clip is frame 5 of the original.
+    np.testing.assert_allclose(fast.positions[4], clip.positions[5], atol=1e-9)
+    slow = time_warp(clip, 0.8)
+    assert slow.frames > clip.frames
+    cmu, _ = load_clip(CMU_AMC, asf=CMU_ASF)
+    down = time_warp(cmu, 1.0, 30.0)
+    assert down.fps == 30.0
+    np.testing.assert_allclose(down.positions, cmu.positions[::4], atol=1e-9)
+
+
+def test_head_is_levelled_where_the_actor_stands():
+    from manikin_train.calibration import head_level
+    from manikin_train.retarget import forward_kinematics
+
+    for path, kw in ((BANDAI, {}), (MB, {}), (DAZ, {}), (CMU_AMC, {"asf": CMU_ASF})):
+        clip, report = load_clip(path, **kw)
+        assert report.calibration["head_level"] is not None and report.calibration["upright_frames"] == clip.frames
+        # Levelled: measuring again finds (almost) nothing left to turn, and the head's up is vertical on average.
+        again, _ = head_level(clip)
+        assert np.degrees(2 * np.arccos(min(1.0, abs(again[3])))) < 0.5
+        _, wr = forward_kinematics(clip.offsets, clip.positions[:, 0], clip.local_rotations)
+        up = wr[:, JOINT_NAMES.index("head"), :, 1].mean(axis=0)
+        assert up[1] / np.linalg.norm(up) > np.cos(np.radians(5))
+        # Only the head's rotation changed: positions are the unlevelled clip's.
+    clip, report = load_clip(BANDAI)
+    assert report.calibration["head_level_deg"] > 5  # the Bandai rig's head frame is not level in a walk
+
+
+def test_perturb_torso_bends_smoothly_within_ranges():
+    clip, _ = load_clip(BANDAI)
+    out = perturb_torso(clip, np.random.default_rng(3))
+    assert fk_error(out) < 1e-9
+    head = JOINT_NAMES.index("head")
+    moved = np.linalg.norm(out.positions[:, head] - clip.positions[:, head], axis=-1)
+    assert 0.01 < moved.max() < 0.4
+    for j in TORSO_CHAIN:
+        assert not ball_joint_out_of_range(out.local_rotations[:, j], ROM[j]).any()
+    # Slow: the head's added motion changes little from one frame to the next (30 fps).
+    added = out.positions[:, head] - clip.positions[:, head]
+    assert np.linalg.norm(np.diff(added, axis=0), axis=-1).max() < 0.03
+    # Legs keep their local rotations: the feet stay where they were.
+    ankle = JOINT_NAMES.index("left_ankle")
+    np.testing.assert_allclose(out.positions[:, ankle], clip.positions[:, ankle], atol=1e-9)
+
+
+def test_device_offsets_are_fixed_per_window_in_each_trackers_frame():
+    import torch
+
+    from manikin_train.torch_kinematics import qconj, qmul, qrot
+    from manikin_train.train import add_device_offsets
+
+    g = torch.Generator().manual_seed(0)
+    q = torch.nn.functional.normalize(torch.randn(4, 7, 3, 4, generator=g), dim=-1)
+    p = torch.randn(4, 7, 3, 3, generator=g)
+    batch = {"tracker_positions": p, "tracker_rotations": q, "prev_positions": p[:, 0] * 0.5, "prev_rotations": q[:, 3]}
+    out = add_device_offsets(batch, torch.Generator().manual_seed(1))
+    # The offset in the tracker's own frame is the same on every frame of a window and on the frame before it.
+    dq = qmul(qconj(q), out["tracker_rotations"])
+    assert torch.allclose(dq, dq[:, :1].expand_as(dq), atol=1e-5) or torch.allclose(dq.abs(), dq[:, :1].abs().expand_as(dq), atol=1e-5)
+    dq_prev = qmul(qconj(batch["prev_rotations"]), out["prev_rotations"])
+    assert torch.allclose(dq_prev.abs(), dq[:, 0].abs(), atol=1e-5)
+    local = qrot(qconj(q), out["tracker_positions"] - p)
+    assert torch.allclose(local, local[:, :1].expand_as(local), atol=1e-5)
+    assert local.abs().max() > 0.001 and local.abs().max() < 0.2
+    # Windows differ.
+    assert not torch.allclose(local[0, 0], local[1, 0])
