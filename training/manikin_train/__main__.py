@@ -1,11 +1,13 @@
 """Command line: `python -m manikin_train <command>`.
 
   track <mocap file> [--asf skeleton.asf] [--map preset|file.json] [--accept-correction] --out track.json
+  calibrate <clips...> --map file.json [--asf skeleton.asf] --out calibrated.json
   data build [--bandai DIR] [--cmu DIR] [--extra DIR] [--cache DIR] [--accept-correction | --skip-rejected]
   data stats [--cache DIR] [--json]
   data splits [--bandai DIR] [--cmu DIR] [--extra DIR]
   train --config configs/<name>.json [--cache DIR] [--run-dir DIR] [--epochs N] [--max-minutes M]
   export [--runs DIR] [--out public/models] [--models manikin-s,direct,manikin-5p,direct-5p] [--results docs/results] [--cards-only]
+  profile-step [--config configs/manikin-s.json] [--batch B] [--window W] [--operators]
   samples [--out public/tracks]
   plot-error --models manikin-s,direct,heuristic <track.json> --out docs/figures/<name>.svg
   eval --models manikin-s,direct,heuristic <bandai-test|bandai-validation|cmu-02|track.json ...> [--json]
@@ -36,6 +38,27 @@ def _track(a: argparse.Namespace) -> int:
         licence = ("unknown", a.attribution or "")
     write_track(a.out, clip_to_track(clip, licence))
     print(json.dumps({"out": str(a.out), "frames": clip.frames, "fps": clip.fps, "correction": report.as_dict()}))
+    return 0
+
+
+def _calibrate(a: argparse.Namespace) -> int:
+    from .calibration import calibrate_rig
+    from .mocap.asf_amc import read_amc, read_asf
+    from .mocap.bvh import read_bvh
+    from .mocap.joint_maps import apply_joint_map, load_joint_map
+
+    jm = load_joint_map(a.map)
+    sources = []
+    for f in a.files:
+        motion = read_amc(f, read_asf(a.asf)) if Path(f).suffix.lower() == ".amc" else read_bvh(f, end_sites=True)
+        p, r = apply_joint_map(motion, jm)
+        sources.append((p, r, {"fps": motion.fps, "unit_to_metres": motion.unit_to_metres, "up": motion.up}))
+    found = calibrate_rig(sources, jm.right_side_roll)
+    doc = {**{k: v for k, v in jm.to_json().items() if not k.startswith("_")}, "_right_side_roll": found["_right_side_roll"], "_torso_neutral": found["_torso_neutral"]}
+    if jm.head_level is not None:
+        doc["_head_level"] = list(jm.head_level)
+    Path(a.out).write_text(json.dumps(doc, indent=1) + "\n")
+    print(json.dumps({"out": str(a.out), **{k: found[k] for k in ("clips", "frames", "_right_side_roll", "right_hand_evidence")}}))
     return 0
 
 
@@ -121,6 +144,17 @@ def _eval(a: argparse.Namespace) -> int:
     return 0
 
 
+def _profile(a: argparse.Namespace) -> int:
+    from .profile_step import profile_step
+
+    r = profile_step(a.config, a.cache, a.batch, a.window, operators=a.operators)
+    table = r.pop("top_operators", None)
+    print(json.dumps(r))
+    if table:
+        print(table)
+    return 0
+
+
 def _samples(a: argparse.Namespace) -> int:
     from .samples import write_samples
 
@@ -147,6 +181,12 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--out", required=True)
     t.add_argument("--accept-correction", action="store_true", help="write the track even when the correction moved the head, wrists or ankles over 2 cm (any joint over 5 cm) on average")
     t.set_defaults(run=_track)
+    c = sub.add_parser("calibrate", help="measure a rig's constants over several of its clips (walks) into a joint map")
+    c.add_argument("files", nargs="+", help="clips of the rig: the actor walking or standing upright")
+    c.add_argument("--map", required=True, help="the rig's joint map (a JSON file, or a preset to re-measure)")
+    c.add_argument("--asf", help="ASF skeleton of AMC clips")
+    c.add_argument("--out", required=True, help="the joint map with _right_side_roll and _torso_neutral written in")
+    c.set_defaults(run=_calibrate)
     d = sub.add_parser("data", help="the training data cache")
     dsub = d.add_subparsers(dest="data_command", required=True)
     b = dsub.add_parser("build", help="build the cache from the mocap folders")
@@ -188,6 +228,13 @@ def main(argv: list[str] | None = None) -> int:
     ev.add_argument("--json", action="store_true")
     ev.add_argument("--save", type=Path, help="also write {tracks, models, result} to this file (tests/fixtures/eval/python-eval.json)")
     ev.set_defaults(run=_eval)
+    pf = sub.add_parser("profile-step", help="where a training step's time goes (one thread), frames a second")
+    pf.add_argument("--config", type=Path, default=Path("configs/manikin-s.json"))
+    pf.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
+    pf.add_argument("--batch", type=int)
+    pf.add_argument("--window", type=int)
+    pf.add_argument("--operators", action="store_true", help="add torch.profiler's top operators")
+    pf.set_defaults(run=_profile)
     sa = sub.add_parser("samples", help="the bundled sample tracks (public/tracks) from the cache")
     sa.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
     sa.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent.parent / "public" / "tracks")

@@ -195,3 +195,26 @@ def check_correction(source: str, moved_mean: dict[str, float], calibration: Cal
         "where the actor stands or walks upright for part of the time), a joint map that names the wrong joints, or a wrong "
         "length unit. Pass --accept-correction to convert it anyway."
     )
+
+
+def calibrate_rig(sources: list[tuple[np.ndarray, np.ndarray, dict]], right_side_roll: float | None = None) -> dict:
+    """A rig's constants measured over several of its clips, as the presets' were: `sources`
+    are (positions, rotations, retarget keywords) of each clip's mapped joints (the actor
+    walking or standing upright, ideally). The right-side roll is the sign test over all the
+    clips' bent-elbow frames together (unless given), the neutral torso posture the mean over
+    all their frames. Returns {"_right_side_roll": .., "_torso_neutral": {..}, "clips": n, "hand_evidence": ..}."""
+    if not sources:
+        raise ValueError("calibrate_rig: no clips given")
+    evidence = None
+    if right_side_roll is None:
+        votes = []
+        for p, r, kw in sources:
+            left, right = hand_hinge_signs(retarget(p, r, right_side_roll=0.0, torso_neutral=None, **kw))
+            if right is not None:
+                votes.append(right)
+        evidence = float(np.mean(votes)) if votes else None
+        right_side_roll = 180.0 if evidence is not None and evidence < 0 else 0.0
+    clips = [retarget(p, r, right_side_roll=right_side_roll, torso_neutral=None, **kw) for p, r, kw in sources]
+    neutral = measure_torso_neutral(clips)
+    return {"_right_side_roll": right_side_roll, "_torso_neutral": {k: [round(float(x), 6) for x in q] for k, q in neutral.items()},
+            "clips": len(sources), "frames": int(sum(c.frames for c in clips)), "right_hand_evidence": evidence}

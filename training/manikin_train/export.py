@@ -131,8 +131,28 @@ def check_parity(model: StreamingModel, path: Path, *, frames: int = 50, batch: 
     return worst
 
 
-def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | None, onnx_path: Path, finetune: dict | list | None = None) -> str:
+def _training_data(run_config: dict) -> list[str]:
+    """The card's data lines for a run's config."""
+    out = []
+    if run_config.get("breadth"):
+        shares = run_config.get("dataset_shares") or {}
+        mix = ", ".join(f"{k} {100 * v:.0f} %" for k, v in shares.items()) or "by length"
+        out.append("- data: Bandai-Namco-Research-Motiondataset (sets 1 and 2, file split `training/splits/bandai.json`) and the training "
+                   "people of the extra set (`training/splits/people.json`: CMU subjects on the Daz and MotionBuilder BVH rigs, HDM05 actors), "
+                   f"windows drawn {mix}; corrected and augmented as in docs/data-pipeline.md and docs/model.md (new-people variants, device offsets)")
+    else:
+        out.append("- data: Bandai-Namco-Research-Motiondataset (sets 1 and 2), training split `training/splits/bandai.json`, "
+                   "corrected and augmented as in docs/data-pipeline.md")
+    if run_config.get("init_from"):
+        out.append(f"- started from `{run_config['init_from']}` (the Bandai-only recipe `configs/{run_config.get('name', '')}-bandai.json`); "
+                   "its training minutes are counted in the time below")
+    return out
+
+
+def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | None, onnx_path: Path, finetune: dict | list | None = None,
+               run_config: dict | None = None) -> str:
     cfg = model.config
+    run_config = run_config or {}
     tuned = "; then ".join(", ".join(f"{k} {v:g}" for k, v in st.get("weights", {}).items()) or "the main weights" for st in finetune_stages(finetune)) or "the main weights"
     lines = [
         f"# {name}",
@@ -153,8 +173,7 @@ def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | 
         "",
         "## Training",
         "",
-        "- data: Bandai-Namco-Research-Motiondataset (sets 1 and 2), training split `training/splits/bandai.json`, "
-        "corrected and augmented as in docs/data-pipeline.md",
+        *_training_data(run_config),
         f"- training time: {summary.get('minutes', '?')} minutes on a 2-core CPU ({summary.get('epochs', '?')} epochs, stopped by {summary.get('stopped_by', '?')}"
         + (f"; stages {' + '.join(f'{m:g}' for m in summary['stage_minutes'])} min: the main stage, then fine-tuning with loss weights {tuned}" if len(summary.get("stage_minutes", [])) > 1 else "") + ")",
         f"- final training loss: {summary.get('final', {}).get('train', {}).get('total', float('nan')):.4f}; validation MPJPE {summary.get('final', {}).get('val', {}).get('MPJPE', float('nan')):.3f} cm",
@@ -167,8 +186,14 @@ def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | 
         "https://github.com/BandaiNamcoResearchInc/Bandai-Namco-Research-Motiondataset. The code is MIT.",
         "",
     ]
+    if run_config.get("breadth"):
+        lines[-1:-1] = ["", "They are also trained on CMU Graphics Lab Motion Capture Database clips (mocap.cs.cmu.edu: free for research; may be "
+                        "included in products, not resold as data) and on HDM05 (free for research use; M. Mueller, T. Roeder, M. Clausen, "
+                        "B. Eberhardt, B. Krueger, A. Weber: Documentation Mocap Database HDM05, Universitaet Bonn, CG-2007-2): "
+                        "for research and non-commercial use."]
     if metrics:
-        lines += ["## Metrics", "", "`python -m manikin_train eval` (cm; MPJVE cm/s; Jitter 10^2 m/s^3; FootSkate cm/s; Pops per 100,000 frames):", ""]
+        lines += ["## Metrics", "", "`python -m manikin_train eval` (cm; MPJVE cm/s; Jitter 10^2 m/s^3; FootSkate cm/s; Pops per 100,000 frames). "
+                  "bandai-test is of the actors the model trained on (seen actors); cmu-02 and people-test are people it never saw.", ""]
         keys = list(next(iter(metrics.values())).keys())
         lines.append("| set | " + " | ".join(keys) + " |")
         lines.append("|---" * (len(keys) + 1) + "|")
@@ -200,11 +225,11 @@ def export_run(name: str, run_dir: Path, out_dir: Path, *, results_dir: Path | N
     path = Path(out_dir) / f"{name}.onnx"
     worst = None
     if not cards_only:
-        path = export_onnx(model, path, metadata={"name": name, "licence": "CC-BY-NC-4.0",
+        path = export_onnx(model, path, metadata={"name": name, "licence": "CC-BY-NC-4.0" + ("; CMU and HDM05 data: research and non-commercial use" if run_config.get("breadth") else ""),
                            "training_minutes": summary.get("minutes"), "parameters": parameter_count(model), "flops_per_frame": flops_per_frame(model.config)})
         worst = check_parity(model, path)
     metrics = card_metrics(name, results_dir) if results_dir else None
-    (Path(out_dir) / f"{name}.md").write_text(model_card(name, model, summary, metrics, path, run_config.get("finetune")))
+    (Path(out_dir) / f"{name}.md").write_text(model_card(name, model, summary, metrics, path, run_config.get("finetune"), run_config))
     return {"name": name, "onnx": str(path), "parity_max_abs": worst, "parameters": parameter_count(model)}
 
 

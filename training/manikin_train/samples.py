@@ -1,5 +1,6 @@
 """The sample tracks the demo and the tests bundle (`public/tracks/`): a few clips of the Bandai
-test split and of CMU subject 02, converted with ground truth, each with its licence.
+test split, of CMU subject 02 and of a people-test person (CMU 09), converted with ground truth,
+each with its licence.
 
 `python -m manikin_train samples [--out public/tracks]` writes them and `index.json` from the
 built cache (`data build`), so they are the corrected clips the evaluation scores.
@@ -22,6 +23,7 @@ SAMPLE_CLIPS: tuple[tuple[str, str, str], ...] = (
     ("bandai-test", "dataset-2_raise-up-both-hands_active_003.bvh", "Raise both hands (Bandai)"),
     ("cmu-02-test", "02_01.amc", "Walk (CMU subject 02, 02_01)"),
     ("cmu-02-test", "02_03.amc", "Run (CMU subject 02, 02_03)"),
+    ("cmu-mb-test", "cmu-mb-08-09/09_01.bvh", "Run (CMU subject 09, MotionBuilder BVH rig; a person no model trained on)"),
 )
 DECIMALS = 5
 
@@ -41,7 +43,7 @@ def write_samples(cache: Path, out: Path) -> list[dict]:
         clip = clips[name]
         licence = CMU_TRACK_LICENCE if split.startswith("cmu") else BANDAI_LICENCE
         clip.licence = licence[0]
-        file = Path(name).stem + ".track.json"
+        file = Path(name).stem + ".track.json"  # (names are unique across the samples)
         write_track(out / file, clip_to_track(clip, licence), decimals=DECIMALS)
         index.append({"file": file, "title": title, "dataset": split, "frames": clip.frames, "fps": clip.fps,
                       "content": clip.labels.get("content", ""), "licence": licence[0], "attribution": licence[1]})

@@ -292,3 +292,22 @@ def test_device_offsets_are_fixed_per_window_in_each_trackers_frame():
     assert local.abs().max() > 0.001 and local.abs().max() < 0.2
     # Windows differ.
     assert not torch.allclose(local[0, 0], local[1, 0])
+
+
+def test_calibrate_command_measures_a_rig_as_the_presets_were(tmp_path):
+    from manikin_train.__main__ import main
+
+    user = _as_user_map(tmp_path, "cmu-bvh")
+    out = tmp_path / "calibrated.json"
+    assert main(["calibrate", str(MB), "--map", str(user), "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["_right_side_roll"] == 0.0 and set(doc["_torso_neutral"]) == {JOINT_NAMES[j] for j in TORSO_CHAIN}
+    # Through the calibrated map the clip converts with nothing measured and as the measured one did.
+    got, report = load_clip(MB, joint_map=str(out))
+    assert report.calibration["measured"] == []
+    per_clip, _ = load_clip(MB, joint_map=str(user))
+    assert np.abs(got.positions - per_clip.positions).max() < 1e-6  # one clip: the same neutral
+    # Bandai's mirrored right side is found over several clips too.
+    bandai_user = _as_user_map(tmp_path, "bandai")
+    assert main(["calibrate", str(BANDAI), "--map", str(bandai_user), "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["_right_side_roll"] == 180.0
