@@ -402,6 +402,10 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
         from .export import model_from_onnx, onnx_training_minutes
 
         source = REPO_ROOT / cfg.init_from
+        if not source.exists():
+            base = Path(cfg.init_from).stem
+            raise FileNotFoundError(f"train: init_from {cfg.init_from} not found: train configs/{base}.json and export it there "
+                                    f"(`python -m manikin_train export --models {base} --runs runs --out runs`)")
         start = model_from_onnx(source)
         if start.config.as_dict() != cfg.model.as_dict():
             raise ValueError(f"train: init_from {cfg.init_from} is a {start.config.as_dict()} model, the config asks for {cfg.model.as_dict()}")
