@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +29,7 @@ from .body import PARENTS
 from .examples import make_example
 from .limb_solver import limb_spec
 from .retarget import CanonicalMotion, forward_kinematics
+from .splits import EXTRA_DATASETS
 
 PER_FRAME = ("tracker_positions", "tracker_rotations", "root_rotation", "root_position", "torso_rotations", "swivel", "swivel_cos_sin",
              "ankle_targets", "toe_directions", "contacts", "joint_positions", "joint_rotations")
@@ -49,8 +50,7 @@ def clips_from_npz(path: Path) -> list[CanonicalMotion]:
     dataset and person."""
     dataset = Path(path).stem.rsplit("-", 1)[0]
     with np.load(path) as z:  # each z[key] decompresses the whole array: read each once
-        d = {k: z[k] for k in ("positions", "local_rotations", "offsets", "clip_lengths", "fps", "names", "content")}
-        people = z["people"] if "people" in z.files else np.array([""] * len(d["clip_lengths"]))
+        d = {k: z[k] for k in ("positions", "local_rotations", "offsets", "clip_lengths", "fps", "names", "content", "people")}
     out = []
     at = 0
     for i, n in enumerate(d["clip_lengths"]):
@@ -58,7 +58,7 @@ def clips_from_npz(path: Path) -> list[CanonicalMotion]:
         out.append(CanonicalMotion(fps=float(d["fps"][i]), positions=d["positions"][at : at + n].astype(np.float64),
                                    local_rotations=d["local_rotations"][at : at + n].astype(np.float64), offsets=d["offsets"][i].astype(np.float64),
                                    floor_height=0.0, source=str(d["names"][i]),
-                                   labels={"content": str(d["content"][i]), "dataset": dataset, "person": str(people[i])}))
+                                   labels={"content": str(d["content"][i]), "dataset": dataset, "person": str(d["people"][i])}))
         at += n
     return out
 
@@ -131,12 +131,12 @@ def load_frame_set(path: Path) -> tuple[FrameSet, dict]:
     d = np.load(path)
     arrays = {k[2:]: d[k] for k in d.files if k.startswith("a_")}
     fs = FrameSet(arrays, d["starts"], d["lengths"], d["offsets"], d["scale"], [str(x) for x in d["names"]], [str(x) for x in d["content"]], float(d["fps"]),
-                  [str(x) for x in d["datasets"]] if "datasets" in d.files else [], [str(x) for x in d["people"]] if "people" in d.files else [])
+                  [str(x) for x in d["datasets"]], [str(x) for x in d["people"]])
     return fs, json.loads(str(d["meta"]))
 
 
 #: The extra set's datasets (cache files `<dataset>-<split>.npz`).
-EXTRA_SETS = ("cmu-daz", "cmu-mb", "hdm05")
+EXTRA_SETS = tuple(dataset for dataset, _ in EXTRA_DATASETS.values())
 
 
 def new_people_variant(c: CanonicalMotion, rng: np.random.Generator, fps: float) -> CanonicalMotion:
