@@ -247,9 +247,9 @@ def evaluate(models: list[str], fs: FrameSet, *, progress: bool = False) -> dict
     resolved = {name: resolve_model(name) for name in models}
     result: dict = {"models": {}, "sequences": fs.clips, "frames": int(fs.lengths.sum()), "by_content": {}}
     # Sets of several datasets or people (people-test) are also broken down by each.
-    breakdowns = {key: getattr(fs, key) for key in ("datasets", "people") if len(set(getattr(fs, key))) > 1}
-    for key in breakdowns:
-        result[f"by_{key[:-1] if key == 'datasets' else 'person'}"] = {}
+    breakdowns = {out: getattr(fs, key) for key, out in (("datasets", "by_dataset"), ("people", "by_person")) if len(set(getattr(fs, key))) > 1}
+    for out in breakdowns:
+        result[out] = {}
     for name, model in resolved.items():
         per_seq, by_content = [], {}
         groups: dict[str, dict[str, list]] = {key: {} for key in breakdowns}
@@ -263,8 +263,8 @@ def evaluate(models: list[str], fs: FrameSet, *, progress: bool = False) -> dict
                 groups[key].setdefault(labels[i], []).append(m)
         result["models"][name] = summarize(per_seq)
         result["by_content"][name] = {k: summarize(v) for k, v in sorted(by_content.items())}
-        for key, g in groups.items():
-            result[f"by_{key[:-1] if key == 'datasets' else 'person'}"][name] = {k: {**summarize(v), "sequences": len(v)} for k, v in sorted(g.items())}
+        for out, g in groups.items():
+            result[out][name] = {k: {**summarize(v), "sequences": len(v)} for k, v in sorted(g.items())}
     return result
 
 

@@ -311,3 +311,20 @@ def test_calibrate_command_measures_a_rig_as_the_presets_were(tmp_path):
     bandai_user = _as_user_map(tmp_path, "bandai")
     assert main(["calibrate", str(BANDAI), "--map", str(bandai_user), "--out", str(out)]) == 0
     assert json.loads(out.read_text())["_right_side_roll"] == 180.0
+
+
+def test_eval_breaks_a_set_of_several_people_down_by_person_and_dataset():
+    from manikin_train.evaluate import evaluate
+    from manikin_train.training_data import frame_set, resample
+
+    a, _ = load_clip(MB)
+    b, _ = load_clip(HDM_AMC, asf=HDM_ASF, joint_map="hdm05")
+    a.labels.update(dataset="cmu-mb", person="cmu:08")
+    b.labels.update(dataset="hdm05", person="hdm05:bd")
+    fs = frame_set([resample(a, 30.0), resample(b, 30.0)], 1.6715)
+    r = evaluate(["heuristic"], fs)
+    assert set(r["by_person"]["heuristic"]) == {"cmu:08", "hdm05:bd"}
+    assert set(r["by_dataset"]["heuristic"]) == {"cmu-mb", "hdm05"}
+    assert r["by_person"]["heuristic"]["cmu:08"]["sequences"] == 1
+    one = evaluate(["heuristic"], frame_set([resample(a, 30.0)], 1.6715))
+    assert "by_person" not in one
