@@ -36,12 +36,13 @@ wrong map or unit), which must not pass silently.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .body import JOINT_NAMES, Joint
 from .retarget import CanonicalMotion, forward_kinematics, measure_torso_neutral, retarget
+from .rotations import matrix_to_quat, mean_quaternion
 
 #: Mean movement (m) of an end joint (head, wrists, ankles) above which a conversion fails.
 END_JOINT_LIMIT = 0.02
@@ -94,7 +95,12 @@ def measure_right_side_roll(c: CanonicalMotion) -> tuple[float, tuple[float | No
     """180 if the right hand's frame of a clip retargeted with roll 0 is turned half a turn
     against the mirror of the left's (see the module docstring), else 0; and the evidence."""
     left, right = hand_hinge_signs(c)
-    return (180.0 if right is not None and right < 0 else 0.0), (left, right)
+    return _roll_from_right_sign(right), (left, right)
+
+
+def _roll_from_right_sign(right: float | None) -> float:
+    """The right-side roll for a right hand's mean `wrist_y . hinge` (None: no bent elbow, 0)."""
+    return 180.0 if right is not None and right < 0 else 0.0
 
 
 def calibrated_retarget(positions: np.ndarray, rotations: np.ndarray, *, right_side_roll: float | None, torso_neutral: dict | None, **kw) -> tuple[CanonicalMotion, Calibration]:
@@ -124,7 +130,6 @@ MIN_UPRIGHT_FRAMES = 10
 def head_level(c: CanonicalMotion) -> tuple[np.ndarray | None, int]:
     """The rotation D (x, y, z, w) that levels the head's frame (module docstring), measured
     over the clip's upright frames, and how many frames were upright; (None, n) when too few."""
-    from .rotations import matrix_to_quat
 
     wp, wr = forward_kinematics(c.offsets, c.positions[:, 0], c.local_rotations)
     spine = wp[:, Joint.NECK] - wp[:, Joint.PELVIS]
@@ -142,10 +147,7 @@ def head_level(c: CanonicalMotion) -> tuple[np.ndarray | None, int]:
         return None, n
     forward = forward[ok] / size[ok, None]
     target = np.stack([np.cross(up[ok], forward), up[ok], forward], axis=-1)  # columns: left, up, forward
-    rel = matrix_to_quat(np.swapaxes(wr[ok, Joint.HEAD], -1, -2) @ target)
-    m = np.einsum("ni,nj->ij", rel, rel)
-    d = np.linalg.eigh(m)[1][:, -1]
-    return (d if d[3] >= 0 else -d), n
+    return mean_quaternion(matrix_to_quat(np.swapaxes(wr[ok, Joint.HEAD], -1, -2) @ target)), n
 
 
 def level_head(c: CanonicalMotion, given=None) -> tuple[CanonicalMotion, dict]:
@@ -162,9 +164,7 @@ def level_head(c: CanonicalMotion, given=None) -> tuple[CanonicalMotion, dict]:
     local = c.local_rotations.copy()
     local[:, Joint.HEAD] = quat_multiply(local[:, Joint.HEAD], np.broadcast_to(d, local[:, Joint.HEAD].shape))
     local[:, Joint.HEAD] /= np.linalg.norm(local[:, Joint.HEAD], axis=-1, keepdims=True)
-    out = CanonicalMotion(fps=c.fps, positions=c.positions, local_rotations=local, offsets=c.offsets, floor_height=c.floor_height,
-                          source=c.source, licence=c.licence, labels=dict(c.labels))
-    return out, {"head_level": [round(float(x), 6) for x in d], "head_level_deg": round(float(np.degrees(2 * np.arccos(min(1.0, abs(d[3]))))), 2),
+    return replace(c, local_rotations=local, labels=dict(c.labels)), {"head_level": [round(float(x), 6) for x in d], "head_level_deg": round(float(np.degrees(2 * np.arccos(min(1.0, abs(d[3]))))), 2),
                  "upright_frames": n}
 
 
@@ -213,7 +213,7 @@ def calibrate_rig(sources: list[tuple[np.ndarray, np.ndarray, dict]], right_side
             if right is not None:
                 votes.append(right)
         evidence = float(np.mean(votes)) if votes else None
-        right_side_roll = 180.0 if evidence is not None and evidence < 0 else 0.0
+        right_side_roll = _roll_from_right_sign(evidence)
     clips = [retarget(p, r, right_side_roll=right_side_roll, torso_neutral=None, **kw) for p, r, kw in sources]
     neutral = measure_torso_neutral(clips)
     return {"_right_side_roll": right_side_roll, "_torso_neutral": {k: [round(float(x), 6) for x in q] for k, q in neutral.items()},

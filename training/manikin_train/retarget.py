@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .body import DEFAULT_OFFSETS, JOINT_COUNT, JOINT_NAMES, PARENTS, Joint
-from .rotations import matrix_to_quat, orthonormal_frame, quat_to_matrix, shortest_arc
+from .rotations import matrix_to_quat, mean_quaternion, orthonormal_frame, quat_to_matrix, shortest_arc
 
 # Axis change from a source's up axis to y up (right-handed, proper rotations).
 _AXES = {"y": np.eye(3), "z": np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])}
@@ -86,9 +86,7 @@ def measure_torso_neutral(clips: list[CanonicalMotion]) -> dict:
     out = {}
     for j in TORSO_CHAIN:
         q = np.concatenate([c.local_rotations[:, j] for c in clips])
-        m = np.einsum("ni,nj->ij", q, q)
-        v = np.linalg.eigh(m)[1][:, -1]
-        out[JOINT_NAMES[j]] = tuple(float(x) for x in (v if v[3] >= 0 else -v))
+        out[JOINT_NAMES[j]] = tuple(float(x) for x in mean_quaternion(q))
     return out
 
 

@@ -48,6 +48,13 @@ def continuous(q: np.ndarray) -> np.ndarray:
     return q
 
 
+def mean_quaternion(q: np.ndarray) -> np.ndarray:
+    """The mean rotation of unit quaternions (N, 4), x, y, z, w: the principal eigenvector of
+    sum q q^T (blind to each quaternion's sign), with w >= 0."""
+    v = np.linalg.eigh(np.einsum("ni,nj->ij", q, q))[1][:, -1]
+    return v if v[3] >= 0 else -v
+
+
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """(..., 4) quaternions (x, y, z, w) to (..., 3, 3) rotation matrices."""
     x, y, z, w = np.moveaxis(np.asarray(q, dtype=np.float64), -1, 0)
