@@ -31,8 +31,8 @@ import numpy as np
 
 from .body import JOINT_COUNT, JOINT_NAMES, Joint
 from .examples import TRACKER_JOINTS
-from .limb_solver import canonical, quat_from_axis_angle, quat_multiply, quat_normalize, quat_rotate
 from .retarget import FLOOR_PERCENTILE, CanonicalMotion, forward_kinematics
+from .rotations import canonical, quat_from_axis_angle, quat_multiply, quat_normalize, quat_rotate
 
 #: Joint index each joint trades places with under `mirror` (left <-> right, centre stays).
 MIRROR_PERMUTATION: tuple[int, ...] = tuple(

@@ -42,7 +42,7 @@ import numpy as np
 
 from .body import JOINT_NAMES, Joint
 from .retarget import CanonicalMotion, forward_kinematics, measure_torso_neutral, retarget
-from .rotations import matrix_to_quat, mean_quaternion
+from .rotations import matrix_to_quat, mean_quaternion, quat_multiply
 
 #: Mean movement (m) of an end joint (head, wrists, ankles) above which a conversion fails.
 END_JOINT_LIMIT = 0.02
@@ -153,8 +153,6 @@ def head_level(c: CanonicalMotion) -> tuple[np.ndarray | None, int]:
 def level_head(c: CanonicalMotion, given=None) -> tuple[CanonicalMotion, dict]:
     """The clip with its head's frame levelled by `given` (a rig's constant, x, y, z, w) or, if
     None, by `head_level` measured on the clip; and what was done."""
-    from .limb_solver import quat_multiply
-
     if given is not None:
         d, n = np.asarray(given, float) / np.linalg.norm(given), None
     else:

@@ -1,5 +1,5 @@
-"""Biomechanical correction of a canonical clip with the limb solver's own math
-(`limb_solver`, the numpy port of wasm-ik): for each limb the swivel angle is read off the mocap
+"""Biomechanical correction of a canonical clip with the limb solver itself (the wasm-ik crate,
+through `crate_solver`): for each limb the swivel angle is read off the mocap
 pose, then the limb is solved again to the mocap's wrist or ankle position and rotation. Elbows
 and knees become hinges, the forearm's twist moves to the elbow, the wrist keeps two degrees of
 freedom, and every limb joint lands inside its range; wrists and ankles stay where the mocap put
@@ -25,13 +25,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .body import JOINT_NAMES, LIMB_JOINTS, LIMB_NAMES, PARENTS, ROM, Joint
-from . import limb_solver
-from .limb_solver import limb_spec, quat_multiply, solve, swivel_from_pose
+from . import crate_solver
+from .crate_solver import LIMB_BASES, LIMB_ENDS, LIMB_PARENTS, body_specs, set_limb_rotations, solve_limbs, swivel_from_pose
 from .retarget import TORSO_CHAIN, CanonicalMotion, forward_kinematics
-from .rotations import matrix_to_quat
+from .rotations import matrix_to_quat, quat_multiply
 
 TOES = {2: Joint.LEFT_FOOT, 3: Joint.RIGHT_FOOT}
-LIMIT_FLAGS = {name.lower(): getattr(limb_solver, name) for name in ("TARGET_FAR", "TARGET_NEAR", "BASE_TWIST_LIMIT", "END_TWIST_LIMIT", "END_SWING_LIMIT", "AXIS_FALLBACK")}
+LIMIT_FLAGS = {name.lower(): getattr(crate_solver, name) for name in ("TARGET_FAR", "TARGET_NEAR", "BASE_TWIST_LIMIT", "END_TWIST_LIMIT", "END_SWING_LIMIT", "AXIS_FALLBACK")}
 
 
 @dataclass
@@ -100,24 +100,26 @@ def correct(c: CanonicalMotion) -> tuple[CanonicalMotion, CorrectionReport]:
     positions, world = forward_kinematics(c.offsets, c.positions[:, 0], c.local_rotations)
     wq = matrix_to_quat(world)
     local = c.local_rotations.copy()
-    report = CorrectionReport(frames=c.frames, swivels=np.zeros((c.frames, 4)))
+    report = CorrectionReport(frames=c.frames)
     report.limit_frames["torso"] = {}
     for j in TORSO_CHAIN:
         local[:, j], changed = clamp_ball_joint(local[:, j], ROM[j])
         report.limit_frames["torso"][JOINT_NAMES[j]] = int(changed.sum())
     clamped_positions, clamped_world = forward_kinematics(c.offsets, c.positions[:, 0], local)
     clamped_wq = matrix_to_quat(clamped_world)
-    for limb, (base, mid, end) in enumerate(LIMB_JOINTS):
-        spec = limb_spec(c.offsets, limb)
-        parent = PARENTS[base]
-        swivel, _ = swivel_from_pose(spec, wq[:, parent], positions[:, base], positions[:, mid], positions[:, end], base_rot=wq[:, base])
-        # Feet are aimed at the mocap's toes from the shank (their roll about the foot is the
-        # shank's): rigs disagree on the foot's rest roll far more than on anything else.
-        aim = positions[:, TOES[limb]] - positions[:, end] if limb >= 2 else None
-        out = solve(spec, clamped_wq[:, parent], clamped_positions[:, base], positions[:, end], wq[:, end], swivel, aim)
-        local[:, base], local[:, mid], local[:, end] = out["base_rotation"], out["mid_rotation"], out["end_rotation"]
-        report.swivels[:, limb] = out["swivel"]
-        report.limit_frames[LIMB_NAMES[limb]] = {name: int(np.count_nonzero(out["flags"] & bit)) for name, bit in LIMIT_FLAGS.items()}
+    specs = body_specs(c.offsets)
+    swivel = np.stack([swivel_from_pose(specs[limb], wq[:, PARENTS[base]], positions[:, base], positions[:, mid], positions[:, end], base_rot=wq[:, base])[0]
+                       for limb, (base, mid, end) in enumerate(LIMB_JOINTS)], axis=1)
+    # Feet are aimed at the mocap's toes from the shank (their roll about the foot is the
+    # shank's): rigs disagree on the foot's rest roll far more than on anything else.
+    aim = np.zeros((c.frames, 4, 3))
+    for limb, toe in TOES.items():
+        aim[:, limb] = positions[:, toe] - positions[:, LIMB_ENDS[limb]]
+    out = solve_limbs(specs, clamped_wq[:, LIMB_PARENTS], clamped_positions[:, LIMB_BASES], positions[:, LIMB_ENDS], wq[:, LIMB_ENDS], swivel, aim)
+    set_limb_rotations(local, out)
+    report.swivels = out["swivel"].copy()
+    for limb, name in enumerate(LIMB_NAMES):
+        report.limit_frames[name] = {flag: int(np.count_nonzero(out["flags"][:, limb] & bit)) for flag, bit in LIMIT_FLAGS.items()}
     corrected = replace(c, local_rotations=local)
     after, _ = forward_kinematics(c.offsets, c.positions[:, 0], local)
     corrected.positions = after

@@ -23,17 +23,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .body import JOINT_COUNT, LIMB_JOINTS, PARENTS
+from .body import JOINT_COUNT
+from .crate_solver import LIMB_BASES, LIMB_PARENTS, body_specs, new_state, reach, set_limb_rotations, solve_limbs
 from .examples import TORSO_JOINTS
 from .heuristic import heuristic_pose, heuristic_pose_5p
-from .limb_solver import limb_spec, new_state
-from .limb_solver import solve as ls_solve
 from .retarget import forward_kinematics as forward_kinematics_np
 from .rotations import matrix_to_quat as matrix_to_quat_np
 from .metrics import sequence_metrics, summarize
-from .model import ModelConfig, matrix_to_quat
+from .model import ModelConfig, load_model, matrix_to_quat
+from .pose_assembly import predict_pose, root_from_head, torso_local
 from .torch_kinematics import BodySolver, soften_reach
-from .train import predict_pose, root_from_head, torso_local
 from .training_data import FrameSet, eval_set, frame_set, people_set, rest_head_height
 
 REPO = Path(__file__).resolve().parents[2]
@@ -74,8 +73,6 @@ class OnnxModel:
 
 class TorchModel:
     def __init__(self, path: Path) -> None:
-        from .train import load_model
-
         self.model = load_model(path)
         self.config = self.model.config.as_dict()
         self.kind = self.config["kind"]
@@ -114,9 +111,10 @@ def resolve_model(name: str):
 def predict_sequence(model, ex: dict, offsets: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
     """World positions (T, 22, 3) and local rotations (T, 22, 4) of one sequence, as the runtime
     builds them: for `manikin` the torso, root and reach assist in float64 (torch_kinematics),
-    then each limb by the stateful solver over the frames in order (`limb_solver.solve` with a
-    state, the wasm solver's continuity rule for near-straight limbs). `manikin-5p` is given the
-    ankles (`ex["ankle_targets"]`) and predicts the wrist rotations the arms are solved with."""
+    then the four limbs by the crate's stateful solver over the frames in order
+    (`crate_solver.solve_limbs` with a state: the continuity rule for near-straight limbs).
+    `manikin-5p` is given the ankles (`ex["ankle_targets"]`) and predicts the wrist rotations the
+    arms are solved with."""
     pos = np.asarray(ex["tracker_positions"], dtype=np.float64)
     rot = np.asarray(ex["tracker_rotations"], dtype=np.float64)
     rot = rot / np.linalg.norm(rot, axis=-1, keepdims=True)
@@ -161,16 +159,19 @@ def predict_sequence(model, ex: dict, offsets: np.ndarray, scale: float) -> tupl
     toes = out["toe_directions"][0].numpy()
     wp, wr = forward_kinematics_np(offsets, root, local)
     wq = matrix_to_quat_np(wr)
-    for limb, (base, mid, end) in enumerate(LIMB_JOINTS):
-        spec = limb_spec(offsets, limb)
-        parent = PARENTS[base]
-        if limb < 2:
-            target, target_rot, aim = pos[:, 1 + limb], rot[:, 1 + limb], None
-        else:
-            target = soften_reach(torch.as_tensor(wp[:, base]), torch.as_tensor(ankles[:, limb - 2]), torch.tensor(spec.reach()[1], dtype=torch.float64), solver.knee_softness).numpy()
-            target_rot, aim = np.tile([0.0, 0.0, 0.0, 1.0], (len(pos), 1)), toes[:, limb - 2]
-        res = ls_solve(spec, wq[:, parent], wp[:, base], target, target_rot, swivel[:, limb], aim, state=new_state())
-        local[:, base], local[:, mid], local[:, end] = res["base_rotation"], res["mid_rotation"], res["end_rotation"]
+    specs = body_specs(offsets)
+    t = len(pos)
+    target = np.zeros((t, 4, 3))
+    target[:, :2] = pos[:, 1:]
+    target_rot = np.zeros((t, 4, 4))
+    target_rot[..., 3] = 1.0
+    target_rot[:, :2] = rot[:, 1:]
+    aim = np.zeros((t, 4, 3))
+    aim[:, 2:] = toes
+    for limb in (2, 3):
+        d_max = torch.tensor(reach(specs[limb])[1], dtype=torch.float64)
+        target[:, limb] = soften_reach(torch.as_tensor(wp[:, LIMB_BASES[limb]]), torch.as_tensor(ankles[:, limb - 2]), d_max, solver.knee_softness).numpy()
+    set_limb_rotations(local, solve_limbs(specs, wq[:, LIMB_PARENTS], wp[:, LIMB_BASES], target, target_rot, swivel, aim, state=new_state(4)))
     wp, _ = forward_kinematics_np(offsets, root, local)
     return wp, local
 

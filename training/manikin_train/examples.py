@@ -26,9 +26,9 @@ import numpy as np
 
 from .body import JOINT_COUNT, LIMB_JOINTS, LIMB_NAMES, PARENTS, Joint
 from .dataset import foot_contacts
-from .limb_solver import limb_spec, normalize3, solve, swivel_from_pose
+from .crate_solver import LIMB_BASES, LIMB_PARENTS, body_specs, set_limb_rotations, solve_limbs, swivel_from_pose
 from .retarget import CanonicalMotion, forward_kinematics
-from .rotations import continuous, matrix_to_quat
+from .rotations import continuous, matrix_to_quat, normalize3
 
 #: Tracked joints, in tracker order: the headset and the two wrist trackers.
 TRACKER_JOINTS: tuple[Joint, ...] = (Joint.HEAD, Joint.LEFT_WRIST, Joint.RIGHT_WRIST)
@@ -116,10 +116,9 @@ def make_example(clip: CanonicalMotion, *, float_dtype=np.float32) -> dict[str, 
     wq = matrix_to_quat(wr)
     t = clip.frames
     swivel = np.zeros((t, 4))
+    specs = body_specs(clip.offsets)
     for limb, (base, mid, end) in enumerate(LIMB_JOINTS):
-        spec = limb_spec(clip.offsets, limb)
-        parent = PARENTS[base]
-        swivel[:, limb], _ = swivel_from_pose(spec, wq[:, parent], wp[:, base], wp[:, mid], wp[:, end], base_rot=wq[:, base])
+        swivel[:, limb], _ = swivel_from_pose(specs[limb], wq[:, PARENTS[base]], wp[:, base], wp[:, mid], wp[:, end], base_rot=wq[:, base])
     tr = list(TRACKER_JOINTS)
     ank, toe = list(ANKLE_JOINTS), list(TOE_JOINTS)
     local = np.asarray(clip.local_rotations, dtype=np.float64)
@@ -179,23 +178,17 @@ def pose_from_labels(example: dict[str, np.ndarray]) -> tuple[np.ndarray, np.nda
     # Torso first (limb joints identity for now: only the torso and limb bases are used).
     wp, wr = forward_kinematics(off, root, local)
     wq = matrix_to_quat(wr)
-    trackers = {j: i for i, j in enumerate(TRACKER_JOINTS)}
+    # Arms: to the wrist trackers (position and rotation); legs: to the ankle targets, the ankle
+    # aimed along the toe direction (the target rotation unused where the aim is given).
+    wrists = [TRACKER_JOINTS.index(LIMB_JOINTS[limb][2]) for limb in (0, 1)]
+    target = np.concatenate([example["tracker_positions"][:, wrists], example["ankle_targets"]], axis=1).astype(np.float64)
+    target_rot = np.zeros((t, 4, 4))
+    target_rot[..., 3] = 1.0
+    target_rot[:, :2] = example["tracker_rotations"][:, wrists]
+    aim = np.zeros((t, 4, 3))
+    aim[:, 2:] = example["toe_directions"]
     swivel = np.asarray(example["swivel"], dtype=np.float64)
-    for limb, (base, mid, end) in enumerate(LIMB_JOINTS):
-        spec = limb_spec(off, limb)
-        parent = PARENTS[base]
-        if end in trackers:  # an arm: solved to its wrist tracker
-            k = trackers[end]
-            target = np.asarray(example["tracker_positions"][:, k], dtype=np.float64)
-            target_rot = np.asarray(example["tracker_rotations"][:, k], dtype=np.float64)
-            aim = None
-        else:  # a leg: solved to its ankle target, the ankle aimed along the toe direction
-            k = ANKLE_JOINTS.index(end)
-            target = np.asarray(example["ankle_targets"][:, k], dtype=np.float64)
-            target_rot = np.tile([0.0, 0.0, 0.0, 1.0], (t, 1))  # unused where the aim is given
-            aim = np.asarray(example["toe_directions"][:, k], dtype=np.float64)
-        r = solve(spec, wq[:, parent], wp[:, base], target, target_rot, swivel[:, limb], aim)
-        local[:, base], local[:, mid], local[:, end] = r["base_rotation"], r["mid_rotation"], r["end_rotation"]
+    set_limb_rotations(local, solve_limbs(body_specs(off), wq[:, LIMB_PARENTS], wp[:, LIMB_BASES], target, target_rot, swivel, aim))
     wp, wr = forward_kinematics(off, root, local)
     return wp, matrix_to_quat(wr)
 

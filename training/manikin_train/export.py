@@ -30,8 +30,8 @@ import torch
 from torch import nn
 
 from .examples import TORSO_JOINTS, layout_json
-from .model import ModelConfig, StreamingModel, flops_per_frame, parameter_count
-from .train import finetune_stages, load_model
+from .model import ModelConfig, StreamingModel, flops_per_frame, load_model, parameter_count
+from .train import finetune_stages
 
 INPUT_NAMES = ["tracker_positions", "tracker_rotations", "prev_positions", "prev_rotations", "scale", "state"]
 POINT_INPUT_NAMES = ["point_positions", "prev_points", "scale", "state"]

@@ -24,10 +24,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .body import LIMB_JOINTS, PARENTS, Joint
-from .limb_solver import limb_spec, quat_conjugate, quat_multiply, quat_rotate, quat_from_rotation_arc, solve, swivel_from_pose
+from .body import PARENTS, Joint
+from .crate_solver import LIMB_BASES, LIMB_PARENTS, body_specs, set_limb_rotations, solve_limbs, swivel_from_pose
+from .limb_spec import LimbSpec
 from .retarget import forward_kinematics
-from .rotations import matrix_to_quat
+from .rotations import matrix_to_quat, quat_conjugate, quat_from_rotation_arc, quat_multiply, quat_rotate
 
 ARM_POLE = np.array([0.0, -1.0, -0.6])  # down and back, pelvis frame (the body faces +z)
 KNEE_POLE = np.array([0.0, 0.0, 1.0])
@@ -102,25 +103,28 @@ def heuristic_pose(offsets: np.ndarray, tracker_positions: np.ndarray, tracker_r
     wp, wr = forward_kinematics(off, root, local)
     wq = matrix_to_quat(wr)
     ankle_y = ankle_height if ankle_height is not None else floor_to_pelvis + rest[int(Joint.LEFT_ANKLE), 1]
-    for limb, (base, mid, end) in enumerate(LIMB_JOINTS):
-        spec = limb_spec(off, limb)
-        parent = PARENTS[base]
+    specs = body_specs(off)
+    target = np.zeros((t, 4, 3))
+    target_rot = np.zeros((t, 4, 4))
+    target_rot[..., 3] = 1.0
+    aim = np.zeros((t, 4, 3))
+    swivel = np.zeros((t, 4))
+    for limb, base in enumerate(LIMB_BASES):
         if limb < 2:
-            target, target_rot, aim = tp[:, 1 + limb], tq[:, 1 + limb], None
+            target[:, limb], target_rot[:, limb] = tp[:, 1 + limb], tq[:, 1 + limb]
             pole = quat_rotate(h, np.broadcast_to(ARM_POLE, (t, 3)))
         else:
             if ankles is not None:
-                target = np.asarray(ankles, dtype=np.float64)[:, limb - 2]
+                target[:, limb] = np.asarray(ankles, dtype=np.float64)[:, limb - 2]
             else:
-                target = wp[:, base].copy()
-                target[:, 1] = ankle_y
-            target_rot = np.tile([0.0, 0.0, 0.0, 1.0], (t, 1))
-            aim = quat_rotate(h, np.broadcast_to([0.0, -0.45, 1.0], (t, 3)))
+                target[:, limb] = wp[:, base]
+                target[:, limb, 1] = ankle_y
+            aim[:, limb] = quat_rotate(h, np.broadcast_to([0.0, -0.45, 1.0], (t, 3)))
             pole = quat_rotate(h, np.broadcast_to(KNEE_POLE, (t, 3)))
-        elbow = _pole_elbow(wp[:, base], target, spec.l1, spec.l2, pole)
-        swivel, _ = swivel_from_pose(spec, wq[:, parent], wp[:, base], elbow, target)
-        r = solve(spec, wq[:, parent], wp[:, base], target, target_rot, swivel, aim)
-        local[:, base], local[:, mid], local[:, end] = r["base_rotation"], r["mid_rotation"], r["end_rotation"]
+        spec = LimbSpec.from_flat(specs[limb])
+        elbow = _pole_elbow(wp[:, base], target[:, limb], spec.l1, spec.l2, pole)
+        swivel[:, limb], _ = swivel_from_pose(spec, wq[:, PARENTS[base]], wp[:, base], elbow, target[:, limb])
+    set_limb_rotations(local, solve_limbs(specs, wq[:, LIMB_PARENTS], wp[:, LIMB_BASES], target, target_rot, swivel, aim))
     wp, _ = forward_kinematics(off, root, local)
     return wp, local
 

@@ -24,7 +24,9 @@ from __future__ import annotations
 import numpy as np
 
 from .body import LIMB_JOINTS, Joint
-from .limb_solver import canonical, joint_angles, limb_spec, quat_multiply, quat_from_axis_angle, twist_angle
+from .crate_solver import joint_angles
+from .limb_spec import limb_spec
+from .rotations import canonical, quat_from_axis_angle, quat_multiply, twist_angle
 
 UPPER = [0, 3, 6, 9, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21]
 LOWER = [1, 2, 4, 5, 7, 8, 10, 11]

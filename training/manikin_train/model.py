@@ -288,4 +288,13 @@ def flops_per_frame(config: ModelConfig) -> int:
     return 2 * mac
 
 
-__all__ = ["ModelConfig", "StreamingModel", "flops_per_frame", "heading_matrix", "matrix_to_quat", "parameter_count", "point_features", "point_heading", "quat_to_6d", "quat_to_matrix", "sixd_to_matrix", "tracker_features"]
+def load_model(path) -> StreamingModel:
+    """A training checkpoint (`runs/<name>/best.pt`) as an eval-mode StreamingModel."""
+    state = torch.load(path, weights_only=False)
+    model = StreamingModel(ModelConfig(**state["config"]["model"]))
+    model.load_state_dict(state["model"])
+    model.eval()
+    return model
+
+
+__all__ = ["ModelConfig", "StreamingModel", "flops_per_frame", "heading_matrix", "load_model", "matrix_to_quat", "parameter_count", "point_features", "point_heading", "quat_to_6d", "quat_to_matrix", "sixd_to_matrix", "tracker_features"]

@@ -13,7 +13,8 @@ import numpy as np
 import torch
 
 from .model import StreamingModel
-from .train import TrainConfig, add_noise, drop_primed, gather_windows, losses, make_solver, network_inputs, predict_pose, primed
+from .pose_assembly import predict_pose
+from .train import TrainConfig, add_noise, drop_primed, gather_windows, losses, make_solver, network_inputs, primed
 from .training_data import WindowSampler, eval_set, limb_specs
 
 PARTS = ("batch", "network", "solver", "losses", "backward", "optimizer")

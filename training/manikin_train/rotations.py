@@ -1,8 +1,140 @@
-"""Rotation-matrix helpers for the data pipeline (numpy, batched over leading axes)."""
+"""Rotation helpers for the data pipeline (numpy, batched over leading axes): rotation matrices,
+and quaternions (x, y, z, w) with glam's formulas (the crate's, `wasm-ik`), so that what Python
+builds around the solver rounds as the Rust does."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+_TAU = 2.0 * math.pi
+
+
+def _f(a) -> np.ndarray:
+    return np.asarray(a, dtype=np.float64)
+
+
+def dot3(a, b) -> np.ndarray:
+    """glam DVec3::dot: (ax bx) + (ay by) + (az bz), summed left to right."""
+    a, b = _f(a), _f(b)
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
+def cross(a, b) -> np.ndarray:
+    """glam DVec3::cross."""
+    a, b = _f(a), _f(b)
+    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
+    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([ay * bz - by * az, az * bx - bz * ax, ax * by - bx * ay], axis=-1)
+
+
+def normalize3(v) -> np.ndarray:
+    """glam DVec3::normalize: v * (1 / length)."""
+    v = _f(v)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return v * (1.0 / np.sqrt(dot3(v, v)))[..., None]
+
+
+def perpendicular(v, n) -> np.ndarray:
+    """`v` without its component along the unit `n`."""
+    v, n = _f(v), _f(n)
+    return v - n * dot3(v, n)[..., None]
+
+
+def quat_multiply(a, b) -> np.ndarray:
+    """Hamilton product a * b (glam DQuat::mul_quat)."""
+    a, b = _f(a), _f(b)
+    x0, y0, z0, w0 = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    x1, y1, z1, w1 = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return np.stack(
+        [
+            w0 * x1 + x0 * w1 + y0 * z1 - z0 * y1,
+            w0 * y1 - x0 * z1 + y0 * w1 + z0 * x1,
+            w0 * z1 + x0 * y1 - y0 * x1 + z0 * w1,
+            w0 * w1 - x0 * x1 - y0 * y1 - z0 * z1,
+        ],
+        axis=-1,
+    )
+
+
+def quat_rotate(q, v) -> np.ndarray:
+    """Rotate `v` by the unit `q` (glam DQuat::mul_vec3)."""
+    q, v = _f(q), _f(v)
+    w = q[..., 3]
+    b = q[..., :3]
+    return v * (w * w - dot3(b, b))[..., None] + b * (dot3(v, b) * 2.0)[..., None] + cross(b, v) * (w * 2.0)[..., None]
+
+
+def quat_conjugate(q) -> np.ndarray:
+    q = _f(q)
+    return np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
+
+
+def quat_normalize(q) -> np.ndarray:
+    """glam DQuat::normalize: q * (1 / length)."""
+    q = _f(q)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return q * (1.0 / np.sqrt(q[..., 0] * q[..., 0] + q[..., 1] * q[..., 1] + q[..., 2] * q[..., 2] + q[..., 3] * q[..., 3]))[..., None]
+
+
+def canonical(q) -> np.ndarray:
+    """The same rotation with a non-negative scalar part (q and -q are the same rotation)."""
+    q = _f(q)
+    return np.where((q[..., 3] < 0.0)[..., None], q * -1.0, q)
+
+
+def _quat(v, w) -> np.ndarray:
+    v, w = _f(v), _f(w)
+    shape = np.broadcast_shapes(v.shape[:-1], w.shape)
+    return np.concatenate([np.broadcast_to(v, shape + (3,)), np.broadcast_to(w, shape)[..., None]], axis=-1)
+
+
+def quat_from_axis_angle(axis, angle) -> np.ndarray:
+    """Rotation by `angle` about the unit `axis` (glam DQuat::from_axis_angle)."""
+    axis, angle = _f(axis), _f(angle)
+    h = angle * 0.5
+    return _quat(axis * np.sin(h)[..., None], np.cos(h))
+
+
+def quat_from_rotation_arc(a, b) -> np.ndarray:
+    """Shortest rotation taking the unit `a` onto the unit `b` (glam DQuat::from_rotation_arc:
+    the identity for parallel vectors, a half turn about glam's any_orthonormal_vector of `a`
+    for opposite ones)."""
+    a, b = _f(a), _f(b)
+    one_minus_eps = 1.0 - 2.0 * np.finfo(np.float64).eps
+    d = dot3(a, b)
+    general = quat_normalize(_quat(cross(a, b), 1.0 + d))
+    shape = general.shape
+    x, y, z = (np.broadcast_to(a, shape[:-1] + (3,))[..., i] for i in range(3))
+    # glam DVec3::any_orthonormal_vector (Pixar's branchless basis; signum(+-0) = +-1).
+    sign = np.copysign(1.0, z)
+    k = -1.0 / (sign + z)
+    ortho = np.stack([x * y * k, sign + y * y * k, -y], axis=-1)
+    half_turn = quat_from_axis_angle(ortho, math.pi)
+    ident = np.broadcast_to(np.array([0.0, 0.0, 0.0, 1.0]), shape)
+    out = np.where((d < -one_minus_eps)[..., None], half_turn, general)
+    return np.where((d > one_minus_eps)[..., None], ident, out)
+
+
+def wrap_angle(a) -> np.ndarray:
+    """Wrap into (-pi, pi] (Rust `math::wrap_angle`: round half to even, no fmod)."""
+    a = _f(a)
+    inside = (a > -math.pi) & (a <= math.pi)
+    with np.errstate(invalid="ignore"):
+        r = a - _TAU * np.rint(a / _TAU)
+        r = np.where(r <= -math.pi, r + _TAU, np.where(r > math.pi, r - _TAU, r))
+    return np.where(inside, a, r)
+
+
+def twist_angle(q, axis) -> np.ndarray:
+    """Swing-twist angle of `q` about the unit `axis`, in (-pi, pi]."""
+    q = canonical(q)
+    axis = _f(axis)
+    y = q[..., 0] * axis[..., 0] + q[..., 1] * axis[..., 1] + q[..., 2] * axis[..., 2]
+    w = q[..., 3]
+    zero = (np.abs(y) < 1e-300) & (np.abs(w) < 1e-300)
+    return np.where(zero, 0.0, wrap_angle(2.0 * np.arctan2(y, w)))
 
 
 def matrix_to_quat(m: np.ndarray) -> np.ndarray:

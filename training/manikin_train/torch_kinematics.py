@@ -1,8 +1,8 @@
-"""Differentiable kinematics in torch: forward kinematics of the 22-joint body and the analytic
-limb solver (stateless `Limb::solve` of wasm-ik, as `limb_solver` ports it to numpy), batched
-over any leading dimensions and over bodies.
+"""Differentiable kinematics in torch: forward kinematics of the 22-joint body and a twin of the
+analytic limb solver (the stateless `Limb::solve` of wasm-ik, wasm-ik/src/limb.rs), batched over
+any leading dimensions and over bodies.
 
-The arithmetic follows `limb_solver` step by step, with every branch computed for all rows and
+The arithmetic follows the Rust solver step by step, with every branch computed for all rows and
 picked by `torch.where`, so that one call runs a whole batch on the CPU or a GPU. The base
 rotation always takes the solver's general path (the planar fast path gives the same rotation).
 Everything that could divide by zero or take the square root of zero in a branch that is not
@@ -10,7 +10,7 @@ taken is guarded, and square roots have a bounded derivative (`safe_sqrt`), so g
 finite for straight limbs, targets out of reach and limited joints; the values themselves match
 the Rust solver on `tests/vectors/limb-solver.json` to about 1e-12 in float64.
 
-Limb constants come from `limb_solver.LimbSpec` (validated in numpy, once per body) and are
+Limb constants come from `limb_spec.LimbSpec` (validated by the crate, once per body) and are
 stacked into tensors by `TorchLimbSpec.stack`, so every sequence of a batch may have its own
 body (body-size augmentation) and the same code serves the training loss and the parity test.
 """
@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from .body import JOINT_COUNT, LIMB_JOINTS, PARENTS
-from .limb_solver import LIMIT_TOLERANCE, MIN_AIM, LimbSpec, limb_spec
+from .limb_spec import LIMIT_TOLERANCE, MIN_AIM, LimbSpec, limb_spec
 
 #: Below this the derivative of `safe_sqrt` is held at its value here (0.5 / sqrt(eps)).
 SQRT_GRAD_EPS = 1e-8

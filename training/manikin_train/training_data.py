@@ -27,7 +27,7 @@ import numpy as np
 from .augment import mirror, perturb_torso, random_clip_augment, time_warp
 from .body import PARENTS
 from .examples import make_example
-from .limb_solver import limb_spec
+from .limb_spec import limb_spec
 from .retarget import CanonicalMotion, forward_kinematics
 from .splits import EXTRA_DATASETS
 

@@ -5,7 +5,8 @@ import numpy as np
 
 from manikin_train.body import LIMB_JOINTS, LIMB_NAMES, Joint
 from manikin_train.correction import correct
-from manikin_train.limb_solver import joint_angles, limb_spec
+from manikin_train.crate_solver import joint_angles
+from manikin_train.limb_spec import limb_spec
 from manikin_train.retarget import forward_kinematics, retarget
 from test_retarget import synthetic_source
 
@@ -67,7 +68,7 @@ def test_a_torso_past_its_range_is_clamped_and_the_hands_stay_on_the_mocap():
     # Bend spine2 forward 100 deg (its range allows 50) on every frame.
     half = np.radians(100) / 2
     bend = np.array([np.sin(half), 0, 0, np.cos(half)])
-    from manikin_train.limb_solver import quat_multiply
+    from manikin_train.rotations import quat_multiply
     c.local_rotations[:, Joint.SPINE2] = quat_multiply(np.broadcast_to(bend, (40, 4)), c.local_rotations[:, Joint.SPINE2])
     before, _ = forward_kinematics(c.offsets, c.positions[:, 0], c.local_rotations)
     outside = int(ball_joint_out_of_range(c.local_rotations[:, Joint.SPINE2], ROM[Joint.SPINE2]).sum())

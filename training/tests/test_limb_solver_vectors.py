@@ -1,26 +1,31 @@
-"""The numpy limb solver (`manikin_train.limb_solver`) against the shared vectors
-`tests/vectors/limb-solver.json` (repository root, written by the Rust reference
-`wasm-ik/examples/gen_vectors.rs`), plus property checks over random bodies and poses."""
+"""The crate binding (`manikin_train.crate_solver`: wasm-ik built natively, through ctypes)
+against the shared vectors `tests/vectors/limb-solver.json` (repository root, written by
+`wasm-ik/examples/gen_vectors.rs`) sample by sample, per limb and through the batch call; its
+errors; the Python spec constants (`limb_spec.LimbSpec`) against the crate; and properties over
+random bodies and poses."""
 
 from __future__ import annotations
 
 import json
 import math
+import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from manikin_train import limb_solver as ls
+from manikin_train import crate_solver as cs
 from manikin_train.body import Body
-from manikin_train.limb_solver import LimbSolverError, LimbSpec
+from manikin_train.crate_solver import LimbSolverError
+from manikin_train.limb_spec import LimbSpec, limb_spec
+from manikin_train.rotations import quat_from_axis_angle, quat_multiply, quat_rotate, wrap_angle
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 VECTORS_PATH = REPO_ROOT / "tests" / "vectors" / "limb-solver.json"
-#: What the issue asks of the port.
+#: What the issue asks of a solver against the vectors.
 TOL = 1e-5
-#: What the port actually achieves (it follows the Rust arithmetic operation by operation); a
-#: regression guard well above rounding of the transcendental functions.
+#: What the crate gives back of its own vectors (the JSON round trip, the native build against
+#: the one that wrote them); a regression guard.
 TIGHT = 1e-12
 
 OUTPUT_KEYS = {
@@ -51,25 +56,41 @@ def vectors() -> dict:
 
 
 def _split_inputs(x: np.ndarray) -> tuple:
-    """(N, 18) flat inputs -> solve's arguments."""
-    return x[:, 0:4], x[:, 4:7], x[:, 7:10], x[:, 10:14], x[:, 14], x[:, 15:18]
+    """(..., 18) flat inputs -> the solve's arguments."""
+    return x[..., 0:4], x[..., 4:7], x[..., 7:10], x[..., 10:14], x[..., 14], x[..., 15:18]
 
 
-def _run_case(case: dict) -> tuple[dict, np.ndarray]:
-    spec = LimbSpec.from_flat(case["spec"])
-    x = np.array([f["input"] for f in case["frames"]], dtype=np.float64)
-    state = ls.new_state() if case["stateful"] else None
-    return ls.solve(spec, *_split_inputs(x), state=state), x
+def _inputs(case: dict) -> np.ndarray:
+    return np.array([f["input"] for f in case["frames"]], dtype=np.float64)
 
 
-def _deviation(pose: dict, i: int, expected: dict) -> float:
+def _deviation(pose: dict, at, expected: dict) -> float:
     worst = 0.0
     for key, name in OUTPUT_KEYS.items():
         e = np.atleast_1d(np.array(expected[key], dtype=np.float64))
-        a = np.atleast_1d(pose[name][i])
+        a = np.atleast_1d(pose[name][at])
         assert a.shape == e.shape, (key, a.shape, e.shape)
         worst = max(worst, float(np.max(np.abs(a - e))))
     return worst
+
+
+def _check(pose: dict, at, frame: dict, what: str) -> float:
+    dev = _deviation(pose, at, frame["output"])
+    assert dev <= TIGHT, f"{what}: deviation {dev}"
+    assert int(pose["flags"][at]) == int(frame["output"]["flags"]), f"{what}: flags"
+    return dev
+
+
+def test_the_library_is_built_and_current():
+    lib = cs.library()
+    assert cs.library_path().exists() and not cs._stale(cs.library_path())
+    assert {i: lib.ik_layout(i) for i in cs.LAYOUT} == cs.LAYOUT
+
+
+def test_a_missing_cargo_is_named_with_the_build_command(monkeypatch):
+    monkeypatch.setattr(cs.shutil, "which", lambda _: None)
+    with pytest.raises(cs.CrateBuildError, match="cargo build --release --manifest-path wasm-ik/Cargo.toml"):
+        cs.build_library()
 
 
 def test_vector_file_covers_the_cases(vectors):
@@ -81,103 +102,105 @@ def test_vector_file_covers_the_cases(vectors):
         for f in c["frames"]:
             seen |= int(f["output"]["flags"])
     # Every flag the forward solve can raise appears somewhere.
-    for bit in (ls.TARGET_FAR, ls.TARGET_NEAR, ls.BASE_TWIST_LIMIT, ls.END_TWIST_LIMIT, ls.END_SWING_LIMIT,
-                ls.AXIS_FALLBACK, ls.CONTINUITY_BLEND):
+    for bit in (cs.TARGET_FAR, cs.TARGET_NEAR, cs.BASE_TWIST_LIMIT, cs.END_TWIST_LIMIT, cs.END_SWING_LIMIT, cs.AXIS_FALLBACK, cs.CONTINUITY_BLEND):
         assert seen & bit, bit
 
 
-def test_every_case_matches_the_vectors(vectors):
-    worst = 0.0
-    worst_at = None
-    frames = 0
+def test_every_sample_matches_the_vectors_one_limb_at_a_time(vectors):
+    """Each case through the per-limb call (`ik_solve_limb`), a stateful case's frames in order
+    with one state; every sample checked."""
+    worst, frames = 0.0, 0
     for case in vectors["cases"]:
-        pose, _ = _run_case(case)
+        state = cs.new_state() if case["stateful"] else None
+        pose = cs.solve(LimbSpec.from_flat(case["spec"]), *_split_inputs(_inputs(case)), state=state)
         for i, frame in enumerate(case["frames"]):
-            out = frame["output"]
-            dev = _deviation(pose, i, out)
-            assert dev <= TOL, f"{case['name']} frame {i}: deviation {dev}"
-            assert int(pose["flags"][i]) == int(out["flags"]), f"{case['name']} frame {i}: flags"
-            if dev > worst:
-                worst, worst_at = dev, (case["name"], i)
+            worst = max(worst, _check(pose, i, frame, f"{case['name']} frame {i}"))
             frames += 1
-    print(f"\nlimb-solver.json: {frames} frames, max deviation {worst:.3e} at {worst_at}")
-    assert worst <= TIGHT, f"max deviation {worst} at {worst_at}"
+        if state is not None:
+            assert state[3] == 1.0
+        for at in (0, 4, 8):  # rotations of unit length, w >= 0
+            q = np.concatenate([pose["base_rotation"], pose["mid_rotation"], pose["end_rotation"]], axis=1)[:, at : at + 4]
+            assert np.all(q[:, 3] >= 0.0) and np.allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
+    print(f"\nlimb-solver.json: {frames} frames, max deviation {worst:.3e}")
 
 
-def test_flat_layout_and_outputs_are_canonical(vectors):
+def _by_body(vectors, stateful: bool) -> dict[int, list[list[dict]]]:
+    """Cases per body, per limb (in the file's order)."""
+    out: dict[int, list[list[dict]]] = {}
     for case in vectors["cases"]:
-        x = np.array([f["input"] for f in case["frames"]])
-        state = ls.new_state() if case["stateful"] else None
-        out = ls.solve_flat(case["spec"], x, state=state)
-        assert out.shape == (len(case["frames"]), ls.OUTPUT_LEN)
-        for i, frame in enumerate(case["frames"]):
-            o = frame["output"]
-            expect = np.concatenate([o["baseRotation"], o["midRotation"], o["endRotation"], o["midPosition"],
-                                     o["endPosition"], [o["swivel"], o["flags"]]])
-            assert np.max(np.abs(out[i] - expect)) <= TOL, case["name"]
-        for at in (0, 4, 8):
-            assert np.all(out[:, at + 3] >= 0.0)
-            assert np.allclose(np.linalg.norm(out[:, at : at + 4], axis=1), 1.0, atol=1e-12)
+        if case["stateful"] == stateful:
+            out.setdefault(int(case["name"][len("body")]), [[], [], [], []])[case["limb"]].append(case)
+    return out
 
 
-def test_stateless_cases_solve_as_one_batch(vectors):
-    """Rows of one spec solved together give what they give one at a time (bit for bit)."""
-    by_spec: dict[tuple, list] = {}
-    for case in vectors["cases"]:
-        if not case["stateful"]:
-            by_spec.setdefault(tuple(case["spec"]), []).append(case["frames"][0])
-    assert len(by_spec) == 8
-    for spec, frames in by_spec.items():
-        x = np.array([f["input"] for f in frames])
-        batch = ls.solve(list(spec), *_split_inputs(x))
-        for i in range(len(frames)):
-            one = ls.solve(list(spec), *_split_inputs(x[i : i + 1]))
-            for key in batch:
-                np.testing.assert_array_equal(batch[key][i], one[key][0])
+def test_every_sample_matches_the_vectors_through_the_batch(vectors):
+    """A body's four limbs through `ik_solve_batch`: the stateless cases as frames (the crate's
+    pair path), the stateful ones as four sequences carried through the frames."""
+    for stateful in (False, True):
+        for body, limbs in _by_body(vectors, stateful).items():
+            specs = cs.body_specs(VECTOR_BODIES[body].offsets)
+            for limb, cases in enumerate(limbs):
+                assert all(np.allclose(c["spec"], specs[limb], rtol=0, atol=1e-15) for c in cases)
+            if stateful:
+                assert all(len(c) == 1 for c in limbs)
+                x = np.stack([_inputs(c[0]) for c in limbs], axis=1)  # (frames, 4, 18)
+                expect = [[c[0]["frames"][t] for c in limbs] for t in range(len(x))]
+                state = cs.new_state(4)
+            else:
+                x = np.stack([np.stack([_inputs(c)[0] for c in cases]) for cases in limbs], axis=1)
+                expect = [[cases[t]["frames"][0] for cases in limbs] for t in range(len(x))]
+                state = None
+            pose = cs.solve_limbs(specs, *_split_inputs(x), state=state)
+            assert pose["flags"].shape == (len(x), 4)
+            for t, row in enumerate(expect):
+                for limb, frame in enumerate(row):
+                    _check(pose, (t, limb), frame, f"body{body} limb {limb} frame {t} (stateful {stateful})")
+            if state is not None:
+                assert np.all(state[:, 3] == 1.0)
 
 
-def test_stateful_cases_frame_by_frame(vectors):
-    """The sequence variant equals one call per frame sharing a state, and `solve_frame` over
-    parallel sequences equals the sequences solved separately."""
-    stateful = [c for c in vectors["cases"] if c["stateful"]]
-    assert stateful
-    for case in stateful:
-        pose, x = _run_case(case)
-        state = ls.new_state()
-        for i in range(len(x)):
-            one = ls.solve(case["spec"], *_split_inputs(x[i : i + 1]), state=state)
-            for key in pose:
-                np.testing.assert_allclose(one[key][0], pose[key][i], rtol=0, atol=1e-15)
-        assert state[3] == 1.0
-    # Parallel sequences: the 4 limbs of body0 have different specs, so use one spec and the
-    # inputs of all stateful cases of that limb (two bodies) as two sequences.
-    for limb in range(4):
-        cases = [c for c in stateful if c["limb"] == limb]
-        spec = LimbSpec.from_flat(cases[0]["spec"])
-        xs = [np.array([f["input"] for f in c["frames"]]) for c in cases]
-        steps = min(len(x) for x in xs)
-        states = np.zeros((len(xs), ls.STATE_LEN))
-        separate = [ls.solve(spec, *_split_inputs(x[:steps]), state=ls.new_state()) for x in xs]
-        for t in range(steps):
-            frame = np.stack([x[t] for x in xs])
-            got = ls.solve_frame(spec, *_split_inputs(frame), states=states)
-            for j in range(len(xs)):
-                for key in got:
-                    np.testing.assert_allclose(got[key][j], separate[j][key][t], rtol=0, atol=1e-15)
+def test_the_batch_equals_one_limb_at_a_time():
+    """Random bodies and rows: `solve_limbs` gives what `solve` gives limb by limb, stateless and
+    with state."""
+    rng = np.random.default_rng(8)
+    for _ in range(4):
+        body = Body.from_height(rng.uniform(1.3, 2.0), forearm=rng.uniform(0.2, 0.35), shank=rng.uniform(0.3, 0.5))
+        specs = cs.body_specs(body.offsets)
+        t = 50
+        args = (_rotation(rng, t * 4).reshape(t, 4, 4), rng.uniform(-1, 1, (t, 4, 3)), rng.uniform(-1, 1, (t, 4, 3)),
+                _rotation(rng, t * 4).reshape(t, 4, 4), rng.uniform(-4, 4, (t, 4)), _unit(rng, t * 4).reshape(t, 4, 3) * (rng.uniform(size=(t, 4, 1)) < 0.5))
+        for stateful in (False, True):
+            batch = cs.solve_limbs(specs, *args, state=cs.new_state(4) if stateful else None)
+            for limb in range(4):
+                one = cs.solve(specs[limb], *(a[:, limb] for a in args), state=cs.new_state() if stateful else None)
+                for key in one:
+                    np.testing.assert_allclose(batch[key][:, limb], one[key], rtol=0, atol=1e-12, err_msg=f"{key} limb {limb}")
 
 
-def test_limb_spec_rebuilds_the_vector_specs(vectors):
+def test_limb_specs_rebuild_the_vector_specs(vectors):
     for case in vectors["cases"]:
         body = VECTOR_BODIES[int(case["name"][len("body")])]
-        flat = ls.limb_spec_flat(body.offsets, case["limb"])
-        np.testing.assert_allclose(flat, case["spec"], rtol=0, atol=1e-15, err_msg=case["name"])
-        spec = ls.limb_spec(body.offsets, case["limb"])
-        np.testing.assert_array_equal(spec.raw, flat)
-    np.testing.assert_allclose(ls.limb_spec_flat(Body.default().offsets, 0), vectors["errors"]["spec"], atol=1e-15)
-    with pytest.raises(ValueError):
-        ls.limb_spec_flat(Body.default().offsets, 4)
-    with pytest.raises(ValueError):
-        ls.limb_spec_flat(np.zeros((21, 3)), 0)
+        spec = limb_spec(body.offsets, case["limb"])
+        np.testing.assert_allclose(spec.raw, case["spec"], rtol=0, atol=1e-15, err_msg=case["name"])
+    np.testing.assert_allclose(cs.body_specs(Body.default().offsets)[0], vectors["errors"]["spec"], atol=1e-15)
+    with pytest.raises(LimbSolverError):
+        limb_spec(Body.default().offsets, 4)
+    with pytest.raises(LimbSolverError) as info:
+        cs.body_specs(np.zeros((21, 3)))
+    assert info.value.code == -20
+    with pytest.raises(LimbSolverError) as info:
+        cs.body_specs(np.zeros((22, 3)))  # zero segments: the crate refuses the body
+    assert info.value.code == -20
+
+
+def test_python_spec_constants_agree_with_the_crate():
+    """What LimbSpec derives (the torch twin's constants) against the crate's reach and flexion
+    range, on random bodies with and without a tilted hinge."""
+    rng = np.random.default_rng(2)
+    for spec in _random_specs(rng, 24):
+        d0, d1, t0, t1 = cs.reach(spec)
+        assert abs(spec.d_min - d0) < 1e-14 and abs(spec.d_max - d1) < 1e-14
+        assert abs(spec.theta_lo - t0) < 1e-14 and abs(spec.theta_hi - t1) < 1e-14
 
 
 def test_vector_error_cases(vectors):
@@ -189,57 +212,63 @@ def test_vector_error_cases(vectors):
         target = spec if case["kind"] == "spec" else inp
         for at, value in case["set"]:
             target[at] = _num(value)
+        x = np.array([inp])
         with pytest.raises(LimbSolverError) as info:
-            ls.solve_flat(LimbSpec.from_flat(spec), np.array([inp]))
+            cs.solve(spec, *_split_inputs(x))
         e = info.value
         assert isinstance(e, ValueError)
-        assert e.code == case["code"], (case, e)
-        assert e.field and e.field in str(e)
+        assert e.code == case["code"] and e.kind == cs.ERROR_NAMES[e.code], (case, e)
         if case["kind"] == "spec":
-            at = case["set"][0][0]
-            assert e.field in ls.SPEC_FIELDS
-            if e.kind in ("SpecNotFinite", "MidOffsetZero", "HingeAxisZero"):
-                lo, n = ls.SPEC_FIELDS[e.field]
-                assert lo <= at < lo + n
+            with pytest.raises(LimbSolverError):
+                LimbSpec.from_flat(spec)
         else:
-            lo, n = ls.INPUT_FIELDS[e.field]
-            assert lo <= case["set"][0][0] < lo + n
-            assert e.index == 0
+            assert e.field and e.field in str(e) and e.index == 0
+            # The batch names the frame and limb (ik_error_index) and leaves the state alone.
+            good = np.array([err["input"]] * 4, dtype=np.float64)
+            rows = np.stack([good, good, good])
+            rows[1, 2] = inp
+            state = cs.new_state(4)
+            with pytest.raises(LimbSolverError) as info:
+                cs.solve_limbs([err["spec"]] * 4, *_split_inputs(rows), state=state)
+            assert (info.value.code, info.value.index, info.value.limb) == (case["code"], 1, 2)
+            assert not state.any()
     # The good spec and input solve.
-    assert ls.solve_flat(err["spec"], np.array([err["input"]])).shape == (1, ls.OUTPUT_LEN)
+    assert cs.solve(err["spec"], *_split_inputs(np.array([err["input"]])))["flags"].shape == (1,)
 
 
 SPEC_ERRORS = [
-    # (changes, kind, field)
-    ({3: 0.0}, "EndOffsetZero", "end_offset"),
-    ({10: 1e7}, "SpecNotFinite", "hinge_range"),
-    ({22: math.inf}, "SpecNotFinite", "swivel_axis"),
-    ({6: 1.0, 7: 0.0}, "HingeDegenerate", "hinge_axis"),  # hinge along the forearm
-    ({9: 0.5, 10: 0.4}, "RangeInverted", "hinge_range"),
-    ({9: -3.5, 10: -3.4}, "RangeInverted", "hinge_range"),  # no flexion in it shortens the limb
-    ({11: -4.0}, "RangeInverted", "base_twist"),
-    ({14: -2.0}, "RangeInverted", "end_twist"),
-    ({18: 1.5}, "RangeInverted", "swing1"),
-    ({21: 3.5}, "RangeInverted", "swing2"),
-    ({15: 1.0, 16: 0.0, 17: 0.0}, "SwingAxisInvalid", "swing_axis"),
-    ({22: 0.0, 23: 0.0, 24: 0.0}, "SwivelReferenceInvalid", "swivel_axis"),
-    ({25: 0.5, 26: 0.0, 27: 0.85}, "SwivelReferenceInvalid", "swivel_zero"),
-    ({28: 0.0}, "SwivelReferenceInvalid", "swivel_sign"),
+    # (changes, kind)
+    ({3: 0.0, 4: 0.0, 5: 0.0}, "EndOffsetZero"),
+    ({10: 1e7}, "SpecNotFinite"),
+    ({22: math.inf}, "SpecNotFinite"),
+    ({6: 1.0, 7: 0.0}, "HingeDegenerate"),  # hinge along the forearm
+    ({9: 0.5, 10: 0.4}, "RangeInverted"),
+    ({9: -3.5, 10: -3.4}, "RangeInverted"),  # no flexion in it shortens the limb
+    ({11: -4.0}, "RangeInverted"),
+    ({14: -2.0}, "RangeInverted"),
+    ({18: 1.5}, "RangeInverted"),
+    ({21: 3.5}, "RangeInverted"),
+    ({15: 1.0, 16: 0.0, 17: 0.0}, "SwingAxisInvalid"),
+    ({22: 0.0, 23: 0.0, 24: 0.0}, "SwivelReferenceInvalid"),
+    ({25: 0.5, 26: 0.0, 27: 0.85}, "SwivelReferenceInvalid"),
+    ({28: 0.0}, "SwivelReferenceInvalid"),
 ]
 
 
-@pytest.mark.parametrize("changes,kind,field", SPEC_ERRORS)
-def test_spec_errors_name_the_field(changes, kind, field):
-    spec = ls.limb_spec_flat(Body.default().offsets, 0)
+@pytest.mark.parametrize("changes,kind", SPEC_ERRORS)
+def test_spec_errors_carry_the_crate_code(changes, kind):
+    spec = cs.body_specs(Body.default().offsets)[0]
     for at, v in changes.items():
         spec[at] = v
     with pytest.raises(LimbSolverError) as info:
         LimbSpec.from_flat(spec)
-    assert (info.value.kind, info.value.field) == (kind, field)
-    assert info.value.code == ls.ERROR_CODES[kind]
-    assert field in str(info.value)
+    assert info.value.kind == kind and info.value.code == cs.ERROR_CODES[kind]
+    assert kind in str(info.value)
     with pytest.raises(ValueError):
         LimbSpec.from_flat(spec[:32])
+    # A refused spec leaves the one before in use.
+    good = limb_spec(Body.default().offsets, 0)
+    assert np.isfinite(cs.solve(good, [0, 0, 0, 1], [0, 0, 0], [0.3, 0, 0], [0, 0, 0, 1], 0.0)["swivel"]).all()
 
 
 def _good_batch(n: int = 5):
@@ -273,7 +302,7 @@ INPUT_ERRORS = [
 
 @pytest.mark.parametrize("field,col,value,kind", INPUT_ERRORS)
 def test_input_errors_name_the_field_and_row(field, col, value, kind):
-    spec = ls.limb_spec(Body.default().offsets, 2)
+    spec = limb_spec(Body.default().offsets, 2)
     args = _good_batch()
     bad = args[field].copy()
     if col is None:
@@ -281,26 +310,26 @@ def test_input_errors_name_the_field_and_row(field, col, value, kind):
     else:
         bad[3, col] = value
     args[field] = bad
-    for state in (None, ls.new_state()):
+    for state in (None, cs.new_state()):
         with pytest.raises(LimbSolverError) as info:
-            ls.solve(spec, **args, state=state)
+            cs.solve(spec, **args, state=state)
         e = info.value
         assert (e.kind, e.field, e.index) == (kind, field, 3)
-        assert e.code == ls.ERROR_CODES[kind] and field in str(e)
+        assert e.code == cs.ERROR_CODES[kind] and field in str(e)
         if state is not None:
-            assert not state.any(), "a refused batch must not touch the state"
+            assert not state.any(), "a refused call must not touch the state"
     # The first bad row is reported, and in it the first bad field in Rust's order.
     args["base"] = args["base"].copy()
     args["base"][1, 0] = math.nan
     args["parent_rot"] = args["parent_rot"].copy()
     args["parent_rot"][1] = [0.0, 0.0, 0.0, 2.0]
     with pytest.raises(LimbSolverError) as info:
-        ls.solve(spec, **args)
+        cs.solve(spec, **args)
     assert (info.value.field, info.value.index) == ("parent_rot", 1)
 
 
 def test_inverse_and_angle_input_errors():
-    spec = ls.limb_spec(Body.default().offsets, 0)
+    spec = limb_spec(Body.default().offsets, 0)
     q = np.array([[0.0, 0.0, 0.0, 1.0]])
     p = np.zeros((1, 3))
     m = np.array([[0.2, 0.0, 0.0]])
@@ -316,21 +345,45 @@ def test_inverse_and_angle_input_errors():
         args = dict(parent_rot=q, base=p, mid=m, end=e, base_rot=q)
         args.update(change)
         with pytest.raises(LimbSolverError) as info:
-            ls.swivel_from_pose(spec, **args)
+            cs.swivel_from_pose(spec, **args)
         assert (info.value.kind, info.value.field) == (kind, field)
+    # Without a base rotation none is read.
+    cs.swivel_from_pose(spec, q, p, m, e)
     for name in ("base_q", "mid_q", "end_q"):
         args = dict(base_q=q, mid_q=q, end_q=q)
         args[name] = np.array([[0.0, 0.0, math.nan, 1.0]])
         with pytest.raises(LimbSolverError) as info:
-            ls.joint_angles(spec, **args)
+            cs.joint_angles(spec, **args)
         assert (info.value.kind, info.value.field, info.value.code) == ("LocalRotationInvalid", name, -19)
-    with pytest.raises(LimbSolverError) as info:
-        ls.rotations_from_angles(spec, q, [[0.0, math.nan, 0.0, 0.0, 0.0]])
-    assert info.value.field == "angles"
     with pytest.raises(ValueError):
-        ls.solve(spec, q, p, np.zeros((2, 3)), np.tile(q, (3, 1)), 0.0)  # 2 rows against 3
+        cs.solve(spec, q, p, np.zeros((2, 3)), np.tile(q, (3, 1)), 0.0)  # 2 rows against 3
     with pytest.raises(ValueError):
-        ls.solve(spec, q, p, e, q, 0.0, state=np.zeros(3))
+        cs.solve(spec, q, p, e, q, 0.0, state=np.zeros(3))
+    with pytest.raises(ValueError):
+        cs.solve_limbs(cs.body_specs(Body.default().offsets), q, p, e, q, 0.0)  # not (frames, 4) rows
+
+
+def test_concurrent_callers_get_their_own_limb():
+    """The crate keeps one store: callers on threads are serialised with their specs in place."""
+    off = np.asarray(Body.default().offsets)
+    rng = np.random.default_rng(12)
+    n = 300
+    args = (_rotation(rng, n), rng.uniform(-0.2, 0.2, (n, 3)), rng.uniform(-0.6, 0.6, (n, 3)), _rotation(rng, n), rng.uniform(-3, 3, n))
+    specs = [limb_spec(off, limb) for limb in range(4)]
+    expect = [cs.solve(s, *args)["end_rotation"] for s in specs]
+    got: dict[int, list] = {}
+
+    def run(limb: int) -> None:
+        got[limb] = [cs.solve(specs[limb], *args)["end_rotation"] for _ in range(10)]
+
+    threads = [threading.Thread(target=run, args=(limb,)) for limb in range(4)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    for limb in range(4):
+        for r in got[limb]:
+            np.testing.assert_array_equal(r, expect[limb])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -348,10 +401,10 @@ def _rotation(rng, n: int) -> np.ndarray:
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
-def _random_specs(rng, count: int):
+def _random_specs(rng, count: int) -> list[LimbSpec]:
     """Random people (height and independent segment lengths), every limb, a third of them with
-    the hinge tilted off the anatomical axis by up to 10 degrees (a carrying angle: general
-    path)."""
+    the hinge tilted off the anatomical axis by up to 10 degrees (a carrying angle: the crate's
+    general path)."""
     out = []
     for i in range(count):
         body = Body.from_height(
@@ -361,15 +414,13 @@ def _random_specs(rng, count: int):
             thigh=rng.uniform(0.2, 0.6),
             shank=rng.uniform(0.2, 0.6),
         )
-        flat = ls.limb_spec_flat(body.offsets, i % 4)
+        flat = cs.body_specs(body.offsets)[i % 4]
         if i % 3 == 2:
             a = flat[6:9].copy()
             axis = np.cross(_unit(rng, 1)[0], a)
             axis /= np.linalg.norm(axis)
-            flat[6:9] = ls.quat_rotate(ls.quat_from_axis_angle(axis, rng.uniform(0.02, 0.17)), a)
-        spec = LimbSpec.from_flat(flat)
-        assert spec.is_planar == (i % 3 != 2)
-        out.append(spec)
+            flat[6:9] = quat_rotate(quat_from_axis_angle(axis, rng.uniform(0.02, 0.17)), a)
+        out.append(LimbSpec.from_flat(flat))
     return out
 
 
@@ -387,29 +438,13 @@ def test_reachable_targets_are_hit():
         base = rng.uniform(-1, 1, (n, 3))
         target = base + _unit(rng, n) * (d0 + t * (d1 - d0))[:, None]
         aim = _unit(rng, n) * (rng.uniform(size=(n, 1)) < 0.5)
-        pose = ls.solve(spec, _rotation(rng, n), base, target, _rotation(rng, n), rng.uniform(-10, 10, n), aim)
+        pose = cs.solve(spec, _rotation(rng, n), base, target, _rotation(rng, n), rng.uniform(-10, 10, n), aim)
         err = np.linalg.norm(pose["end_position"] - target, axis=1)
         assert err.max() < 1e-9, err.max()
         inner = (t > 0.0) & (t < 1.0)
-        assert not np.any(pose["flags"][inner] & (ls.TARGET_FAR | ls.TARGET_NEAR))
+        assert not np.any(pose["flags"][inner] & (cs.TARGET_FAR | cs.TARGET_NEAR))
         seg = np.linalg.norm(pose["mid_position"] - base, axis=1)
         assert np.allclose(seg, spec.l1, atol=1e-12)
-
-
-def test_targets_at_full_extension_are_hit_to_1e6():
-    """A target at exactly the maximum reach (within ~1e-14 of it, relatively) is missed by up
-    to ~1e-7 m, by the Rust solver too (same numbers): near straight the hinge angle comes from
-    sqrt(1 - k), where one rounding of |target - base|^2 is ~1e-8 rad. Everywhere else inside
-    the reach the miss is below 1e-9 (test above)."""
-    rng = np.random.default_rng(4)
-    n = 200
-    worst = 0.0
-    for spec in _random_specs(rng, 12):
-        base = rng.uniform(-1, 1, (n, 3))
-        target = base + _unit(rng, n) * spec.d_max
-        pose = ls.solve(spec, _rotation(rng, n), base, target, _rotation(rng, n), rng.uniform(-10, 10, n))
-        worst = max(worst, float(np.linalg.norm(pose["end_position"] - target, axis=1).max()))
-    assert worst < 1e-6
 
 
 def test_outputs_stay_inside_the_ranges():
@@ -421,66 +456,46 @@ def test_outputs_stay_inside_the_ranges():
         target = base + _unit(rng, n) * rng.uniform(0.0, 1.5, (n, 1))
         aim = _unit(rng, n) * (rng.uniform(size=(n, 1)) < 0.5)
         args = (_rotation(rng, n), base, target, _rotation(rng, n), rng.uniform(-10, 10, n), aim)
-        for state in (None, ls.new_state()):
-            pose = ls.solve(spec, *args, state=state)
-            a = ls.joint_angles(spec, pose["base_rotation"], pose["mid_rotation"], pose["end_rotation"])
+        for state in (None, cs.new_state()):
+            pose = cs.solve(spec, *args, state=state)
+            a = cs.joint_angles(spec, pose["base_rotation"], pose["mid_rotation"], pose["end_rotation"])
             assert np.all(a >= ranges[:, 0] - 1e-9) and np.all(a <= ranges[:, 1] + 1e-9)
             for key in ("base_rotation", "mid_rotation", "end_rotation", "mid_position", "end_position", "swivel"):
                 assert np.all(np.isfinite(pose[key]))
 
 
 def test_pose_to_swivel_to_pose_is_identity():
-    """rotations_from_angles -> forward kinematics -> swivel_from_pose -> solve gives the same
-    rotations back, with no limit flag (angles inside the ranges)."""
+    """solve -> world positions and base rotation -> swivel_from_pose gives the swivel the solve
+    used, and solving with it gives the same rotations back."""
     rng = np.random.default_rng(11)
     n = 300
     for spec in _random_specs(rng, 24):
-        r = spec.ranges()
-        m = 1e-6 * (r[:, 1] - r[:, 0])
-        angles = r[:, 0] + m + rng.uniform(size=(n, 5)) * (r[:, 1] - r[:, 0] - 2 * m)
-        axis = np.cross(_unit(rng, n), spec.o1n)
-        axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-        swing = ls.quat_from_axis_angle(axis, rng.uniform(0.0, 2.6, n))
-        base_q, mid_q, end_q = ls.rotations_from_angles(spec, swing, angles)
-        back = ls.joint_angles(spec, base_q, mid_q, end_q)
-        assert np.max(np.abs(back - angles)) < 1e-9
+        d0, d1 = spec.reach()
         parent = _rotation(rng, n)
         base = _unit(rng, n)
-        mid, end, end_world = ls.forward_kinematics(spec, parent, base, base_q, mid_q, end_q)
-        phi, fl = ls.swivel_from_pose(spec, parent, base, mid, end, ls.quat_multiply(parent, base_q))
-        assert not fl.any()
-        pose = ls.solve(spec, parent, base, end, end_world, phi)
-        assert np.all(_qclose(pose["base_rotation"], base_q, 1e-9))
-        assert np.all(_qclose(pose["mid_rotation"], mid_q, 1e-9))
-        assert np.all(_qclose(pose["end_rotation"], end_q, 1e-9))
-        assert np.max(np.linalg.norm(pose["mid_position"] - mid, axis=1)) < 1e-9
-        assert not np.any(pose["flags"] & ~(ls.TARGET_FAR | ls.TARGET_NEAR))
-        assert np.max(np.abs(ls.wrap_angle(pose["swivel"] - phi))) < 1e-9
+        target = base + _unit(rng, n) * rng.uniform(d0 + 0.05 * (d1 - d0), d1 - 1e-3 * (d1 - d0), (n, 1))
+        pose = cs.solve(spec, parent, base, target, _rotation(rng, n), rng.uniform(-3, 3, n))
+        base_world = quat_multiply(parent, pose["base_rotation"])
+        end_world = quat_multiply(quat_multiply(base_world, pose["mid_rotation"]), pose["end_rotation"])
+        phi, fl = cs.swivel_from_pose(spec, parent, base, pose["mid_position"], pose["end_position"], base_world)
+        assert not (fl & cs.SWIVEL_UNDEFINED).any()
+        assert np.max(np.abs(wrap_angle(phi - pose["swivel"]))) < 1e-9
+        again = cs.solve(spec, parent, base, pose["end_position"], end_world, phi)
+        for key in ("base_rotation", "mid_rotation", "end_rotation"):
+            assert np.all(_qclose(again[key], pose[key], 1e-9)), key
         # Bent enough, the positions alone give the same swivel.
+        angles = cs.joint_angles(spec, pose["base_rotation"], pose["mid_rotation"], pose["end_rotation"])
         bent = angles[:, 1] - spec.theta_lo > math.radians(30)
-        phi_pos, fl_pos = ls.swivel_from_pose(spec, parent, base, mid, end)
+        assert bent.any()
+        phi_pos, fl_pos = cs.swivel_from_pose(spec, parent, base, pose["mid_position"], pose["end_position"])
         assert not fl_pos[bent].any()
-        assert np.max(np.abs(ls.wrap_angle(phi_pos - phi)[bent])) < 1e-9
-
-
-def test_planar_and_general_paths_agree():
-    rng = np.random.default_rng(5)
-    n = 500
-    for spec in [s for s in _random_specs(rng, 12) if s.is_planar]:
-        base = rng.uniform(-1, 1, (n, 3))
-        target = base + _unit(rng, n) * rng.uniform(spec.d_min, spec.d_max, (n, 1))
-        g = ls._Placed(spec, _rotation(rng, n), base, target)
-        phi = rng.uniform(-4, 4, n)
-        fast = 1.0 + ls.dot3(spec.n0, g.n) > 1e-6
-        a = spec._base_rotation_planar(g.n[fast], g.d[fast], phi[fast])
-        b = spec._base_rotation_general(g.n[fast], g.hinge_q[fast], phi[fast])
-        assert np.max(np.abs(ls.canonical(a) - ls.canonical(b))) < 1e-12
+        assert np.max(np.abs(wrap_angle(phi_pos - phi)[bent])) < 1e-9
 
 
 def test_near_straight_twist_stays_continuous_with_state():
     """A straight arm fed a swivel that jumps like noise: with state, the upper arm's rotation
     follows the previous frame (as the Rust test of the same name)."""
-    spec = ls.limb_spec(Body.default().offsets, 0)
+    spec = limb_spec(Body.default().offsets, 0)
     i = np.arange(200)
     a = i * 0.01
     d = np.stack([np.cos(a), np.full_like(a, -0.3), np.sin(a)], axis=1)
@@ -488,12 +503,12 @@ def test_near_straight_twist_stays_continuous_with_state():
     target = d * spec.d_max * 0.9995
     noise = ((i * 7919) % 13) - 6.0
     ident = np.tile([0.0, 0.0, 0.0, 1.0], (200, 1))
-    pose = ls.solve(spec, ident, np.zeros((200, 3)), target, ident, noise, state=ls.new_state())
+    pose = cs.solve(spec, ident, np.zeros((200, 3)), target, ident, noise, state=cs.new_state())
     q = pose["base_rotation"]
     step = 2.0 * np.arccos(np.clip(np.abs(np.sum(q[1:] * q[:-1], axis=1)), 0.0, 1.0))
     assert step.max() < 0.05, step.max()
-    assert np.all(pose["flags"][1:] & ls.CONTINUITY_BLEND)
-    stateless = ls.solve(spec, ident, np.zeros((200, 3)), target, ident, noise)
+    assert np.all(pose["flags"][1:] & cs.CONTINUITY_BLEND)
+    stateless = cs.solve(spec, ident, np.zeros((200, 3)), target, ident, noise)
     q = stateless["base_rotation"]
     assert (2.0 * np.arccos(np.clip(np.abs(np.sum(q[1:] * q[:-1], axis=1)), 0.0, 1.0))).max() > 1.0
 
@@ -506,94 +521,20 @@ def test_extreme_input_gives_finite_output():
         target = np.clip(base - _unit(rng, n) * rng.choice([0.0, 1e-12, 1e-3, 1.0, 1e3, 1e6], (n, 1)), -1e6, 1e6)
         aim = _unit(rng, n) * rng.choice([0.0, 1e-300, 1e-12, 1.0, 1e5], (n, 1))
         phi = rng.choice([0.0, -1e6, 1e6, 3.14159], n)
-        for state in (None, ls.new_state()):
-            pose = ls.solve(spec, _rotation(rng, n), base, target, _rotation(rng, n), phi, aim, state=state)
+        for state in (None, cs.new_state()):
+            pose = cs.solve(spec, _rotation(rng, n), base, target, _rotation(rng, n), phi, aim, state=state)
             for key, v in pose.items():
                 assert np.all(np.isfinite(v)), key
             for key in ("base_rotation", "mid_rotation", "end_rotation"):
                 assert np.allclose(np.linalg.norm(pose[key], axis=1), 1.0, atol=1e-9)
 
 
-def test_limb_folded_onto_itself_stays_finite():
-    flat = ls.limb_spec_flat(Body.default().offsets, 0)
-    flat[3:6] = flat[0:3]
-    flat[10] = math.pi
-    spec = LimbSpec.from_flat(flat)
-    assert spec.reach()[0] < 1e-9
-    target = np.array([[0.0, 0.0, 0.0], [1e-13, 0.0, 0.0]])
-    ident = np.tile([0.0, 0.0, 0.0, 1.0], (2, 1))
-    pose = ls.solve(spec, ident, np.zeros((2, 3)), target, ident, 0.3)
-    assert np.all(np.isfinite(pose["base_rotation"])) and np.all(np.isfinite(pose["end_position"]))
-    assert np.max(np.linalg.norm(pose["end_position"], axis=1)) < 1e-9
-
-
 def test_out_of_reach_points_at_the_target():
-    spec = ls.limb_spec(Body.default().offsets, 0)
+    spec = limb_spec(Body.default().offsets, 0)
     ident = [0.0, 0.0, 0.0, 1.0]
     target = np.array([[0.3, 2.0, 1.0], [0.0, 0.0, 0.01]])
-    pose = ls.solve(spec, ident, [0.0, 0.0, 0.0], target, ident, 0.0)
-    assert pose["flags"][0] & ls.TARGET_FAR and pose["flags"][1] & ls.TARGET_NEAR
+    pose = cs.solve(spec, ident, [0.0, 0.0, 0.0], target, ident, 0.0)
+    assert pose["flags"][0] & cs.TARGET_FAR and pose["flags"][1] & cs.TARGET_NEAR
     dirs = pose["end_position"] / np.linalg.norm(pose["end_position"], axis=1, keepdims=True)
     assert np.allclose(dirs, target / np.linalg.norm(target, axis=1, keepdims=True), atol=1e-12)
     assert abs(np.linalg.norm(pose["end_position"][0]) - spec.d_max) < 1e-12
-
-
-# ---------------------------------------------------------------------------------------------
-# The quaternion helpers.
-# ---------------------------------------------------------------------------------------------
-
-
-def _rot_matrix(q: np.ndarray) -> np.ndarray:
-    return np.stack([ls.quat_rotate(q, e) for e in np.eye(3)], axis=-1)
-
-
-def test_quaternion_helpers():
-    rng = np.random.default_rng(1)
-    n = 1000
-    q = _rotation(rng, n)
-    r = _rotation(rng, n)
-    v = rng.normal(size=(n, 3))
-    # Product, rotation and conjugate agree with rotation matrices.
-    np.testing.assert_allclose(_rot_matrix(ls.quat_multiply(q, r)), _rot_matrix(q) @ _rot_matrix(r), atol=1e-12)
-    np.testing.assert_allclose(ls.quat_rotate(q, v), np.einsum("nij,nj->ni", _rot_matrix(q), v), atol=1e-12)
-    np.testing.assert_allclose(ls.quat_rotate(ls.quat_conjugate(q), ls.quat_rotate(q, v)), v, atol=1e-12)
-    # Matrix -> quaternion, all four branches of the DirectXMath scheme.
-    back = ls.quat_from_mat3(*(_rot_matrix(q)[..., j] for j in range(3)))
-    assert np.all(_qclose(back, q, 1e-12))
-    for axis in np.eye(3):
-        for angle in (0.0, 1.0, 3.0, math.pi):
-            qa = ls.quat_from_axis_angle(axis, angle)
-            m = _rot_matrix(qa[None])[0]
-            got = ls.quat_from_mat3(m[:, 0], m[:, 1], m[:, 2])
-            assert abs(abs(float(ls.quat_dot(got, qa))) - 1.0) < 1e-12
-            assert abs(ls.twist_angle(qa, axis) - ls.wrap_angle(angle)) < 1e-12
-    # Frame to frame maps (a, b) onto (c, d).
-    a = _unit(rng, n)
-    b = ls.normalize3(ls.perpendicular(_unit(rng, n), a))
-    c = _unit(rng, n)
-    d = ls.normalize3(ls.perpendicular(_unit(rng, n), c))
-    f = ls.frame_to_frame(a, b, c, d)
-    np.testing.assert_allclose(ls.quat_rotate(f, a), c, atol=1e-12)
-    np.testing.assert_allclose(ls.quat_rotate(f, b), d, atol=1e-12)
-    # Shortest arc, including the parallel and antiparallel cases.
-    s = ls.quat_from_rotation_arc(a, c)
-    np.testing.assert_allclose(ls.quat_rotate(s, a), c, atol=1e-12)
-    assert np.allclose(ls.quat_dot(ls.quat_from_rotation_arc(a, a), [0, 0, 0, 1]), 1.0)
-    # Antiparallel: a half turn (glam's branch, taken when a.b < -(1 - 2 eps); exactly unit
-    # vectors here, as glam needs there).
-    exact = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.6, 0.8, 0.0], [0.0, 0.6, -0.8]])
-    anti = ls.quat_from_rotation_arc(exact, -exact)
-    np.testing.assert_allclose(ls.quat_rotate(anti, exact), -exact, atol=1e-12)
-    o = ls.any_orthonormal_vector(a)
-    np.testing.assert_allclose(ls.dot3(o, a), 0.0, atol=1e-12)
-    np.testing.assert_allclose(np.linalg.norm(o, axis=1), 1.0, atol=1e-12)
-    # Axis-angle, canonical form, wrap.
-    qa = ls.quat_from_axis_angle(a, rng.uniform(-7, 7, n))
-    assert np.allclose(np.linalg.norm(qa, axis=1), 1.0)
-    assert np.all(ls.canonical(-qa)[:, 3] >= 0.0)
-    w = ls.wrap_angle(np.array([math.pi, -math.pi, 3 * math.pi, -3 * math.pi, 7.0, -7.0, 1e6, -1e6, 0.0]))
-    assert np.all((w > -math.pi) & (w <= math.pi))
-    assert w[0] == math.pi and w[1] == math.pi
-    x = np.array([7.0, -7.0, 1e6, -1e6])
-    k = (x - ls.wrap_angle(x)) / (2 * math.pi)
-    assert np.allclose(k, np.round(k), atol=1e-9)

@@ -98,7 +98,7 @@ def test_five_point_features_do_not_depend_on_where_the_user_stands_or_faces(cli
 def test_a_turned_and_moved_track_gives_the_same_body_turned_and_moved(trained, clip):
     """The whole model + solver: within 1 mm, as the issue asks."""
     fs, runs = trained
-    from manikin_train.train import load_model
+    from manikin_train.model import load_model
     from manikin_train.evaluate import TorchModel
 
     _, _, run = runs["manikin"]
@@ -108,7 +108,7 @@ def test_a_turned_and_moved_track_gives_the_same_body_turned_and_moved(trained, 
     fs2 = frame_set([clip, turned], 1.6715)
     a, _ = predict_sequence(model, fs2.clip(0), fs2.offsets[0], float(fs2.scale[0]))
     b, _ = predict_sequence(model, fs2.clip(1), fs2.offsets[1], float(fs2.scale[1]))
-    from manikin_train.limb_solver import quat_rotate
+    from manikin_train.rotations import quat_rotate
 
     a_moved = quat_rotate(_yaw(1.1), a) + np.array([1.3, 0.0, -0.8])
     assert np.abs(a_moved - b).max() < 1e-3
@@ -204,7 +204,7 @@ def test_the_hand_reach_term_is_the_solved_wrists_distance_from_their_trackers()
 
 def test_the_model_card_names_each_fine_tuning_stage(trained, tmp_path):
     from manikin_train.export import export_onnx, model_card
-    from manikin_train.train import load_model
+    from manikin_train.model import load_model
 
     _, runs = trained
     _, summary, run = runs["manikin"]
@@ -220,7 +220,7 @@ def test_the_model_card_names_each_fine_tuning_stage(trained, tmp_path):
 def test_onnx_export_matches_torch(trained, tmp_path):
     pytest.importorskip("onnxruntime")
     from manikin_train.export import check_parity, export_onnx
-    from manikin_train.train import load_model
+    from manikin_train.model import load_model
 
     _, runs = trained
     for kind, (_, _, run) in runs.items():
@@ -243,7 +243,7 @@ def test_hands_are_on_the_trackers_for_manikin(trained):
     ex = fs.clip(0)
     wp, _ = predict_sequence(model, ex, fs.offsets[0], float(fs.scale[0]))
     # Wherever the predicted shoulder leaves the wrist tracker in reach, the hand is on it.
-    from manikin_train.limb_solver import limb_spec
+    from manikin_train.limb_spec import limb_spec
 
     checked = 0
     for k, shoulder in enumerate((int(Joint.LEFT_SHOULDER), int(Joint.RIGHT_SHOULDER))):
@@ -264,7 +264,7 @@ def test_hands_and_feet_are_on_their_points_for_manikin_5p(trained):
     the model's knee_softness of full reach)."""
     fs, runs = trained
     from manikin_train.evaluate import TorchModel
-    from manikin_train.limb_solver import limb_spec
+    from manikin_train.limb_spec import limb_spec
 
     model = TorchModel(runs["manikin-5p"][2] / "best.pt")
     assert model.config["kind"] == "manikin-5p"
@@ -358,7 +358,7 @@ def test_five_point_heuristic_faces_the_body_and_reaches_the_ankles(clip):
     head joint is on its point, the ankles on theirs wherever the leg reaches, and turning the
     points about the vertical turns the body with them."""
     from manikin_train.heuristic import five_point_heading, heuristic_pose_5p
-    from manikin_train.limb_solver import quat_rotate
+    from manikin_train.rotations import quat_rotate
 
     fs = frame_set([clip], 1.6715)
     ex = fs.clip(0)
@@ -428,3 +428,13 @@ def test_the_committed_eval_fixture_is_what_the_python_eval_prints_today(name):
     for name in fixture["models"]:
         for k, v in fixture["result"]["models"][name].items():
             assert abs(got["models"][name][k] - v) < 1e-6, (name, k)
+
+
+def test_eval_stands_alone_from_the_training_loop():
+    """evaluate builds the body with pose_assembly and loads checkpoints with model.load_model:
+    importing it does not import train."""
+    import subprocess
+    import sys
+
+    code = "import sys, manikin_train.evaluate; sys.exit('manikin_train.train' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0

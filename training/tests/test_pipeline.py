@@ -9,7 +9,9 @@ from manikin_train.__main__ import main
 from manikin_train.body import LIMB_JOINTS, LIMB_NAMES, ROM, Joint
 from manikin_train.correction import ball_joint_out_of_range
 from manikin_train.dataset import load_clip
-from manikin_train.limb_solver import joint_angles, limb_spec, quat_multiply
+from manikin_train.crate_solver import joint_angles
+from manikin_train.limb_spec import limb_spec
+from manikin_train.rotations import quat_multiply
 from manikin_train.mocap.asf_amc import read_amc, read_asf
 from manikin_train.mocap.bvh import read_bvh
 from manikin_train.mocap.joint_maps import apply_joint_map, load_joint_map

@@ -1,5 +1,6 @@
-"""The differentiable torch solver and forward kinematics against the shared vectors (the Rust
-reference), the numpy port, and torch.autograd.gradcheck."""
+"""The differentiable torch solver (the crate's twin) and forward kinematics against the shared
+vectors (the Rust reference) sample by sample, the crate itself on random rows, and
+torch.autograd.gradcheck."""
 
 from __future__ import annotations
 
@@ -8,10 +9,10 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from manikin_train import limb_solver as ls  # noqa: E402
+from manikin_train import crate_solver as cs  # noqa: E402
 from manikin_train.body import Body, LIMB_JOINTS, PARENTS  # noqa: E402
 from manikin_train.examples import TORSO_JOINTS, TRACKER_JOINTS, make_example, pose_from_labels  # noqa: E402
-from manikin_train.limb_solver import LimbSpec, limb_spec  # noqa: E402
+from manikin_train.limb_spec import LimbSpec, limb_spec  # noqa: E402
 from manikin_train.torch_kinematics import BodySolver, TorchLimbSpec, forward_kinematics, solve_limb  # noqa: E402
 from test_limb_solver_vectors import OUTPUT_KEYS, TOL, VECTORS_PATH  # noqa: E402
 
@@ -58,8 +59,8 @@ def test_matches_the_rust_vectors_on_every_stateless_case():
             assert dev <= TOL, f"{case['name']}: {name} off by {dev}"
             worst = max(worst, dev)
         flags = int(exp["flags"])
-        for mask, bit in (("far", ls.TARGET_FAR), ("near", ls.TARGET_NEAR), ("base_twist_limit", ls.BASE_TWIST_LIMIT),
-                          ("end_twist_limit", ls.END_TWIST_LIMIT), ("end_swing_limit", ls.END_SWING_LIMIT)):
+        for mask, bit in (("far", cs.TARGET_FAR), ("near", cs.TARGET_NEAR), ("base_twist_limit", cs.BASE_TWIST_LIMIT),
+                          ("end_twist_limit", cs.END_TWIST_LIMIT), ("end_swing_limit", cs.END_SWING_LIMIT)):
             assert bool(out[mask][0]) == bool(flags & bit), f"{case['name']}: {mask}"
         n += 1
     assert n >= 40
@@ -67,7 +68,7 @@ def test_matches_the_rust_vectors_on_every_stateless_case():
     assert worst < 1e-7, worst
 
 
-def test_matches_numpy_on_random_rows_of_every_limb():
+def test_matches_the_crate_on_random_rows_of_every_limb():
     rng = np.random.default_rng(3)
     off = np.asarray(Body.default().offsets)
     for limb in range(4):
@@ -81,7 +82,7 @@ def test_matches_numpy_on_random_rows_of_every_limb():
         tr /= np.linalg.norm(tr, axis=1, keepdims=True)
         sw = rng.uniform(-4, 4, size=m)
         aim = rng.normal(size=(m, 3)) if limb >= 2 else None
-        ref = ls.solve(spec, rp, base, target, tr, sw, aim)
+        ref = cs.solve(spec, rp, base, target, tr, sw, aim)
         out = solve_limb(TorchLimbSpec.single(spec), _t(rp), _t(base), _t(target), _t(tr), _t(sw), None if aim is None else _t(aim))
         for name in KEYS:
             np.testing.assert_allclose(out[name].numpy(), ref[name], atol=1e-9, err_msg=f"limb {limb} {name}")
@@ -124,7 +125,7 @@ def test_gradients_are_finite_at_straight_folded_and_clamped_targets(scale):
     """Straight (at and past full reach), fully folded (target on the base) and far targets."""
     for limb in range(4):
         spec, rp, base, target, tr, sw, aim = _small_problem(limb, scale, seed=10 + limb)
-        full = float(ls.limb_spec(np.asarray(Body.default().offsets), limb).d_max)
+        full = float(limb_spec(np.asarray(Body.default().offsets), limb).d_max)
         if scale == 0.5535:  # exactly at full reach for this limb
             d = (target - base)
             target = base + d / max(np.linalg.norm(d[0]), 1e-12) * full
