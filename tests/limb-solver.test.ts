@@ -88,6 +88,24 @@ describe('LimbSolver runs the shared vectors through the wasm module', () => {
   });
 });
 
+describe('the whole-body solve assembles the body as the crate vectors say', () => {
+  const a = readVectors<{ bodies: number[][][]; cases: { body: number; input: number[]; output: number[] }[] }>('body-assembly.json');
+  it(`runs all ${a.cases.length} body-assembly cases through the wasm module (root from the head, reach assist, soft knees)`, () => {
+    const inp = new BodyInput();
+    const out = new BodyResult();
+    for (const [i, c] of a.cases.entries()) {
+      const body = defaultBody();
+      body.offsets.set(a.bodies[c.body]!.flat());
+      solver.setBody(body);
+      inp.data.set(c.input);
+      solver.solveBody(inp, out);
+      expectClose(out.data, c.output, 1e-9, `case ${i}`);
+    }
+    expect(inp.rootFromHead).toBe(true);
+    solver.setBody(defaultBody());
+  });
+});
+
 describe('LimbSolver API', () => {
   it('loads from bytes, from a file URL and from a compiled module', async () => {
     const bytes = readFileSync(wasmUrl);
@@ -227,6 +245,9 @@ describe('LimbSolver API', () => {
     inp.localRotations[4 * Joint.neck + 3] = 1;
     inp.limbs[3]!.targetPosition[0] = Number.NaN;
     expect(() => solver.solveBody(inp, new BodyResult())).toThrow('LimbSolver.solveBody: right_leg: input.targetPosition is not finite or beyond 1e6 m');
+    inp.limbs[3]!.targetPosition[0] = 0;
+    inp.kneeSoftness = 0.5;
+    expect(() => solver.solveBody(inp, new BodyResult())).toThrow('LimbSolver.solveBody: kneeSoftness: body input: rootFromHead or reachAssist is not 0 or 1');
     expect(() => solver.jointAngles(0, [0, 0, 0, 1], [0, 0, 0, 2], [0, 0, 0, 1])).toThrow('LimbSolver.jointAngles: mid rotation: a local rotation is not');
     expect(() => solver.jointAngles(0, [0, 0, 0, 1], [0, 0, 1], [0, 0, 0, 1])).toThrow(RangeError);
   });

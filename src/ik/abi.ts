@@ -54,7 +54,13 @@ export const BODY_INPUT = {
   LIMB_SWIVEL: 7,
   LIMB_AIM: 8,
   LIMB_LEN: 11,
-  LEN: 135,
+  /** 1: ROOT_POSITION is the head joint's target (the root is placed under it); 0: the root's. */
+  ROOT_FROM_HEAD: 135,
+  /** 1: the collars' reach assist; 0: none. */
+  REACH_ASSIST: 136,
+  /** Soft knees: distance (m) from full reach where leg targets start being drawn in; 0: off. */
+  KNEE_SOFTNESS: 137,
+  LEN: 138,
 } as const;
 
 export const BODY_OUTPUT = {
@@ -62,8 +68,19 @@ export const BODY_OUTPUT = {
   WORLD_POSITIONS: 88,
   SWIVELS: 154,
   FLAGS: 158,
-  LEN: 162,
+  /** The root used (placed under the head target when ROOT_FROM_HEAD). */
+  ROOT_POSITION: 162,
+  LEN: 165,
 } as const;
+
+/**
+ * Body assembly constants of the crate (wasm-ik/src/skeleton.rs), for documentation and checks:
+ * the reach assist turns a collar at most REACH_MAX_TURN (rad), aiming REACH_MARGIN inside full
+ * reach; soft knees stop KNEE_LEAST_GAP (m) short of full reach; KNEE_SOFTNESS at most
+ * MAX_KNEE_SOFTNESS (m).
+ */
+export const REACH_MAX_TURN = (35 * Math.PI) / 180;
+export const MAX_KNEE_SOFTNESS = 0.2;
 
 /** Input of swivelFromPose: parent rotation 4, base 3, mid 3, end 3, base rotation 4, has base rotation 1. */
 export const SWIVEL_INPUT_LEN = 18;
@@ -113,5 +130,6 @@ export const ERROR_MESSAGES: Readonly<Record<number, string>> = Object.freeze({
   [-18]: 'input.rootPosition is not finite or beyond 1e6 m',
   [-19]: 'a local rotation is not a finite unit quaternion',
   [-20]: 'body offsets are not finite or give a degenerate limb',
+  [-21]: 'body input: rootFromHead or reachAssist is not 0 or 1, or kneeSoftness is outside [0, 0.2] m',
   [-30]: 'bad arguments (unknown slot, no body set, a buffer outside the module memory, or output overlapping input)',
 });

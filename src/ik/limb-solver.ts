@@ -49,6 +49,8 @@ function batchItem(x: Exports): string | undefined {
   return i >= 0 ? `frame ${Math.floor(i / 4)}, ${LIMB_NAMES[i % 4]}` : undefined;
 }
 
+const ASSEMBLY_FIELDS = ['rootFromHead', 'reachAssist', 'kneeSoftness'] as const;
+
 /** One limb's input in the flat layout, with named views onto it. */
 export class LimbInput {
   readonly data = new Float64Array(INPUT.LEN);
@@ -101,10 +103,34 @@ export class LimbState {
   }
 }
 
-/** Whole-body input: root position, 22 local rotations (limb joints are solved) and 4 limb targets. */
+/**
+ * Whole-body input: root position (or, with rootFromHead, the head joint's target), 22 local
+ * rotations (limb joints are solved), 4 limb targets, and the body assembly switches.
+ */
 export class BodyInput {
   readonly data = new Float64Array(BODY_INPUT.LEN);
   readonly rootPosition = this.data.subarray(0, 3);
+  /** rootPosition is the head joint's target: the root goes where it puts the head there. */
+  get rootFromHead(): boolean {
+    return this.data[BODY_INPUT.ROOT_FROM_HEAD] === 1;
+  }
+  set rootFromHead(v: boolean) {
+    this.data[BODY_INPUT.ROOT_FROM_HEAD] = v ? 1 : 0;
+  }
+  /** The collars turn toward wrist targets the torso leaves out of reach (at most REACH_MAX_TURN). */
+  get reachAssist(): boolean {
+    return this.data[BODY_INPUT.REACH_ASSIST] === 1;
+  }
+  set reachAssist(v: boolean) {
+    this.data[BODY_INPUT.REACH_ASSIST] = v ? 1 : 0;
+  }
+  /** Soft knees (m; 0 off): leg targets within this of full reach are drawn in smoothly. */
+  get kneeSoftness(): number {
+    return this.data[BODY_INPUT.KNEE_SOFTNESS]!;
+  }
+  set kneeSoftness(v: number) {
+    this.data[BODY_INPUT.KNEE_SOFTNESS] = v;
+  }
   /** 22 x 4 local rotations; those of the limb joints are ignored (the solver sets them). */
   readonly localRotations = this.data.subarray(BODY_INPUT.LOCAL_ROTATIONS, BODY_INPUT.LOCAL_ROTATIONS + 4 * JOINT_COUNT);
   readonly limbs = LIMB_NAMES.map((_, l) => {
@@ -142,6 +168,8 @@ export class BodyResult {
   readonly worldPositions = this.data.subarray(BODY_OUTPUT.WORLD_POSITIONS, BODY_OUTPUT.WORLD_POSITIONS + 3 * JOINT_COUNT);
   readonly swivels = this.data.subarray(BODY_OUTPUT.SWIVELS, BODY_OUTPUT.SWIVELS + 4);
   readonly flags = this.data.subarray(BODY_OUTPUT.FLAGS, BODY_OUTPUT.FLAGS + 4);
+  /** The root position used (the input's, or the one placed under the head target). */
+  readonly rootPosition = this.data.subarray(BODY_OUTPUT.ROOT_POSITION, BODY_OUTPUT.ROOT_POSITION + 3);
 }
 
 export interface LimbReach {
@@ -353,7 +381,11 @@ export class LimbSolver {
     return { swivel: m2[o + SWIVEL_INPUT_LEN]!, flags: m2[o + SWIVEL_INPUT_LEN + 1]! };
   }
 
-  /** Torso forward kinematics plus all four limbs, with the body from setBody. */
+  /**
+   * The whole body on one forward kinematics, with the body from setBody: the torso, the root
+   * (placed under the head target with rootFromHead), the collars' reach assist, soft knees,
+   * then all four limbs.
+   */
   solveBody(input: BodyInput, out: BodyResult, states?: readonly [LimbState, LimbState, LimbState, LimbState]): BodyResult {
     this._live('solveBody');
     const m = this._mem();
@@ -362,8 +394,8 @@ export class LimbSolver {
     const r = this._x.ik_solve_body(this._body, this._bodyOut, states ? this._bodyState : 0);
     if (r < 0) {
       const at = this._x.ik_error_index();
-      // -19 concerns a joint's local rotation; the limb target codes name the limb.
-      const item = r === -19 ? `localRotations of ${JOINT_NAMES[at]}` : r === -18 || at < 0 ? undefined : LIMB_NAMES[at];
+      // -19 concerns a joint's local rotation, -21 an assembly field; the limb target codes name the limb.
+      const item = r === -19 ? `localRotations of ${JOINT_NAMES[at]}` : r === -21 ? ASSEMBLY_FIELDS[at - BODY_INPUT.ROOT_FROM_HEAD] : r === -18 || at < 0 ? undefined : LIMB_NAMES[at];
       throw new SolverError('solveBody', r, item);
     }
     const m2 = this._mem();

@@ -99,6 +99,8 @@ pub enum SolveError {
     RootPositionInvalid = 18,
     LocalRotationInvalid = 19,
     BodyInvalid = 20,
+    /// Whole-body input: ROOT_FROM_HEAD or REACH_ASSIST not 0 or 1, or KNEE_SOFTNESS outside [0, MAX_KNEE_SOFTNESS].
+    AssemblyInvalid = 21,
     BadArguments = 30,
 }
 

@@ -1,5 +1,6 @@
-//! A whole body for the solver: rest offsets, the four limbs built from the body model, torso
-//! forward kinematics and one call that solves all four limbs on top of it.
+//! A whole body for the solver: rest offsets, the four limbs built from the body model, and one
+//! call that assembles the body (the root under the head target, the collars' reach assist, soft
+//! knees) and solves all four limbs on one forward kinematics.
 
 use crate::body::{joint, JointKind, JOINT_COUNT, LIMB_JOINTS, PARENTS, ROM, SWIVEL_REFERENCES};
 use crate::limb::{is_position, is_swivel, is_unit_quat, spec, Limb, LimbInput, SolveError};
@@ -15,7 +16,15 @@ pub mod body_input {
     pub const LIMB_SWIVEL: usize = 7; // 1
     pub const LIMB_AIM: usize = 8; // 3
     pub const LIMB_LEN: usize = 11;
-    pub const LEN: usize = 135;
+    /// 1: ROOT_POSITION is the head joint's target, and the root goes where the torso's forward
+    /// kinematics puts the head on it; 0: ROOT_POSITION is the root's.
+    pub const ROOT_FROM_HEAD: usize = 135;
+    /// 1: the collar reach assist (`reach_collar`) on each arm; 0: none.
+    pub const REACH_ASSIST: usize = 136;
+    /// Soft knees (`soften_reach`): the distance s (m) from full reach where the legs' targets
+    /// start being drawn in; 0 turns it off.
+    pub const KNEE_SOFTNESS: usize = 137;
+    pub const LEN: usize = 138;
 }
 
 /// Flat layout of a whole-body output.
@@ -24,7 +33,60 @@ pub mod body_output {
     pub const WORLD_POSITIONS: usize = 88; // 22 x 3
     pub const SWIVELS: usize = 154; // 4
     pub const FLAGS: usize = 158; // 4
-    pub const LEN: usize = 162;
+    pub const ROOT_POSITION: usize = 162; // 3: the root used (ROOT_FROM_HEAD places it)
+    pub const LEN: usize = 165;
+}
+
+/// Largest collar turn (rad) of the reach assist.
+pub const REACH_MAX_TURN: f64 = 35.0 * std::f64::consts::PI / 180.0;
+/// How far inside full reach the reach assist aims (a fraction of it).
+pub const REACH_MARGIN: f64 = 1e-4;
+/// Soft knees never bring a target closer to full reach than this (m).
+pub const KNEE_LEAST_GAP: f64 = 0.001;
+/// The largest knee softness a body input may ask for (m).
+pub const MAX_KNEE_SOFTNESS: f64 = 0.2;
+
+/// Whether no limb moves joint `j` (pelvis, spine, neck, head, collars): not a limb joint, and
+/// not a foot (below an ankle).
+fn in_torso(j: usize) -> bool {
+    !LIMB_JOINTS.iter().any(|l| l.contains(&j)) && j != joint::LEFT_FOOT && j != joint::RIGHT_FOOT
+}
+
+/// Reach assist: where the torso leaves a wrist target beyond the arm's reach `d_max`, the
+/// collar turns (about its joint, at most REACH_MAX_TURN) in the plane of collar, shoulder and
+/// target until the shoulder is within reach, as a reaching person's shoulder girdle does.
+/// Returns the turn (world frame, to put in front of the collar's world rotation), or None where
+/// no turn is needed. Positions in any one frame.
+pub fn reach_collar(collar: DVec3, shoulder: DVec3, target: DVec3, d_max: f64) -> Option<DQuat> {
+    let a = shoulder - collar;
+    let b = target - collar;
+    let want = d_max * (1.0 - REACH_MARGIN);
+    let (r, big_l) = (a.length(), b.length());
+    let n = a.cross(b);
+    let sin_n = n.length();
+    if !((target - shoulder).length() > want && sin_n > 1e-9 && r > 1e-6 && big_l > 1e-6) {
+        return None;
+    }
+    let phi0 = sin_n.atan2(a.dot(b));
+    let cos_phi = ((big_l * big_l + r * r - want * want) / (2.0 * r * big_l)).clamp(-1.0 + 1e-7, 1.0 - 1e-7);
+    let theta = (phi0 - cos_phi.acos()).clamp(0.0, REACH_MAX_TURN);
+    (theta > 0.0).then(|| DQuat::from_axis_angle(n / sin_n, theta))
+}
+
+/// Soft knees: a target within `softness` (m) of the leg's full reach `d_max` from its hip
+/// `base`, or beyond it, is drawn toward the hip along d -> d_max - s exp(-(d - (d_max - s)) / s),
+/// and at most to KNEE_LEAST_GAP short of full reach. Near straight, the knee's distance from the
+/// hip-ankle line changes without bound per unit of target distance, so a hard stop turns a
+/// centimetre of target into a knee that snaps.
+pub fn soften_reach(base: DVec3, target: DVec3, d_max: f64, softness: f64) -> DVec3 {
+    let v = target - base;
+    let d = v.length();
+    let knee = d_max - softness;
+    if !(softness > 0.0) || !(d > knee) || !(d > 1e-12) {
+        return target;
+    }
+    let dn = (d_max - softness * (-(d - knee) / softness).exp()).min(d_max - KNEE_LEAST_GAP);
+    base + v * (dn / d)
 }
 
 /// The solver spec of limb `limb` (0 left arm, 1 right arm, 2 left leg, 3 right leg) for `offsets`.
@@ -114,10 +176,23 @@ impl Rig {
                 return Err((SolveError::AimInvalid, limb));
             }
         }
+        let flag = |v: f64| v == 0.0 || v == 1.0;
+        if !flag(input[ROOT_FROM_HEAD]) {
+            return Err((SolveError::AssemblyInvalid, ROOT_FROM_HEAD));
+        }
+        if !flag(input[REACH_ASSIST]) {
+            return Err((SolveError::AssemblyInvalid, REACH_ASSIST));
+        }
+        let s = input[KNEE_SOFTNESS];
+        if !(0.0..=MAX_KNEE_SOFTNESS).contains(&s) {
+            return Err((SolveError::AssemblyInvalid, KNEE_SOFTNESS));
+        }
         Ok(())
     }
 
-    /// Torso forward kinematics plus the four limb solves. `input` must have passed `validate`.
+    /// The whole body on one forward kinematics: the torso (root at the origin), the root placed
+    /// (ROOT_FROM_HEAD), the collars turned (REACH_ASSIST), then each limb solved from its base,
+    /// a leg to its softened target (KNEE_SOFTNESS). `input` must have passed `validate`.
     pub fn solve(
         &self,
         input: &[f64; body_input::LEN],
@@ -130,20 +205,59 @@ impl Rig {
             let s = &input[LOCAL_ROTATIONS + 4 * j..];
             *q = DQuat::from_xyzw(s[0], s[1], s[2], s[3]).normalize();
         }
+        let limb_input = |limb: usize| &input[LIMBS + limb * LIMB_LEN..LIMBS + (limb + 1) * LIMB_LEN];
+        let target_of = |limb: usize| {
+            let l = limb_input(limb);
+            DVec3::new(l[0], l[1], l[2])
+        };
+        // The torso with the root at the origin.
         let mut world_rot = [DQuat::IDENTITY; JOINT_COUNT];
         let mut world_pos = [DVec3::ZERO; JOINT_COUNT];
-        world_pos[0] = DVec3::new(input[0], input[1], input[2]);
         world_rot[0] = local[0];
+        for j in (1..JOINT_COUNT).filter(|&j| in_torso(j)) {
+            let p = PARENTS[j] as usize;
+            world_pos[j] = world_pos[p] + world_rot[p] * self.offsets[j];
+            world_rot[j] = world_rot[p] * local[j];
+        }
+        let given = DVec3::new(input[ROOT_POSITION], input[ROOT_POSITION + 1], input[ROOT_POSITION + 2]);
+        let root = if input[ROOT_FROM_HEAD] != 0.0 {
+            given - world_pos[joint::HEAD]
+        } else {
+            given
+        };
+        if input[REACH_ASSIST] != 0.0 {
+            for arm in 0..2 {
+                let c = joint::LEFT_COLLAR + arm;
+                let shoulder = world_pos[c] + world_rot[c] * self.offsets[LIMB_JOINTS[arm][0]];
+                let d_max = self.limbs[arm].reach().1;
+                if let Some(turn) = reach_collar(world_pos[c], shoulder, target_of(arm) - root, d_max) {
+                    let p = PARENTS[c] as usize;
+                    let q = (world_rot[p].conjugate() * (turn * world_rot[c])).normalize();
+                    local[c] = if q.w < 0.0 { -q } else { q };
+                    world_rot[c] = world_rot[p] * local[c];
+                }
+            }
+        }
+        for j in (0..JOINT_COUNT).filter(|&j| in_torso(j)) {
+            world_pos[j] += root;
+        }
+        let softness = input[KNEE_SOFTNESS];
         for j in 1..JOINT_COUNT {
+            if in_torso(j) {
+                continue;
+            }
             let p = PARENTS[j] as usize;
             world_pos[j] = world_pos[p] + world_rot[p] * self.offsets[j];
             if let Some(limb) = LIMB_JOINTS.iter().position(|l| l[0] == j) {
-                let b = LIMBS + limb * LIMB_LEN;
-                let l = &input[b..b + LIMB_LEN];
+                let l = limb_input(limb);
+                let mut target = target_of(limb);
+                if limb >= 2 && softness > 0.0 {
+                    target = soften_reach(world_pos[j], target, self.limbs[limb].reach().1, softness);
+                }
                 let li = LimbInput {
                     parent_rotation: world_rot[p],
                     base_position: world_pos[j],
-                    target_position: DVec3::new(l[0], l[1], l[2]),
+                    target_position: target,
                     target_rotation: DQuat::from_xyzw(l[3], l[4], l[5], l[6]).normalize(),
                     swivel: l[LIMB_SWIVEL],
                     aim: DVec3::new(l[8], l[9], l[10]),
@@ -170,5 +284,6 @@ impl Rig {
             out[body_output::WORLD_POSITIONS + 3 * j..][..3]
                 .copy_from_slice(&world_pos[j].to_array());
         }
+        out[body_output::ROOT_POSITION..][..3].copy_from_slice(&root.to_array());
     }
 }

@@ -161,3 +161,24 @@ fn limb_vectors_match() {
         assert_eq!(code as i64, c["code"].as_i64().unwrap(), "{c}");
     }
 }
+
+#[test]
+fn assembly_vectors_match() {
+    use wasm_ik::skeleton::{body_input, body_output, Rig};
+    let v = read("body-assembly.json");
+    let bodies: Vec<Vec<f64>> = v["bodies"].as_array().unwrap().iter().map(nums).collect();
+    let cases = v["cases"].as_array().unwrap();
+    assert!(cases.len() >= 40);
+    for (i, c) in cases.iter().enumerate() {
+        let off = &bodies[c["body"].as_u64().unwrap() as usize];
+        let offsets: [glam::DVec3; JOINT_COUNT] =
+            std::array::from_fn(|j| glam::DVec3::new(off[3 * j], off[3 * j + 1], off[3 * j + 2]));
+        let rig = Rig::from_offsets(&offsets).unwrap();
+        let inp: [f64; body_input::LEN] = nums(&c["input"]).try_into().unwrap();
+        let want = nums(&c["output"]);
+        let mut out = [0.0; body_output::LEN];
+        Rig::validate(&inp).unwrap();
+        rig.solve(&inp, &mut out, None);
+        close(&out, &want, 1e-9, &format!("assembly case {i}"));
+    }
+}
