@@ -17,6 +17,7 @@ import { JOINT_COUNT, Joint, LIMB_JOINTS, PARENTS } from '../body/skeleton.js';
 import { LimbInput, LimbResult, LimbSolver } from '../ik/limb-solver.js';
 import { applyOffset, handOffset, headOffset, pointJoint } from '../runtime/devices.js';
 import type { FivePointFrame, ManikinMode, TrackerFrame } from '../runtime/manikin.js';
+import { SolvedMotion } from '../runtime/solved-motion.js';
 
 const ARM_POLE = vec3.fromValues(0, -1, -0.6);
 const KNEE_POLE = vec3.fromValues(0, 0, 1);
@@ -163,17 +164,12 @@ export class HeuristicRig {
   }
 }
 
-/** Frame-major motion of `heuristicMotion`: positions T x 22 x 3, rotations T x 22 x 4, roots T x 3. */
-export interface HeuristicMotion {
-  positions: Float64Array;
-  rotations: Float64Array;
-  roots: Float64Array;
-}
-
 /**
- * The heuristic rig over recorded frames (device offsets applied as the runtime does). A frame
- * without all three trackers (in 'five-point' mode, `heuristic-5p`: all five points, read by
- * position as the runtime reads them) holds the previous pose with `missing: 'hold'`, or is an error.
+ * The heuristic rig over recorded frames (device offsets applied as the runtime does), as the
+ * runtime's `solveFrames` returns a recording: a frame without all three trackers (in
+ * 'five-point' mode, `heuristic-5p`: all five points, read by position as the runtime reads them)
+ * holds the previous pose with `missing: 'hold'` (not accepted, with its reason), or is an error.
+ * The rig keeps no state between frames, so only the first frame starts a stream.
  */
 export function heuristicMotion(
   solver: LimbSolver,
@@ -181,22 +177,21 @@ export function heuristicMotion(
   frames: readonly (TrackerFrame | FivePointFrame)[],
   missing: 'hold' | 'throw' = 'throw',
   mode: ManikinMode = 'three-point',
-): HeuristicMotion {
+): SolvedMotion {
   const rig = new HeuristicRig(solver, body);
   const pose = mode === 'five-point' ? fivePointPoser(rig) : threePointPoser(rig);
+  const name = mode === 'five-point' ? 'heuristic-5p' : 'heuristic';
+  const lacks = mode === 'five-point' ? 'lacks a point (the five-point heuristic needs the head, both wrists and both ankles)' : 'lacks a tracker (the heuristic needs all three)';
   const n = frames.length;
-  const out = { positions: new Float64Array(66 * n), rotations: new Float64Array(88 * n), roots: new Float64Array(3 * n) };
+  const out = new SolvedMotion(n);
+  if (n > 0) out.resets[0] = 1;
   for (let i = 0; i < n; i++) {
-    if (!pose(frames[i]!) && missing === 'throw') {
-      throw new Error(
-        mode === 'five-point'
-          ? `heuristic-5p: frame ${i} lacks a point (the five-point heuristic needs the head, both wrists and both ankles)`
-          : `heuristic: frame ${i} lacks a tracker (the heuristic needs all three)`,
-      );
+    const posed = pose(frames[i]!);
+    if (!posed) {
+      if (missing === 'throw') throw new Error(`${name}: frame ${i} ${lacks}`);
+      out.reasons[i] = `${name}: the frame ${lacks}; the pose before held`;
     }
-    out.positions.set(rig.worldPositions, 66 * i);
-    out.rotations.set(rig.localRotations, 88 * i);
-    out.roots.set(rig.rootPosition, 3 * i);
+    out.store(i, frames[i]!.time, rig, posed);
   }
   return out;
 }

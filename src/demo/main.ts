@@ -15,7 +15,7 @@ import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
 import { ManikinAvatar } from '../avatar/manikin-avatar.js';
 import { heuristicMotion } from '../baselines/heuristic.js';
 import { JOINT_COUNT, PARENTS } from '../body/skeleton.js';
-import { HANDS } from '../eval/metrics.js';
+import { frameErrors } from '../eval/metrics.js';
 import { LimbSolver } from '../ik/limb-solver.js';
 import { motionToBvh } from '../io/bvh-writer.js';
 import { createManikin, type Manikin, type ManikinMode, type SolvedMotion } from '../runtime/manikin.js';
@@ -35,7 +35,7 @@ interface TrackEntry {
 interface Solved {
   track: Track;
   mode: ManikinMode;
-  motions: Record<Slot, { positions: Float64Array; rotations: Float64Array; roots: Float64Array }>;
+  motions: Record<Slot, SolvedMotion>;
   networkMs: number;
 }
 /** The three avatars: the mode's manikin model, its direct baseline, the heuristic rig. */
@@ -170,12 +170,10 @@ async function solveTrack(track: Track): Promise<Solved> {
   const pipelines = offline[mode];
   const t0 = performance.now();
   pipelines.main.setBody(body);
-  const a: SolvedMotion = await pipelines.main.solveFrames(frames);
+  out.main = await pipelines.main.solveFrames(frames);
   const t1 = performance.now();
-  out.main = { positions: a.worldPositions, rotations: a.localRotations, roots: a.rootPositions };
   pipelines.direct.setBody(body);
-  const d = await pipelines.direct.solveFrames(frames);
-  out.direct = { positions: d.worldPositions, rotations: d.localRotations, roots: d.rootPositions };
+  out.direct = await pipelines.direct.solveFrames(frames);
   out.heuristic = heuristicMotion(heuristicSolver, body, frames, 'hold', mode);
   return { track, mode, motions: out, networkMs: (t1 - t0) / Math.max(1, frames.length) };
 }
@@ -239,8 +237,8 @@ function showFrame(i: number): void {
   for (const name of SLOTS) {
     if (name === 'main' && targets.posing) continue; // the live pose is on it
     const m = current.motions[name];
-    pose.rootPosition.set(m.roots.subarray(3 * i, 3 * i + 3));
-    pose.localRotations.set(m.rotations.subarray(88 * i, 88 * i + 88));
+    pose.rootPosition.set(m.rootPositions.subarray(3 * i, 3 * i + 3));
+    pose.localRotations.set(m.localRotations.subarray(88 * i, 88 * i + 88));
     avatars[name].applyPose(pose);
     avatars[name].visible = name === 'main' || (show.baselines && !targets.posing);
   }
@@ -271,15 +269,8 @@ function showFrame(i: number): void {
     const parts: string[] = [];
     for (const slot of show.baselines ? SLOTS : (['main'] as const)) {
       const name = MODEL_NAMES[current.mode][slot];
-      const m = current.motions[slot].positions;
-      let all = 0;
-      let hands = 0;
-      for (let j = 0; j < JOINT_COUNT; j++) {
-        const e = Math.sqrt((m[66 * i + 3 * j]! - gt.positions[66 * i + 3 * j]!) ** 2 + (m[66 * i + 3 * j + 1]! - gt.positions[66 * i + 3 * j + 1]!) ** 2 + (m[66 * i + 3 * j + 2]! - gt.positions[66 * i + 3 * j + 2]!) ** 2);
-        all += e;
-        if ((HANDS as readonly number[]).includes(j)) hands += e;
-      }
-      parts.push(`${name}: MPJPE ${((100 * all) / JOINT_COUNT).toFixed(1)} cm, H-PE ${((100 * hands) / 2).toFixed(2)} cm`);
+      const e = frameErrors(current.motions[slot].worldPositions, gt.positions, i);
+      parts.push(`${name}: MPJPE ${(100 * e.mpjpe).toFixed(1)} cm, H-PE ${(100 * e.handPe).toFixed(2)} cm`);
     }
     $('error').textContent = parts.join('\n');
   } else $('error').textContent = 'no ground truth in this track';
@@ -372,14 +363,14 @@ $('download-bvh').onclick = () => {
   if (!current) return;
   const m = current.motions.main;
   const t = current.track;
-  download('manikin-motion.bvh', motionToBvh(trackBody(t), { frames: t.frames, fps: t.fps ?? 30, rootPositions: m.roots, localRotations: m.rotations }), 'text/plain');
+  download('manikin-motion.bvh', motionToBvh(trackBody(t), { frames: t.frames, fps: t.fps ?? 30, rootPositions: m.rootPositions, localRotations: m.localRotations }), 'text/plain');
 };
 $('download-glb').onclick = async () => {
   if (!current) return;
   const { motionToGlb } = await import('../io/gltf-writer.js');
   const m = current.motions.main;
   const t = current.track;
-  const glb = await motionToGlb(trackBody(t), { frames: t.frames, times: t.times, rootPositions: m.roots, localRotations: m.rotations }, avatarUrl);
+  const glb = await motionToGlb(trackBody(t), { frames: t.frames, times: t.times, rootPositions: m.rootPositions, localRotations: m.localRotations }, avatarUrl);
   download('manikin-motion.glb', glb, 'model/gltf-binary');
 };
 
@@ -474,7 +465,7 @@ renderer.setAnimationLoop((xrTime: number, xrFrame?: XRFrame) => {
   }
   // The camera follows the body (the target glides to the pelvis; the view keeps its angle).
   if (current && !targets.posing) {
-    const p = current.motions.main.roots;
+    const p = current.motions.main.rootPositions;
     follow.set(p[3 * frameIndex]!, 0.95, p[3 * frameIndex + 2]!);
     if (!followInit) {
       camera.position.add(follow.clone().sub(controls.target));
@@ -518,7 +509,7 @@ window.__manikinDemo = {
     playing = false;
   },
   /** World joint positions (22 x 3) of a model (by name, of the current mode) at frame i of the current track. */
-  positions: (model: string, i: number) => Array.from(current!.motions[slotOf(model)].positions.subarray(66 * i, 66 * i + 66)),
+  positions: (model: string, i: number) => Array.from(current!.motions[slotOf(model)].worldPositions.subarray(66 * i, 66 * i + 66)),
   /** World joint positions of the shown avatar's bones (what is rendered). */
   rendered: (model: string, i: number) => {
     showFrame(i);

@@ -5,7 +5,7 @@
  * online from a fresh state, the network's newest output on each frame ('latest' timing), the
  * track's own body.
  */
-import { createManikin, type ManikinOptions } from '../runtime/manikin.js';
+import { createManikin, type ManikinOptions, type SolvedMotion } from '../runtime/manikin.js';
 import { JOINT_COUNT } from '../body/skeleton.js';
 import { TrackPlayer, TrackSample } from '../tracks/track-player.js';
 import { trackBody, trackFrames } from '../tracks/track-frames.js';
@@ -80,6 +80,12 @@ export function resampleTrack(track: Track, fps: number): Resampled {
   return out;
 }
 
+/** A solved track's metrics against its resampled ground truth (the solver holds the track's body). */
+function scoreMotion(motion: SolvedMotion, r: Resampled, fps: number, solver: LimbSolver, track: Track): SequenceMetrics {
+  const rom = romViolations(solver, motion.localRotations, motion.frames);
+  return sequenceMetrics(motion.worldPositions, r.gt, motion.frames, fps, r.contacts, rom, track.floorHeight ?? 0);
+}
+
 /** The learning-free baselines, by name: `heuristic` (three trackers) and `heuristic-5p` (five points). */
 export const HEURISTICS: readonly string[] = Object.freeze(['heuristic', 'heuristic-5p']);
 
@@ -104,11 +110,9 @@ export async function evaluateTracks(tracks: readonly Track[], models: Record<st
         } catch (e) {
           throw new Error(`eval: ${(e as Error).message} ("${track.source.name}")`);
         }
-        const { positions, rotations } = motion;
         solver.setBody(trackBody(track));
-        const rom = romViolations(solver, rotations, r.frames.length);
-        seqs.push(sequenceMetrics(positions, r.gt, r.frames.length, 30, r.contacts, rom, track.floorHeight ?? 0));
-        frames += r.frames.length;
+        seqs.push(scoreMotion(motion, r, 30, solver, track));
+        frames += motion.frames;
       }
       solver.dispose();
       result.models[name] = summarize(seqs);
@@ -126,8 +130,7 @@ export async function evaluateTracks(tracks: readonly Track[], models: Record<st
       m.setBody(trackBody(track));
       const r = resampleTrack(track, m.network.info.fps);
       const solved = await m.solveFrames(r.frames);
-      const rom = romViolations(m.solver, solved.localRotations, solved.frames);
-      seqs.push(sequenceMetrics(solved.worldPositions, r.gt, solved.frames, m.network.info.fps, r.contacts, rom, track.floorHeight ?? 0));
+      seqs.push(scoreMotion(solved, r, m.network.info.fps, m.solver, track));
       frames += solved.frames;
     }
     result.models[name] = summarize(seqs);

@@ -81,26 +81,73 @@ export function romViolations(solver: LimbSolver, localRotations: ArrayLike<numb
   return out;
 }
 
+/** One frame's position errors in metres: the mean joint distance over all joints and over each group (UPPER, LOWER, HANDS, FEET). */
+export interface FrameErrors {
+  /** MPJPE: all 22 joints. */
+  mpjpe: number;
+  /** U-PE. */
+  upperPe: number;
+  /** L-PE. */
+  lowerPe: number;
+  /** H-PE: the two wrists (HANDS). */
+  handPe: number;
+  /** F-PE. */
+  footPe: number;
+}
+
+/** Each joint's groups, as bits: 1 UPPER, 2 LOWER, 4 HANDS, 8 FEET. */
+const GROUPS = (() => {
+  const g = new Uint8Array(JOINT_COUNT);
+  [UPPER, LOWER, HANDS, FEET].forEach((joints, b) => {
+    for (const j of joints) g[j]! |= 1 << b;
+  });
+  return g;
+})();
+
+/**
+ * The position errors of `frame` of a frame-major motion against the ground truth (both T x 22 x
+ * 3, metres): the per-frame terms of sequenceMetrics' MPJPE, U-PE, L-PE, H-PE and F-PE (its values
+ * are their means over the frames, in cm). Writes `out` where given.
+ */
+export function frameErrors(pred: ArrayLike<number>, gt: ArrayLike<number>, frame: number, out: FrameErrors = { mpjpe: 0, upperPe: 0, lowerPe: 0, handPe: 0, footPe: 0 }): FrameErrors {
+  const J = JOINT_COUNT;
+  let all = 0, up = 0, low = 0, hand = 0, foot = 0;
+  for (let j = 0; j < J; j++) {
+    const e = dist(pred, 3 * (J * frame + j), gt, 3 * (J * frame + j));
+    const g = GROUPS[j]!;
+    all += e;
+    if (g & 1) up += e;
+    if (g & 2) low += e;
+    if (g & 4) hand += e;
+    if (g & 8) foot += e;
+  }
+  out.mpjpe = all / J;
+  out.upperPe = up / UPPER.length;
+  out.lowerPe = low / LOWER.length;
+  out.handPe = hand / HANDS.length;
+  out.footPe = foot / FEET.length;
+  return out;
+}
+
 /** Metrics of one sequence (see metrics.py). `violations` from romViolations, or null. */
 export function sequenceMetrics(pred: ArrayLike<number>, gt: ArrayLike<number>, frames: number, fps: number, contacts: ArrayLike<boolean | number>, violations: Uint8Array | null, floor = 0): SequenceMetrics {
   const J = JOINT_COUNT;
   let all = 0, up = 0, low = 0, hand = 0, foot = 0;
+  let f: FrameErrors | undefined;
   for (let t = 0; t < frames; t++) {
-    for (let j = 0; j < J; j++) {
-      const e = 100 * dist(pred, 3 * (J * t + j), gt, 3 * (J * t + j));
-      all += e;
-      if ((UPPER as readonly number[]).includes(j)) up += e;
-      if ((LOWER as readonly number[]).includes(j)) low += e;
-      if ((HANDS as readonly number[]).includes(j)) hand += e;
-      if ((FEET as readonly number[]).includes(j)) foot += e;
-    }
+    f = frameErrors(pred, gt, t, f);
+    all += f.mpjpe;
+    up += f.upperPe;
+    low += f.lowerPe;
+    hand += f.handPe;
+    foot += f.footPe;
   }
   const m: SequenceMetrics = {
-    MPJPE: all / (frames * J),
-    'U-PE': up / (frames * UPPER.length),
-    'L-PE': low / (frames * LOWER.length),
-    'H-PE': hand / (frames * HANDS.length),
-    'F-PE': foot / (frames * FEET.length),
+    MPJPE: (100 * all) / frames,
+    'U-PE': (100 * up) / frames,
+    'L-PE': (100 * low) / frames,
+    'H-PE': (100 * hand) / frames,
+    'F-PE': (100 * foot) / frames,
     MPJVE: 0, Jitter: 0, GP: 0, FootSkate: 0, ROMViolationPct: 0, Pops: 0, frames,
   };
   if (frames > 1) {
