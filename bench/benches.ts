@@ -40,12 +40,14 @@ const metres = (m: number) => `${m.toExponential(2)} m`;
 
 export const BENCHES: Readonly<Record<string, Bench>> = Object.freeze({
   ik: {
-    description: 'analytic wasm limb solver vs three.js CCDIKSolver on random arm targets',
+    description: 'analytic wasm limb solver: the runtime path (solveBody), single limbs and the batch path (offline, eval) vs three.js CCDIKSolver on random arm targets',
     async run(o: BenchOptions): Promise<BenchOutput> {
       const { figures: f, details: d } = await runIkBench({
         env: o.env, samples: o.samples, seed: o.seed, ccdikIterations: o.ccdikIterations, log: o.log,
       });
       const rows: [string, string][] = [
+        ['solveBody (the runtime path: whole body, assembly, states), bodies', rate(f.body_solves_per_s)],
+        ['solveBody, per limb', rate(f.body_limb_solves_per_s)],
         ['solveLimb (one arm per call)', rate(f.limb_solves_per_s)],
         [`solveBatch (${d.batchFrames} frames x 4 limbs)`, rate(f.batch_limb_solves_per_s)],
         [`CCDIKSolver.update (iteration ${f.ccdik_iterations_setting})`, rate(f.ccdik_limb_solves_per_s)],

@@ -8,7 +8,7 @@
  */
 import { Bone, BufferGeometry, Float32BufferAttribute, Skeleton, SkinnedMesh, Uint16BufferAttribute } from 'three';
 import { CCDIKSolver, type IK } from 'three/addons/animation/CCDIKSolver.js';
-import { INPUT, LIMB_JOINTS, LimbInput, LimbResult, LimbSolver, OUTPUT, PARENTS, SolveFlags, createBody } from '../src/index.js';
+import { BodyInput, BodyResult, INPUT, LIMB_JOINTS, LimbInput, LimbResult, LimbSolver, LimbState, OUTPUT, PARENTS, SolveFlags, createBody, forwardKinematics } from '../src/index.js';
 import type { Body } from '../src/index.js';
 import { measure, type TimingOptions } from './harness.js';
 
@@ -47,6 +47,12 @@ export interface IkBenchOptions {
 
 /** The figures printed as `{"ik": ...}`. */
 export interface IkFigures {
+  /**
+   * The path the runtime runs: one whole-body solve a display frame (LimbSolver.solveBody, the
+   * body assembly on, the four limbs' states carried), frames of a moving body; and per limb.
+   */
+  body_solves_per_s: number;
+  body_limb_solves_per_s: number;
   limb_solves_per_s: number;
   batch_limb_solves_per_s: number;
   ccdik_limb_solves_per_s: number;
@@ -208,6 +214,49 @@ function quatMultiply(a: ArrayLike<number>, b: ArrayLike<number>, out: Float64Ar
 }
 
 export const DEFAULT_SEED = 0x6d616e69;
+
+/** Numbers of a body frame the bench writes (the body input up to its assembly switches). */
+const BODY_FRAME = 135;
+
+/**
+ * `n` whole-body inputs of a body turning and bending over time (head target, root yaw, torso
+ * bends, wrist targets around the shoulders within reach, ankle targets near the legs' reach):
+ * consecutive frames move a little, as display frames do.
+ */
+function makeBodyFrames(rng: Rng, solver: LimbSolver, body: Body, n: number): Float64Array[] {
+  const rest = new Float64Array(88);
+  for (let j = 0; j < 22; j++) rest[4 * j + 3] = 1;
+  const pos = new Float64Array(66);
+  forwardKinematics(body.offsets, [0, 0, 0], rest, pos, new Float64Array(88));
+  const phase = [rng(), rng(), rng(), rng()].map((x) => 2 * Math.PI * x);
+  const frames: Float64Array[] = [];
+  for (let i = 0; i < n; i++) {
+    const t = i / 90;
+    const f = new Float64Array(BODY_FRAME);
+    const yaw = 0.8 * Math.sin(0.7 * t + phase[0]!);
+    f.set([0.3 * Math.sin(t), 1.6 + 0.05 * Math.sin(2 * t), 0.2 * Math.cos(t)], 0);
+    for (let j = 0; j < 22; j++) f[3 + 4 * j + 3] = 1;
+    f.set([0, Math.sin(yaw / 2), 0, Math.cos(yaw / 2)], 3);
+    const bend = 0.15 * Math.sin(1.3 * t + phase[1]!);
+    for (const j of [3, 6, 9]) f.set([Math.sin(bend / 2), 0, 0, Math.cos(bend / 2)], 3 + 4 * j);
+    const c = Math.cos(yaw), sn = Math.sin(yaw);
+    LIMB_JOINTS.forEach(([base], l) => {
+      const at = 91 + 11 * l;
+      const reach = solver.reach(l).maxDistance;
+      const a = 2.1 * t + phase[l]!;
+      const d = l < 2 ? [0.5 * Math.cos(a) * (l === 0 ? 1 : -1), -0.6 + 0.4 * Math.sin(a), 0.5] : [0.05 * Math.sin(a), -1, 0.15 * Math.cos(a)];
+      const k = (l < 2 ? 0.7 : 0.97) * reach / Math.hypot(d[0]!, d[1]!, d[2]!);
+      // Around the rest joint below the head, turned with the root.
+      const x = pos[3 * base]! - pos[45]! + k * d[0]!, z = pos[3 * base + 2]! - pos[47]! + k * d[2]!;
+      f.set([f[0]! + c * x + sn * z, f[1]! + pos[3 * base + 1]! - pos[46]! + k * d[1]!, f[2]! - sn * x + c * z], at);
+      f.set([0, 0, 0, 1], at + 3);
+      f[at + 7] = 0.3 * Math.sin(a);
+      if (l >= 2) f.set([0, -0.4, 0.9], at + 8);
+    });
+    frames.push(f);
+  }
+  return frames;
+}
 
 export interface Workload {
   /** Slot of each arm sample: 0, 1, 0, 1, ... */
@@ -407,6 +456,21 @@ export async function runIkBench(options: IkBenchOptions): Promise<IkBenchResult
     batchOut.set(fakeBatch.subarray(batchIn.length, batchIn.length + batchOut.length));
   }, frames * 4, timing);
 
+  const bodyFrames = makeBodyFrames(rngFrom((options.seed ?? DEFAULT_SEED) + 2), solver, body, 512);
+  const bodyIn = new BodyInput();
+  const bodyOut = new BodyResult();
+  const states = [new LimbState(), new LimbState(), new LimbState(), new LimbState()] as const;
+  bodyIn.rootFromHead = true;
+  bodyIn.reachAssist = true;
+  bodyIn.kneeSoftness = 0.01;
+  log('ik: timing solveBody (the runtime path: a whole body a frame, assembly on, states carried)');
+  const bodyTime = measure(() => {
+    for (const f of bodyFrames) {
+      bodyIn.data.set(f); // (BODY_FRAME numbers: the assembly switches after them stay)
+      solver.solveBody(bodyIn, bodyOut, states);
+    }
+  }, bodyFrames.length, timing);
+
   const ccd = runCcdik(body, slots, inputs, setting, timing, log);
   const ccdConverged = runCcdik(body, slots, inputs, CCDIK_CONVERGED_ITERATIONS, timing, log);
   const ccdPerS = ccd.perS;
@@ -432,6 +496,8 @@ export async function runIkBench(options: IkBenchOptions): Promise<IkBenchResult
   batch.dispose();
 
   const figures: IkFigures = {
+    body_solves_per_s: Math.round(bodyTime.opsPerSec),
+    body_limb_solves_per_s: Math.round(4 * bodyTime.opsPerSec),
     limb_solves_per_s: Math.round(singleTime.opsPerSec),
     batch_limb_solves_per_s: Math.round(batchTime.opsPerSec),
     ccdik_limb_solves_per_s: Math.round(ccdPerS),

@@ -26,20 +26,14 @@
  * - offline_frames_per_s: `Manikin.solveFrames` over the sample tracks (what `manikin solve` runs).
  */
 import { ManikinAvatar } from '../src/avatar/manikin-avatar.js';
-import { createManikin, type FivePointFrame, type TrackerFrame } from '../src/runtime/manikin.js';
-import { parseTrack, type Track } from '../src/tracks/track-format.js';
+import { createManikin, type TrackerFrame } from '../src/runtime/manikin.js';
+import { parseTrack } from '../src/tracks/track-format.js';
 import { trackBody, trackFrames } from '../src/tracks/track-frames.js';
-import { TrackPlayer, TrackSample } from '../src/tracks/track-player.js';
+import { countDisplayAllocations, fivePointStream, streamFrames } from './display-allocations.js';
 import { median } from './harness.js';
 import type { BenchEnv } from './ik.js';
 
 const NO_NETWORK = Object.freeze({ network: false });
-
-interface SampleNode {
-  callFrame: { functionName: string; url: string; lineNumber: number };
-  selfSize: number;
-  children: SampleNode[];
-}
 
 export interface PipelineFigures {
   env: BenchEnv;
@@ -81,164 +75,6 @@ async function asset(env: BenchEnv, path: string): Promise<Uint8Array> {
   const res = await fetch(`/${path}`);
   if (!res.ok) throw new Error(`bench: /${path}: HTTP ${res.status}`);
   return new Uint8Array(await res.arrayBuffer());
-}
-
-type Sampling = (cmd: 'start' | 'stop') => Promise<unknown>;
-declare global {
-  interface Window {
-    /** Set by bench/run.ts in Chromium: the page's heap sampling through the DevTools protocol. */
-    __benchHeapSampling?: Sampling;
-  }
-}
-
-/**
- * Start/stop of the V8 sampling heap profiler, including objects collected meanwhile (Node: the
- * inspector; Chromium: bench/run.ts's DevTools session, exposed to the page); null without one.
- */
-function samplingSession(env: BenchEnv): Sampling | null {
-  if (env === 'chromium') return typeof window !== 'undefined' && window.__benchHeapSampling ? window.__benchHeapSampling : null;
-  let session: import('node:inspector/promises').Session | null = null;
-  return async (cmd) => {
-    if (cmd === 'start') {
-      const { Session } = await import('node:inspector/promises');
-      session = new Session();
-      session.connect();
-      await session.post('HeapProfiler.startSampling', SAMPLING);
-      return null;
-    }
-    const { profile } = (await session!.post('HeapProfiler.stopSampling')) as unknown as { profile: { head: SampleNode } };
-    session!.disconnect();
-    return profile.head;
-  };
-}
-export const SAMPLING = { samplingInterval: 64, includeObjectsCollectedByMajorGC: true, includeObjectsCollectedByMinorGC: true } as const;
-
-function heapUsed(env: BenchEnv): number {
-  if (env === 'node') return process.memoryUsage().heapUsed;
-  const m = (performance as unknown as { memory?: { usedJSHeapSize: number } }).memory;
-  return m ? m.usedJSHeapSize : Number.NaN;
-}
-
-/**
- * A 90 Hz stream resampled from a track, delivered as WebXR input is (`XRFrameReader`): one
- * frame object, its tracker poses in Float64Arrays overwritten for each frame (`frame(i)`), the
- * poses themselves precomputed. (A fresh object per frame would charge the runtime for the first
- * read of every new object, which a live session never pays.)
- */
-function streamFrames(track: Track, rate: number, count: number): { count: number; frame(i: number): TrackerFrame } {
-  const player = new TrackPlayer(track);
-  const s = new TrackSample();
-  const t0 = track.times[0]!;
-  const dur = track.times[track.frames - 1]! - t0;
-  const poses = new Float64Array(21 * count);
-  const keys = ['head', 'left', 'right'] as const;
-  for (let i = 0; i < count; i++) {
-    // Back and forth over the track (ping-pong), so the stream never jumps (a jump would reset).
-    const u = (i / rate) % (2 * dur);
-    const tt = t0 + (u <= dur ? u : 2 * dur - u);
-    player.sample(s, tt);
-    keys.forEach((k, j) => {
-      poses.set(s.positions[k].subarray(0, 3), 21 * i + 7 * j);
-      poses.set(s.rotations[k].subarray(0, 4), 21 * i + 7 * j + 3);
-    });
-  }
-  const pose = (k: (typeof keys)[number]) => ({ position: new Float64Array(3), orientation: new Float64Array([0, 0, 0, 1]), device: track[k].device }) as never;
-  const f: TrackerFrame = { time: 0, head: pose('head'), left: pose('left'), right: pose('right') };
-  const trackers = [f.head!, f.left!, f.right!];
-  return {
-    count,
-    frame(i: number): TrackerFrame {
-      f.time = i / rate;
-      for (let j = 0; j < 3; j++) {
-        const p = trackers[j]!.position as Float64Array;
-        const q = trackers[j]!.orientation as Float64Array;
-        const o = 21 * i + 7 * j;
-        p[0] = poses[o]!;
-        p[1] = poses[o + 1]!;
-        p[2] = poses[o + 2]!;
-        q[0] = poses[o + 3]!;
-        q[1] = poses[o + 4]!;
-        q[2] = poses[o + 5]!;
-        q[3] = poses[o + 6]!;
-      }
-      return f;
-    },
-  };
-}
-
-/**
- * Bytes `loop(from, to)` allocates per frame over `n` frames in steady state: WARM frames
- * unmeasured, then `count` sampling-profiler sessions of n frames one after the other (the last
- * is the figure; all are returned). Counted are the samples whose stack holds `loop` itself (by
- * its function name), not the page's rendering between the profiler's calls. Without a profiler
- * (a browser without the bench's DevTools session): the heap's growth.
- */
-async function countAllocations(env: BenchEnv, loop: (from: number, to: number) => void, warm: number, n: number, count: number, log: (l: string) => void): Promise<{ allocated: number; sessions: number[]; sites: string[] }> {
-  loop(0, warm);
-  const sampling = samplingSession(env);
-  if (!sampling) {
-    const before = heapUsed(env);
-    loop(warm, warm + n);
-    return { allocated: Math.max(0, (heapUsed(env) - before) / n), sessions: [], sites: [] };
-  }
-  const name = `${loop.name} `;
-  const session = async (from: number, to: number) => {
-    await sampling('start');
-    loop(from, to);
-    const profile = (await sampling('stop')) as SampleNode;
-    const found: [number, string][] = [];
-    const walk = (node: SampleNode, stack: string[]) => {
-      const here = [...stack, `${node.callFrame.functionName || '(anonymous)'} ${node.callFrame.url.split('/').pop()}:${node.callFrame.lineNumber + 1}`];
-      if (node.selfSize > 0 && here.some((f) => f.startsWith(name))) found.push([node.selfSize, here.slice(-3).join(' < ')]);
-      for (const c of node.children) walk(c, here);
-    };
-    walk(profile, []);
-    return found;
-  };
-  const bytes = (f: [number, string][]) => f.reduce((a, [b]) => a + b, 0);
-  const found: [number, string][][] = [];
-  for (let k = 0; k < count; k++) {
-    const f = await session(warm + k * n, warm + (k + 1) * n);
-    found.push(f);
-    const top = [...f].sort((a, b) => b[0] - a[0]).slice(0, 2).map(([b, st]) => `${b} B: ${st}`);
-    log(`bench: pipeline: ${loop.name}: profiling session ${k + 1}: ${(bytes(f) / n).toFixed(4)} B/frame ${top.join('; ')}`);
-  }
-  const sessions = found.map((f) => bytes(f) / n);
-  const sites = found[count - 1]!.sort((a, b) => b[0] - a[0]).slice(0, 3).map(([b, st]) => `${b} B: ${st}`);
-  return { allocated: sessions[count - 1]!, sessions, sites };
-}
-
-/**
- * Five-point frames at `rate` from a track's head, wrist and feet joints: one frame object, its
- * points overwritten for each frame; the track's frames back and forth, each held for as many
- * display frames as fall in it; the left ankle and the right wrist lost 2 s in every 5.
- */
-function fivePointStream(track: Track, rate: number): { frame(i: number): FivePointFrame } {
-  const src = [track.head.positions, track.left.positions, track.right.positions, track.feet!.left.positions, track.feet!.right.positions].map((a) => Float64Array.from(a));
-  const points = src.map(() => ({ position: new Float64Array(3) }));
-  const f: FivePointFrame = { time: 0, head: points[0]!, left: points[1]!, right: points[2]!, feet: { left: points[3]!, right: points[4]! } };
-  const fps = track.fps ?? 30;
-  const n = track.frames;
-  return {
-    frame(i: number): FivePointFrame {
-      f.time = i / rate;
-      const k = Math.floor((i * fps) / rate) % (2 * n - 2);
-      const j = k < n ? k : 2 * n - 2 - k;
-      for (let p = 0; p < 5; p++) {
-        const a = src[p]!;
-        const o = points[p]!.position;
-        o[0] = a[3 * j]!;
-        o[1] = a[3 * j + 1]!;
-        o[2] = a[3 * j + 2]!;
-      }
-      // The left ankle and right wrist lost for 2 s of every 5 (held, eased, relaxed, recovered):
-      // the lost-point path is counted too.
-      const lost = i % 450 >= 270;
-      f.feet!.left = lost ? null : points[3]!;
-      f.right = lost ? null : points[2]!;
-      return f;
-    },
-  };
 }
 
 export async function runPipelineBench(o: { env: BenchEnv; samples?: number | undefined; log: (l: string) => void }): Promise<PipelineFigures> {
@@ -308,41 +144,9 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
     displayMs.push(performance.now() - t);
   }
 
-  // 3. Allocations over 10,000 display updates in steady state (no timing calls inside), counted
-  // by the sampling heap profiler, so a collection during the run cannot hide them.
-  o.log('bench: pipeline: allocations');
-  // Steady state: the same loop function first runs WARM frames unmeasured, so that it and what
-  // it calls are compiled before the count (a function's first run boxes numbers while V8 has it
-  // in its interpreter).
-  m.reset();
-  function loop(from = WARM, to = n + WARM): void {
-    for (let i = from; i < to; i++) {
-      m.update(stream.frame(i), NO_NETWORK);
-      avatar.applyPose(m.pose);
-      avatar.updateMatrixWorld(true);
-    }
-  }
-  const counted = await countAllocations(env, loop, WARM, n, SESSIONS, o.log);
-
-  // 3a. The same with the left hand lost 2 s in every 5 (held, eased, relaxed, recovered).
-  o.log('bench: pipeline: allocations with a hand lost');
-  const leftPose = stream.frame(0).left;
-  m.reset();
-  function loopLost(from = WARM, to = n + WARM): void {
-    for (let i = from; i < to; i++) {
-      const f = stream.frame(i);
-      f.left = i % 450 >= 270 ? null : leftPose;
-      m.update(f, NO_NETWORK);
-      avatar.applyPose(m.pose);
-      avatar.updateMatrixWorld(true);
-    }
-  }
-  const countedLost = await countAllocations(env, loopLost, WARM, n, SESSIONS, o.log);
-  stream.frame(0).left = leftPose;
-
-  // 3b. The same count for five-point mode (manikin-5p; FivePointFrame input, the same track's
-  // head, wrist and ankle joints), with its own display update timing.
-  o.log('bench: pipeline: five-point display update and allocations');
+  // 3. The five-point display update (manikin-5p; FivePointFrame input, the same track's head,
+  // wrist and ankle joints).
+  o.log('bench: pipeline: five-point display update');
   const m5 = await createManikin({ mode: 'five-point', model: await asset(env, 'models/manikin-5p.onnx'), body: trackBody(track), ...(env === 'node' ? { solver: new URL('../src/ik/wasm-ik.wasm', import.meta.url) } : {}) });
   const five = fivePointStream(track, 90);
   for (let i = 0; i < 300; i++) await m5.updateAsync(five.frame(i));
@@ -354,14 +158,13 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
     avatar.updateMatrixWorld(true);
     fiveMs.push(performance.now() - t);
   }
-  function loopFive(from = WARM, to = n + WARM): void {
-    for (let i = from; i < to; i++) {
-      m5.update(five.frame(3300 + i), NO_NETWORK);
-      avatar.applyPose(m5.pose);
-      avatar.updateMatrixWorld(true);
-    }
-  }
-  const countedFive = await countAllocations(env, loopFive, WARM, n, SESSIONS, o.log);
+
+  // 3a. Allocations of the display update, three-point (hands tracked; a hand lost) and five-point.
+  o.log('bench: pipeline: allocations');
+  const alloc = await countDisplayAllocations({ env, three: m, five: m5, avatar, track, log: o.log });
+  const counted = alloc.tracked;
+  const countedLost = alloc.lostHand;
+  const countedFive = alloc.fivePoint;
   await m5.dispose();
 
   // 4. Offline solve throughput.

@@ -14,7 +14,7 @@ import { join } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { Command, InvalidArgumentError, Option } from 'commander';
 import { BENCH_NAMES, runBenches, unknownBenches, type BenchEnv, type BenchOptions, type BenchOutput } from './benches.js';
-import { SAMPLING } from './pipeline.js';
+import { SAMPLING } from './display-allocations.js';
 
 const ROOT = fileURLToPath(new URL('..', import.meta.url));
 /** Debian's chromium package; BENCH_CHROMIUM overrides it. */

@@ -170,8 +170,8 @@ describe('five-point mode', () => {
     let head = 0;
     const ankle: number[] = [];
     for (let i = 0; i < n; i++) {
-      head = Math.max(head, dist(a.positions, 66 * i + 3 * Joint.head, walk.head.positions, 3 * i));
-      ankle.push(dist(a.positions, 66 * i + 3 * Joint.left_ankle, walk.feet!.left.positions, 3 * i), dist(a.positions, 66 * i + 3 * Joint.right_ankle, walk.feet!.right.positions, 3 * i));
+      head = Math.max(head, dist(a.worldPositions, 66 * i + 3 * Joint.head, walk.head.positions, 3 * i));
+      ankle.push(dist(a.worldPositions, 66 * i + 3 * Joint.left_ankle, walk.feet!.left.positions, 3 * i), dist(a.worldPositions, 66 * i + 3 * Joint.right_ankle, walk.feet!.right.positions, 3 * i));
     }
     expect(head).toBeLessThan(1e-9);
     ankle.sort((x, y) => x - y);
@@ -179,14 +179,14 @@ describe('five-point mode', () => {
     // The same walk from a headset and controllers: the same body (the rig reads the joints).
     const b = heuristicMotion(solver, body, trackFrames(asVr(walk)), 'throw', 'five-point');
     let worst = 0;
-    for (let k = 0; k < a.positions.length; k++) worst = Math.max(worst, Math.abs(a.positions[k]! - b.positions[k]!));
+    for (let k = 0; k < a.worldPositions.length; k++) worst = Math.max(worst, Math.abs(a.worldPositions[k]! - b.worldPositions[k]!));
     expect(worst).toBeLessThan(1e-5);
     // A frame without a foot: an error naming it, or the pose before held.
     const frames = trackFrames(walk);
     frames[5]!.feet = { left: null, right: frames[5]!.feet!.right };
     expect(() => heuristicMotion(solver, body, frames, 'throw', 'five-point')).toThrow(/heuristic-5p: frame 5 lacks a point/);
     const held = heuristicMotion(solver, body, frames, 'hold', 'five-point');
-    expect(Array.from(held.positions.subarray(66 * 5, 66 * 6))).toEqual(Array.from(held.positions.subarray(66 * 4, 66 * 5)));
+    expect(Array.from(held.worldPositions.subarray(66 * 5, 66 * 6))).toEqual(Array.from(held.worldPositions.subarray(66 * 4, 66 * 5)));
     solver.dispose();
   });
 

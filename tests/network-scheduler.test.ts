@@ -60,7 +60,7 @@ describe('NetworkScheduler', () => {
     s.reset();
     for (let i = 0; i <= 90; i++) {
       const t = i / 90;
-      s.frame(t, i === 0, at(t), rot, true);
+      s.frame({ lastTime: t, fresh: i === 0, positions: at(t), rotations: rot }, true);
       await s.settle();
     }
     expect(m.inputs.length).toBe(31); // ticks at 0, 1/30, ..., 1
@@ -75,14 +75,18 @@ describe('NetworkScheduler', () => {
     const s = new NetworkScheduler(m);
     s.reset();
     m.hold();
-    for (let i = 0; i < 10; i++) s.frame(i / 30, i === 0, at(i / 30), rot, true);
+    for (let i = 0; i < 10; i++) s.frame({ lastTime: i / 30, fresh: i === 0, positions: at(i / 30), rotations: rot }, true);
     m.release();
     await s.settle();
     // The first step ran (held), one queued behind it, the newest tick replacing the rest.
     expect(m.inputs.map((x) => Math.round(x * 30))).toEqual([0, 1, 9]);
-    expect(s.weight(s.newer.time)).toBe(0);
-    expect(s.weight(s.newer.time + 0.5 / 30)).toBeCloseTo(0.5, 9);
-    expect(new NetworkScheduler(m, 'latest').weight(0)).toBe(1);
+    s.blendAt(s.newer.time);
+    expect(s.blend[0]).toBe(0);
+    s.blendAt(s.newer.time + 0.5 / 30);
+    expect(s.blend[0]).toBeCloseTo(0.5, 9);
+    const latest = new NetworkScheduler(m, 'latest');
+    latest.blendAt(0);
+    expect(latest.blend[0]).toBe(1);
   });
 
   it('drops a step that finishes after a reset, and resets the network state', async () => {
@@ -90,7 +94,7 @@ describe('NetworkScheduler', () => {
     const s = new NetworkScheduler(m);
     s.reset();
     m.hold();
-    s.frame(0, true, at(0), rot, true);
+    s.frame({ lastTime: 0, fresh: true, positions: at(0), rotations: rot }, true);
     s.reset();
     m.release();
     await s.settle();
@@ -103,7 +107,7 @@ describe('NetworkScheduler', () => {
     const s = new NetworkScheduler(m);
     s.reset();
     for (let i = 0; i < 30; i++) {
-      s.frame(i / 30, i === 0, at(i / 30), rot, i % 2 === 0);
+      s.frame({ lastTime: i / 30, fresh: i === 0, positions: at(i / 30), rotations: rot }, i % 2 === 0);
       await s.settle();
     }
     expect(m.inputs.length).toBe(15);
@@ -116,7 +120,7 @@ describe('NetworkScheduler', () => {
     const liveOut: number[][] = [];
     for (let i = 0; i < times.length; i++) {
       if (fresh(i)) live.reset();
-      live.frame(times[i]!, fresh(i), at(times[i]!), rot, true);
+      live.frame({ lastTime: times[i]!, fresh: fresh(i), positions: at(times[i]!), rotations: rot }, true);
       await live.settle();
       liveOut.push([live.count, live.newer.contacts[0]!, live.newer.contacts[1]!]);
     }
@@ -124,7 +128,7 @@ describe('NetworkScheduler', () => {
     off.collect();
     for (let i = 0; i < times.length; i++) {
       if (fresh(i)) off.reset();
-      off.frame(times[i]!, fresh(i), at(times[i]!), rot, true);
+      off.frame({ lastTime: times[i]!, fresh: fresh(i), positions: at(times[i]!), rotations: rot }, true);
     }
     await off.runCollected();
     const offOut: number[][] = [];

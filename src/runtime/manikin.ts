@@ -211,7 +211,7 @@ export class Manikin {
     }
     pose.reset = false;
     if (c.fresh) this._resetStream();
-    this.scheduler.frame(c.lastTime, c.fresh, c.positions, c.rotations, network);
+    this.scheduler.frame(c, network);
     pose.accepted = true;
     pose.reason = null;
     return true;
@@ -228,7 +228,8 @@ export class Manikin {
       return;
     }
     const older = sc.count >= 2 ? sc.older : sc.newer;
-    this.poseSolver.solve(pose, older, sc.newer, sc.weight(this._solveTime), this.conditioner.positions, this.conditioner.rotations);
+    sc.blendAt(this._solveTime);
+    this.poseSolver.solve(pose, older, sc.newer, sc.blend, this.conditioner.positions, this.conditioner.rotations);
     pose.valid = true;
   }
 

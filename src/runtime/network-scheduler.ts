@@ -22,6 +22,14 @@ import { MAX_POINT_NUMBERS } from './tracker-conditioning.js';
 /** Seconds by which a network tick may fall after a frame and still run on it (frame times in files are rounded). */
 export const TICK_SLACK = 1e-4;
 
+/** A conditioned frame (TrackerConditioner). */
+export interface ConditionedFrame {
+  readonly lastTime: number;
+  readonly fresh: boolean;
+  readonly positions: Float64Array;
+  readonly rotations: Float64Array;
+}
+
 /** What the scheduler needs of a model: its rate, kind and steps (NetworkModel, or a stand-in in tests). */
 export type SchedulerModel = Pick<NetworkModel, 'info' | 'reset' | 'step' | 'prime' | 'runSequence'>;
 
@@ -89,11 +97,16 @@ export class NetworkScheduler {
   }
 
   /**
-   * An accepted frame's effective poses (the conditioner's `positions` and `rotations`): the
-   * ticks due by `t` resampled from the frame before, then run (live) or collected (offline).
-   * With `run` false the ticks are skipped, not run later.
+   * An accepted frame (the conditioner's: its time `lastTime`, `fresh`, effective `positions` and
+   * `rotations`): the ticks due by then resampled from the frame before, then run (live) or
+   * collected (offline). With `run` false the ticks are skipped, not run later. (The frame as an
+   * object: a double argument is boxed where V8 does not inline the call.)
    */
-  frame(t: number, fresh: boolean, positions: Float64Array, rotations: Float64Array, run: boolean): void {
+  frame(frame: ConditionedFrame, run: boolean): void {
+    const t = frame.lastTime;
+    let fresh = frame.fresh;
+    const positions = frame.positions;
+    const rotations = frame.rotations;
     if (!run) {
       // The ticks due by now are skipped; a new stream's first tick is this frame's time.
       if (fresh || this._nextTick !== this._nextTick) this._nextTick = t;
@@ -127,11 +140,18 @@ export class NetworkScheduler {
     for (let i = 0; i < 12; i++) this._prevRot[i] = rotations[i]!;
   }
 
-  /** How much of `newer` (against `older`) a display frame at `t` shows: 1 with 'latest'. */
-  weight(t: number): number {
-    if (this.count < 2 || this._timing === 'latest') return 1;
+  /**
+   * How much of `newer` (against `older`) a display frame at `t` shows, into `blend[0]`: 1 with
+   * 'latest'. (Into an array: a double returned or passed where V8 does not inline is boxed.)
+   */
+  readonly blend = new Float64Array(1);
+  blendAt(t: number): void {
+    if (this.count < 2 || this._timing === 'latest') {
+      this.blend[0] = 1;
+      return;
+    }
     const x = (t - this.newer.time) / this._period;
-    return x <= 0 ? 0 : x >= 1 ? 1 : x;
+    this.blend[0] = x <= 0 ? 0 : x >= 1 ? 1 : x;
   }
 
   /** Wait until every queued step has run; throws a step's error. */

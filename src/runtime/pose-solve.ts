@@ -65,10 +65,12 @@ export class PoseSolver {
   }
 
   /**
-   * The body into `pose`: outputs `A` (older) and `B` (newer) blended by `a` (0: A, 1: B),
-   * `positions` and `rotations` the effective trackers (TrackerConditioner's).
+   * The body into `pose`: outputs `A` (older) and `B` (newer) blended by `blend[0]` (0: A, 1: B;
+   * in an array: a double argument is boxed where V8 does not inline the call), `positions` and
+   * `rotations` the effective trackers (TrackerConditioner's).
    */
-  solve(pose: PoseBuffers, A: NetworkOutput, B: NetworkOutput, a: number, positions: Float64Array, rotations: Float64Array): void {
+  solve(pose: PoseBuffers, A: NetworkOutput, B: NetworkOutput, blend: Float64Array, positions: Float64Array, rotations: Float64Array): void {
+    const a = blend[0]!;
     const local = this._local;
     local.fill(0);
     for (let j = 0; j < JOINT_COUNT; j++) local[4 * j + 3] = 1;

@@ -73,3 +73,19 @@ export function slerp64(out: Float64Array, a: Float64Array, ai: number, b: Float
   out[2] = s0 * az + s1 * bz;
   out[3] = s0 * aw + s1 * bw;
 }
+
+/** out = normalize(a * b), all Float64Arrays (gl-matrix's scratch quaternions are float32). */
+export function multiply64(out: Float64Array, a: Float64Array, b: Float64Array): void {
+  const ax = a[0]!, ay = a[1]!, az = a[2]!, aw = a[3]!;
+  const bx = b[0]!, by = b[1]!, bz = b[2]!, bw = b[3]!;
+  const x = ax * bw + aw * bx + ay * bz - az * by;
+  const y = ay * bw + aw * by + az * bx - ax * bz;
+  const z = az * bw + aw * bz + ax * by - ay * bx;
+  const w = aw * bw - ax * bx - ay * by - az * bz;
+  const n = Math.sqrt(x * x + y * y + z * z + w * w);
+  const k = n > 0 ? 1 / n : 1;
+  out[0] = x * k;
+  out[1] = y * k;
+  out[2] = z * k;
+  out[3] = w * k;
+}

@@ -21,7 +21,7 @@ import type { Body } from '../body/body-model.js';
 import { forwardKinematics } from '../body/kinematics.js';
 import { JOINT_COUNT, Joint, LIMB_JOINTS } from '../body/skeleton.js';
 import { applyOffset, handOffset, headOffset, pointJoint, type HandDevice, type Side } from './devices.js';
-import { copy, headingOf, slerp64, WEIGHT } from './quat64.js';
+import { copy, headingOf, multiply64, slerp64, WEIGHT } from './quat64.js';
 import { isFiniteNumber, pointsProblem, poseProblem, type FivePointFrame, type HandInput, type PointInput, type TrackerFrame } from './tracker-input.js';
 
 export type HandTracking = 'tracked' | 'held' | 'easing' | 'relaxed' | 'recovering';
@@ -72,7 +72,7 @@ class PointState {
   readonly heldRot = new Float64Array(4);
   /** Recovering: the substitute's offset from the found pose, decaying to zero (and its rotation). */
   readonly from = new Float64Array(3);
-  readonly fromRot = new Float64Array(4);
+  readonly fromRot = new Float64Array([0, 0, 0, 1]);
   /** The effective pose this frame. */
   readonly pos = new Float64Array(3);
   readonly rot = new Float64Array([0, 0, 0, 1]);
@@ -83,6 +83,8 @@ class PointState {
     this.status = 'relaxed';
     this.device = null;
     this.times.set(FRESH_TIMES);
+    this.from.fill(0);
+    this.fromRot.set(IDENTITY_Q64);
     this.everTracked = false;
   }
 }
@@ -122,7 +124,9 @@ export class TrackerConditioner {
   private readonly _lateral = new Float64Array([1, 0]);
   /** The heading turn (cos, sin about +y) `_relaxedWrist` uses. */
   private readonly _turn = new Float64Array([1, 0]);
+  /** Scratch: a relaxed place (and a relaxed hand's rotation). */
   private readonly _relaxAt = new Float64Array(3);
+  private readonly _relaxRot = new Float64Array(4);
   private readonly _h = quat.create();
   private readonly _v = vec3.create();
   private readonly _q = quat.create();
@@ -261,22 +265,36 @@ export class TrackerConditioner {
     out[2] = this._head[2]! - sn * vx + c * vz;
   }
 
-  /** Start blending a found point back: from its substitute place over the recovery time. */
-  private _startRecovery(st: PointState): void {
-    st.times[RECOVER_AT] = this._t;
-    for (let c = 0; c < 3; c++) st.from[c] = st.pos[c]! - this._raw[c]!;
-    const gap = Math.sqrt(st.from[0]! * st.from[0]! + st.from[1]! * st.from[1]! + st.from[2]! * st.from[2]!);
-    st.times[RECOVER_FOR] = this._recover > gap / RECOVER_SPEED ? this._recover : gap / RECOVER_SPEED;
-    st.status = 'recovering';
-  }
-
-  /** The blend back this frame: its weight (smoothstep) into times[WEIGHT] and `pos`; true when done. */
-  private _recoverPosition(st: PointState): boolean {
+  /**
+   * A tracked point this frame: the found pose `_raw` plus the offset left from a blend back
+   * (`from`, decaying to zero with a smoothstep weight in times[WEIGHT]; zero once tracked). Run
+   * on every tracked frame, not only while recovering: V8 runs a function it seldom calls in its
+   * interpreter, which boxes every double it computes. True when the blend is done.
+   */
+  private _trackedPosition(st: PointState): boolean {
     let a = (this._t - st.times[RECOVER_AT]!) / st.times[RECOVER_FOR]!;
     a = a <= 0 ? 0 : a >= 1 ? 1 : a * a * (3 - 2 * a);
     st.times[WEIGHT] = a;
     for (let c = 0; c < 3; c++) st.pos[c] = this._raw[c]! + st.from[c]! * (1 - a);
-    return a >= 1;
+    if (a < 1) return false;
+    st.from.fill(0);
+    return true;
+  }
+
+  /**
+   * Start blending a found point back: its offset from the substitute place, over the recovery
+   * time (no faster than RECOVER_SPEED). Written into the hot callers' frames (inlined by V8).
+   */
+  private _startRecovery(st: PointState): void {
+    const times = st.times;
+    times[RECOVER_AT] = this._t;
+    const f = st.from;
+    f[0] = st.pos[0]! - this._raw[0]!;
+    f[1] = st.pos[1]! - this._raw[1]!;
+    f[2] = st.pos[2]! - this._raw[2]!;
+    const gap = Math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) / RECOVER_SPEED;
+    times[RECOVER_FOR] = this._recover > gap ? this._recover : gap;
+    st.status = 'recovering';
   }
 
   /** A lost point this frame: how far it has eased (times[WEIGHT]: 0 while held) and its status. */
@@ -304,19 +322,19 @@ export class TrackerConditioner {
         copy(h.fromRot, 0, this._q, 4);
       } else if (fresh || !h.everTracked) {
         h.status = 'tracked';
+        h.times[RECOVER_AT] = -Infinity;
+        h.from.fill(0);
+        copy(h.fromRot, 0, IDENTITY_Q64, 4);
       }
       h.device = device;
       h.everTracked = true;
-      if (h.status === 'recovering') {
-        const done = this._recoverPosition(h);
-        slerp64(this._s64, h.fromRot, 0, IDENTITY_Q64, 0, h.times);
-        quat.multiply(this._q, this._s64 as unknown as quat, this._rawRot as unknown as quat);
-        quat.normalize(this._q, this._q);
-        copy(h.rot, 0, this._q, 4);
-        if (done) h.status = 'tracked';
-      } else {
-        copy(h.pos, 0, this._raw, 3);
-        copy(h.rot, 0, this._rawRot, 4);
+      // The blend back, on every tracked frame (weight 1, no offset once done; see _trackedPosition).
+      const done = this._trackedPosition(h);
+      slerp64(this._s64, h.fromRot, 0, IDENTITY_Q64, 0, h.times);
+      multiply64(h.rot, this._s64, this._rawRot);
+      if (done) {
+        h.status = 'tracked';
+        copy(h.fromRot, 0, IDENTITY_Q64, 4);
       }
     } else if (!h.everTracked) {
       h.status = 'relaxed';
@@ -335,15 +353,15 @@ export class TrackerConditioner {
         quat.multiply(this._q, this._q2, h.rot as unknown as quat);
         copy(h.heldRot, 0, this._q, 4);
       }
-      this._relaxed(s, h.from, h.fromRot); // the relaxed pose (into the scratch from*)
+      this._relaxed(s, this._relaxAt, this._relaxRot);
       // The held pose in the world, from the current head.
       vec3.transformQuat(this._v, h.held as unknown as vec3, this._h);
       quat.multiply(this._q, this._h, h.heldRot as unknown as quat);
       h.status = this._lostStatus(h);
       const a = h.times[WEIGHT]!;
-      for (let k = 0; k < 3; k++) h.pos[k] = this._head[k]! + this._v[k]! + (h.from[k]! - this._head[k]! - this._v[k]!) * a;
+      for (let k = 0; k < 3; k++) h.pos[k] = this._head[k]! + this._v[k]! + (this._relaxAt[k]! - this._head[k]! - this._v[k]!) * a;
       copy(this._s64, 0, this._q, 4);
-      slerp64(h.rot, this._s64, 0, h.fromRot, 0, h.times);
+      slerp64(h.rot, this._s64, 0, this._relaxRot, 0, h.times);
     }
     this.tracking[SIDES[s]!] = h.status;
   }
@@ -360,13 +378,13 @@ export class TrackerConditioner {
       if (k < 2) pointJoint(p, SIDES[k]!, this._raw, this._rawRot);
       else copy(this._raw, 0, p.position, 3);
       if (!fresh && s.everTracked && s.status !== 'tracked' && s.status !== 'recovering') this._startRecovery(s);
-      else if (fresh || !s.everTracked) s.status = 'tracked';
-      s.everTracked = true;
-      if (s.status === 'recovering') {
-        if (this._recoverPosition(s)) s.status = 'tracked';
-      } else {
-        copy(s.pos, 0, this._raw, 3);
+      else if (fresh || !s.everTracked) {
+        s.status = 'tracked';
+        s.times[RECOVER_AT] = -Infinity;
+        s.from.fill(0);
       }
+      s.everTracked = true;
+      if (this._trackedPosition(s)) s.status = 'tracked';
     } else {
       // (A point never tracked is refused before this.)
       if (s.status === 'tracked' || s.status === 'recovering') {
