@@ -12,6 +12,7 @@
  */
 import { quat, vec3 } from 'gl-matrix';
 import type { Body } from '../body/body-model.js';
+import { fivePointLateral } from '../body/heading.js';
 import { forwardKinematics } from '../body/kinematics.js';
 import { JOINT_COUNT, Joint, LIMB_JOINTS, PARENTS } from '../body/skeleton.js';
 import { LimbInput, LimbResult, LimbSolver } from '../ik/limb-solver.js';
@@ -38,6 +39,7 @@ export class HeuristicRig {
   /** The five-point heading's yaw of the frame before (held where a frame's line gives none). */
   private _yaw = 0;
   private readonly _heading = new Float64Array(4);
+  private readonly _left = new Float64Array(2);
 
   constructor(readonly solver: LimbSolver, body: Body) {
     this.setBody(body);
@@ -58,14 +60,13 @@ export class HeuristicRig {
 
   /**
    * `heuristic-5p`: the pose from five-point joint positions (15 numbers: head, left and right
-   * wrist, left and right ankle). The heading faces along (left - right) x up, summed over the
-   * hands and the feet (a stride turns the feet's line one way, the swinging arms' the other); a
-   * frame whose line gives no heading keeps the last one (a new rig starts facing +z).
+   * wrist, left and right ankle). The heading faces along left x up, the left from the hands and
+   * the feet (`fivePointLateral`); a frame where it is undefined keeps the last one (a new rig
+   * starts facing +z).
    */
   solveFivePoint(points: ArrayLike<number>): this {
-    const fx = -(points[5]! - points[8]! + points[11]! - points[14]!);
-    const fz = points[3]! - points[6]! + points[9]! - points[12]!;
-    if (Math.hypot(fx, fz) > 1e-6) this._yaw = Math.atan2(fx, fz);
+    // Facing along left x up = (-left_z, 0, left_x); where the left is undefined, the last yaw.
+    if (fivePointLateral(points, this._left)) this._yaw = Math.atan2(-this._left[1]!, this._left[0]!);
     const h = this._heading;
     h[0] = 0;
     h[1] = Math.sin(this._yaw / 2);

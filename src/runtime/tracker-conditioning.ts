@@ -21,6 +21,7 @@ import type { Body } from '../body/body-model.js';
 import { forwardKinematics } from '../body/kinematics.js';
 import { JOINT_COUNT, Joint, LIMB_JOINTS } from '../body/skeleton.js';
 import { applyOffset, handOffset, headOffset, pointJoint, type HandDevice, type Side } from './devices.js';
+import { fivePointLateral } from '../body/heading.js';
 import { copy, headingOf, multiply64, slerp64, WEIGHT } from './quat64.js';
 import { isFiniteNumber, pointsProblem, poseProblem, type FivePointFrame, type HandInput, type PointInput, type TrackerFrame } from './tracker-input.js';
 
@@ -410,13 +411,8 @@ export class TrackerConditioner {
    */
   private _relaxPoints(): void {
     const p = this._points;
-    const lx = p[0].pos[0]! + p[2].pos[0]! - p[1].pos[0]! - p[3].pos[0]!;
-    const lz = p[0].pos[2]! + p[2].pos[2]! - p[1].pos[2]! - p[3].pos[2]!;
-    const n = Math.sqrt(lx * lx + lz * lz);
-    if (n > 1e-3) {
-      this._lateral[0] = lx / n;
-      this._lateral[1] = lz / n;
-    }
+    for (let k = 0; k < 4; k++) copy(this.positions, 3 + 3 * k, p[k]!.pos, 3);
+    fivePointLateral(this.positions, this._lateral); // (where undefined, the last one stays)
     // The heading turn (about +y) takes the rest body's left, +x, to the lateral direction.
     const cx = this._lateral[0]!;
     const cz = this._lateral[1]!;

@@ -131,14 +131,17 @@ def heuristic_pose(offsets: np.ndarray, tracker_positions: np.ndarray, tracker_r
 
 def five_point_heading(points: np.ndarray) -> np.ndarray:
     """(T, 4) heading quaternions (about +y) of five-point frames (T, 5, 3: head, left and right
-    wrist, left and right ankle): facing along (left - right) x up, summed over hands and feet. A
-    frame whose line is vertical or zero keeps the frame before's heading (the first: +z)."""
-    p = np.asarray(points, dtype=np.float64)
-    across = (p[:, 1] - p[:, 2]) + (p[:, 3] - p[:, 4])
-    # forward = across x up = (-across_z, 0, across_x)
-    fx, fz = -across[:, 2], across[:, 0]
-    ok = np.hypot(fx, fz) > 1e-6
-    yaw = np.arctan2(fx, fz)
+    wrist, left and right ankle): facing along left x up, the left from `model.point_lateral`
+    (hands and feet summed). A frame where it is undefined keeps the frame before's heading (the
+    first: +z)."""
+    import torch
+
+    from .model import point_lateral
+
+    lat, ok = point_lateral(torch.as_tensor(np.asarray(points, dtype=np.float64)))
+    lat, ok = lat.numpy(), ok.numpy()
+    # forward = left x up = (-left_z, 0, left_x)
+    yaw = np.arctan2(-lat[:, 1], lat[:, 0])
     last = 0.0
     for i in range(len(yaw)):
         if ok[i]:

@@ -182,17 +182,31 @@ def tracker_features(pos, rot, prev_pos, prev_rot, scale, fps: float):
     return feats.flatten(-2), h, origin
 
 
+#: Left and right sums closer than this (m, seen from above) give no lateral direction.
+LATERAL_MIN = 1e-3
+
+
+def point_lateral(pos: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The five-point rule for a body's left (the one definition in Python, shared with the
+    TypeScript runtime's `fivePointLateral` by tests/vectors/heading.json): the horizontal unit
+    direction (..., 2: x, z) from the right wrist and ankle to the left ones, summed, of five
+    points (..., 5, 3: head, left and right wrist, left and right ankle), and whether it is
+    defined (the sums more than LATERAL_MIN apart seen from above; where not, (1, 0)). When
+    walking the arms swing against the legs, so the sum turns less than either."""
+    lat = pos[..., 1, :] + pos[..., 3, :] - pos[..., 2, :] - pos[..., 4, :]
+    lx, lz = lat[..., 0], lat[..., 2]
+    n = (lx * lx + lz * lz).clamp_min(1e-12).sqrt()
+    ok = n > LATERAL_MIN
+    return torch.stack([torch.where(ok, lx / n, torch.ones_like(lx)), torch.where(ok, lz / n, torch.zeros_like(lz))], -1), ok
+
+
 def point_heading(pos: torch.Tensor) -> torch.Tensor:
     """The rotation about +y (..., 3, 3) that turns -x (a body's left at rest, facing -z) to the
-    horizontal direction from the right wrist and ankle to the left ones, of five points
-    (..., 5, 3). When walking, the arms swing against the legs, so the sum turns less than either."""
-    lat = pos[..., 1, :] + pos[..., 3, :] - pos[..., 2, :] - pos[..., 4, :]
-    rx, rz = -lat[..., 0], -lat[..., 2]
-    n = (rx * rx + rz * rz).clamp_min(1e-12).sqrt()
-    # Left and right sums on top of each other (under 1 mm apart, seen from above): no side to
-    # face; the world's -z then, so the frame stays a rotation.
-    ok = n > 1e-3
-    rx, rz = torch.where(ok, rx / n, torch.ones_like(rx)), torch.where(ok, rz / n, torch.zeros_like(rz))
+    five points' lateral direction (`point_lateral`); where it is undefined, the world's -z, so
+    the frame stays a rotation."""
+    lat, ok = point_lateral(pos)
+    rx = torch.where(ok, -lat[..., 0], lat[..., 0])
+    rz = torch.where(ok, -lat[..., 1], lat[..., 1])
     zero, one = torch.zeros_like(rx), torch.ones_like(rx)
     rows = [torch.stack([rx, zero, -rz], -1), torch.stack([zero, one, zero], -1), torch.stack([rz, zero, rx], -1)]
     return torch.stack(rows, dim=-2)
@@ -297,4 +311,4 @@ def load_model(path) -> StreamingModel:
     return model
 
 
-__all__ = ["ModelConfig", "StreamingModel", "flops_per_frame", "heading_matrix", "load_model", "matrix_to_quat", "parameter_count", "point_features", "point_heading", "quat_to_6d", "quat_to_matrix", "sixd_to_matrix", "tracker_features"]
+__all__ = ["ModelConfig", "StreamingModel", "flops_per_frame", "heading_matrix", "load_model", "matrix_to_quat", "parameter_count", "point_features", "point_heading", "point_lateral", "LATERAL_MIN", "quat_to_6d", "quat_to_matrix", "sixd_to_matrix", "tracker_features"]
