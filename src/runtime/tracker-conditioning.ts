@@ -115,6 +115,11 @@ export class TrackerConditioner {
   private readonly _lastHeadRot = new Float64Array(4);
   private readonly _raw = new Float64Array(3);
   private readonly _rawRot = new Float64Array(4);
+  private readonly _rawInv = new Float64Array(4);
+  /** The blend back a point found now would start (`_recoveryCandidate`). */
+  private readonly _candFrom = new Float64Array(3);
+  private readonly _candTimes = new Float64Array(2);
+  private readonly _candRot = new Float64Array(4);
   /** This frame's time, in a field: a double passed to a call V8 does not inline is boxed. */
   private _t = 0.5;
   // Body geometry for the relaxed places (setBody).
@@ -283,18 +288,34 @@ export class TrackerConditioner {
   }
 
   /**
-   * Start blending a found point back: its offset from the substitute place, over the recovery
-   * time (no faster than RECOVER_SPEED). Written into the hot callers' frames (inlined by V8).
+   * The blend back a point found on this frame would start (its offset from the substitute place,
+   * its time and duration, no faster than RECOVER_SPEED; a hand's rotation offset too), computed
+   * on every frame the point has input, so that this arithmetic runs hot: V8 runs code it seldom
+   * calls in its interpreter, which boxes every double. `_startRecovery` only copies it.
    */
-  private _startRecovery(st: PointState): void {
-    const times = st.times;
-    times[RECOVER_AT] = this._t;
-    const f = st.from;
+  private _recoveryCandidate(st: PointState, rotation: boolean): void {
+    const f = this._candFrom;
     f[0] = st.pos[0]! - this._raw[0]!;
     f[1] = st.pos[1]! - this._raw[1]!;
     f[2] = st.pos[2]! - this._raw[2]!;
     const gap = Math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) / RECOVER_SPEED;
-    times[RECOVER_FOR] = this._recover > gap ? this._recover : gap;
+    this._candTimes[0] = this._t;
+    this._candTimes[1] = this._recover > gap ? this._recover : gap;
+    if (!rotation) return;
+    const r = this._rawRot;
+    const inv = this._rawInv;
+    inv[0] = -r[0]!;
+    inv[1] = -r[1]!;
+    inv[2] = -r[2]!;
+    inv[3] = r[3]!;
+    multiply64(this._candRot, st.rot, inv); // rot * raw^-1: the substitute relative to the tracker
+  }
+
+  /** Start blending a found point back (the candidate of this frame; builtin copies only). */
+  private _startRecovery(st: PointState, rotation: boolean): void {
+    st.from.set(this._candFrom);
+    st.times.set(this._candTimes, RECOVER_AT);
+    if (rotation) st.fromRot.set(this._candRot);
     st.status = 'recovering';
   }
 
@@ -313,14 +334,12 @@ export class TrackerConditioner {
     if (input) {
       const device = input.device ?? 'controller';
       applyOffset(input.position, input.orientation, handOffset(device, SIDES[s]!, input.profile), this._raw, this._rawRot);
+      this._recoveryCandidate(h, true);
       const switched = h.device !== null && h.device !== device;
       if (!fresh && h.everTracked && ((h.status !== 'tracked' && h.status !== 'recovering') || switched)) {
         // Blend back: the difference between the substitute (or the other device's) pose and
         // the tracker decays to zero, so the hand follows the tracker's motion meanwhile.
-        this._startRecovery(h);
-        quat.invert(this._q, this._rawRot as unknown as quat);
-        quat.multiply(this._q, h.rot as unknown as quat, this._q);
-        copy(h.fromRot, 0, this._q, 4);
+        this._startRecovery(h, true);
       } else if (fresh || !h.everTracked) {
         h.status = 'tracked';
         h.times[RECOVER_AT] = -Infinity;
@@ -378,7 +397,8 @@ export class TrackerConditioner {
     if (p) {
       if (k < 2) pointJoint(p, SIDES[k]!, this._raw, this._rawRot);
       else copy(this._raw, 0, p.position, 3);
-      if (!fresh && s.everTracked && s.status !== 'tracked' && s.status !== 'recovering') this._startRecovery(s);
+      this._recoveryCandidate(s, false);
+      if (!fresh && s.everTracked && s.status !== 'tracked' && s.status !== 'recovering') this._startRecovery(s, false);
       else if (fresh || !s.everTracked) {
         s.status = 'tracked';
         s.times[RECOVER_AT] = -Infinity;

@@ -399,7 +399,10 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
         best = min((h["val"]["MPJPE"] for h in history if h.get("stage", 0) == stage), default=math.inf)
         total_steps = sc.epochs * sc.steps_per_epoch
         stage_epochs = sum(1 for h in history if h.get("stage", 0) == stage)
-        while stage_epochs < sc.epochs and stage_elapsed < sc.max_minutes * 60:
+        # An epoch starts only if it can end within the stage's minutes (as long as the last one
+        # took): the time budget is a bound, not a point after which one more epoch runs.
+        last_dt = 0.0
+        while stage_epochs < sc.epochs and stage_elapsed + last_dt <= sc.max_minutes * 60:
             t0 = time.time()
             sums: dict[str, float] = {}
             bar = tqdm(range(sc.steps_per_epoch), desc=f"epoch {epoch + 1}" + (f" (stage {stage + 1})" if stage else f"/{sc.epochs}"), unit="step", disable=not progress, leave=False)
@@ -432,6 +435,7 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
             stage_epochs += 1
             val = validate(model, val_set, val_specs, sc.validation_clips)
             dt = time.time() - t0
+            last_dt = dt
             elapsed += dt
             stage_elapsed += dt
             entry = {"epoch": epoch, "stage": stage, "minutes": round(elapsed / 60, 2), "lr": lr, "step": step,
