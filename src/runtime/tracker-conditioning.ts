@@ -20,12 +20,14 @@ import { quat, vec3 } from 'gl-matrix';
 import type { Body } from '../body/body-model.js';
 import { forwardKinematics } from '../body/kinematics.js';
 import { JOINT_COUNT, Joint, LIMB_JOINTS } from '../body/skeleton.js';
-import { applyOffset, handOffset, headOffset, pointJoint, type HandDevice, type Side } from './devices.js';
+import { applyOffset, handOffset, headOffset, pointJoint, type Side } from './devices.js';
 import { fivePointLateral } from '../body/heading.js';
 import { copy, headingOf, multiply64, slerp64, WEIGHT } from './quat64.js';
+import { IDENTITY_Q64, LOST_AT, PointState, RECOVER_AT, RECOVER_FOR, type HandTracking } from './point-state.js';
 import { isFiniteNumber, pointsProblem, poseProblem, type FivePointFrame, type HandInput, type PointInput, type TrackerFrame } from './tracker-input.js';
 
-export type HandTracking = 'tracked' | 'held' | 'easing' | 'relaxed' | 'recovering';
+export type { HandTracking } from './point-state.js';
+
 export type TrackingStatus = { left: HandTracking; right: HandTracking; leftFoot: HandTracking; rightFoot: HandTracking };
 
 export interface ConditioningOptions {
@@ -49,47 +51,6 @@ export const MAX_POINT_NUMBERS = 15;
 
 const SIDES: readonly Side[] = ['left', 'right'];
 const POINT_TRACKING = ['left', 'right', 'leftFoot', 'rightFoot'] as const;
-const IDENTITY_Q64 = new Float64Array([0, 0, 0, 1]);
-/** Indices into a state's `times`. */
-const LOST_AT = 0;
-const RECOVER_AT = 1;
-const RECOVER_FOR = 2;
-/** `times` before anything is lost or found. */
-const FRESH_TIMES: readonly number[] = [-Infinity, -Infinity, 0.25, 0];
-
-/**
- * Lost-tracking state of a wrist or an ankle. `times` is [lost at (s), recovering from (s),
- * recovering for (s), this frame's weight (0..1): how far a lost point has eased from its held
- * place to its relaxed one, or a found one blended back], in a typed array: doubles in object
- * fields and doubles passed to calls are boxed on the per-frame path.
- */
-class PointState {
-  status: HandTracking = 'relaxed';
-  everTracked = false;
-  readonly times = Float64Array.from(FRESH_TIMES);
-  /** Held: a wrist's offset from the head (five-point) or the hand's in the heading frame; an ankle's world position. */
-  readonly held = new Float64Array(3);
-  /** Held hand: heading^-1 * wrist rotation. */
-  readonly heldRot = new Float64Array(4);
-  /** Recovering: the substitute's offset from the found pose, decaying to zero (and its rotation). */
-  readonly from = new Float64Array(3);
-  readonly fromRot = new Float64Array([0, 0, 0, 1]);
-  /** The effective pose this frame. */
-  readonly pos = new Float64Array(3);
-  readonly rot = new Float64Array([0, 0, 0, 1]);
-  /** Three-point hands: the device last seen (a switch blends as a recovery). */
-  device: HandDevice | null = null;
-
-  forget(): void {
-    this.status = 'relaxed';
-    this.device = null;
-    this.times.set(FRESH_TIMES);
-    this.from.fill(0);
-    this.fromRot.set(IDENTITY_Q64);
-    this.everTracked = false;
-  }
-}
-
 export class TrackerConditioner {
   /** Effective positions this frame: head joint, left, right wrist (and left, right ankle in five-point mode). */
   readonly positions = new Float64Array(MAX_POINT_NUMBERS);
