@@ -4,7 +4,7 @@
 // as the bench runs (the test runner's module transform turns imports into accessors that stop
 // V8 inlining, and then it boxes numbers of its own). A regression that boxes numbers on the
 // per-frame path again allocates tens of bytes a frame; the profiler's noise is under a byte.
-import { execFileSync } from 'node:child_process';
+import { spawnSync } from 'node:child_process';
 import { fileURLToPath } from 'node:url';
 import { describe, expect, it } from 'vitest';
 import type { AllocationCount } from '../bench/display-allocations.js';
@@ -20,8 +20,9 @@ const MAX_BYTES_PER_FRAME = 4;
 describe('the display update allocates nothing per frame', () => {
   it('three points (hands tracked; a hand lost 2 s in every 5) and five points (a wrist and an ankle lost)', () => {
     const root = fileURLToPath(new URL('..', import.meta.url));
-    const out = execFileSync('npx', ['tsx', 'bench/display-allocations-node.ts', '--frames', '4000'], { cwd: root, encoding: 'utf8', stdio: ['ignore', 'pipe', 'ignore'] });
-    const counts = JSON.parse(out.trim().split('\n').pop()!) as Record<'tracked' | 'lostHand' | 'fivePoint', AllocationCount>;
+    const run = spawnSync('npx', ['tsx', 'bench/display-allocations-node.ts', '--frames', '4000'], { cwd: root, encoding: 'utf8' });
+    expect(run.status, `bench/display-allocations-node.ts failed: ${(run.stderr ?? '').slice(-2000)}`).toBe(0);
+    const counts = JSON.parse(run.stdout.trim().split('\n').pop()!) as Record<'tracked' | 'lostHand' | 'fivePoint', AllocationCount>;
     for (const [kind, c] of Object.entries(counts)) {
       expect(c.sessions.length, kind).toBe(3);
       expect(Math.min(...c.sessions), `${kind}: bytes per frame by session ${c.sessions.join(', ')}; top sites: ${c.sites.join(' | ')}`).toBeLessThan(MAX_BYTES_PER_FRAME);

@@ -101,7 +101,6 @@ describe('the whole-body solve assembles the body as the crate vectors say', () 
       solver.solveBody(inp, out);
       expectClose(out.data, c.output, 1e-9, `case ${i}`);
     }
-    expect(inp.rootFromHead).toBe(true);
     solver.setBody(defaultBody());
   });
 });

@@ -13,7 +13,8 @@
  *   offline use and tests).
  * - The limbs are solved on every display frame from the freshest tracker poses and the network
  *   outputs blended in time (`outputTiming`), so the hands are on the trackers on every frame
- *   whatever the display rate.
+ *   whatever the display rate (where the predicted torso leaves a wrist beyond what the collar's
+ *   reach assist recovers, the arm points at it fully extended).
  * - Bad input is refused with a reason and the last good pose kept; lost hands are held, then
  *   eased to a relaxed pose, and eased back when found; a teleport, recentre or long gap resets
  *   the network's state instead of making it flail.
@@ -249,36 +250,40 @@ export class Manikin {
     const stride = np + 12;
     const eff = new Float64Array(stride * n);
     sc.collect();
-    for (let i = 0; i < n; i++) {
-      if (!this._ingest(frames[i]!, true)) {
-        out.reasons[i] = this.pose.reason;
-        continue;
+    try {
+      for (let i = 0; i < n; i++) {
+        if (!this._ingest(frames[i]!, true)) {
+          out.reasons[i] = this.pose.reason;
+          continue;
+        }
+        out.accepted[i] = 1;
+        eff.set(c.positions.subarray(0, np), stride * i);
+        eff.set(c.rotations, stride * i + np);
+        out.resets[i] = this.pose.reset ? 1 : 0;
       }
-      out.accepted[i] = 1;
-      eff.set(c.positions.subarray(0, np), stride * i);
-      eff.set(c.rotations, stride * i + np);
-      out.resets[i] = this.pose.reset ? 1 : 0;
-    }
-    // Pass 2: the network over each stream segment, from a zero state.
-    await sc.runCollected();
-    // Pass 3: each accepted frame solved with the outputs due by its time.
-    this.poseSolver.reset();
-    for (let i = 0; i < n; i++) {
-      const accepted = out.accepted[i] === 1;
-      if (accepted) {
-        if (out.resets[i]) this.poseSolver.reset();
-        const t = frames[i]!.time;
-        sc.replayTo(t, out.resets[i] === 1);
-        c.positions.set(eff.subarray(stride * i, stride * i + np));
-        c.rotations.set(eff.subarray(stride * i + np, stride * (i + 1)));
-        this._solveTime = t;
-        this._solve();
+      // Pass 2: the network over each stream segment, from a zero state.
+      await sc.runCollected();
+      // Pass 3: each accepted frame solved with the outputs due by its time.
+      this.poseSolver.reset();
+      for (let i = 0; i < n; i++) {
+        const accepted = out.accepted[i] === 1;
+        if (accepted) {
+          if (out.resets[i]) this.poseSolver.reset();
+          const t = frames[i]!.time;
+          sc.replayTo(t, out.resets[i] === 1);
+          c.positions.set(eff.subarray(stride * i, stride * i + np));
+          c.rotations.set(eff.subarray(stride * i + np, stride * (i + 1)));
+          this._solveTime = t;
+          this._solve();
+        }
+        out.store(i, frames[i]!.time, this.pose, accepted);
+        if (onProgress && (i % 500 === 0 || i === n - 1)) onProgress(i + 1, n);
       }
-      out.store(i, frames[i]!.time, this.pose, accepted);
-      if (onProgress && (i % 500 === 0 || i === n - 1)) onProgress(i + 1, n);
+    } finally {
+      // Whatever happened, the pipeline leaves collect mode and starts a fresh stream.
+      sc.endReplay();
+      this.reset();
     }
-    sc.endReplay();
-    this.reset();
     return out;
   }
 

@@ -13,6 +13,7 @@
  * with gl-matrix, once per network step.
  */
 import { mat3, quat } from 'gl-matrix';
+import { MAX_KNEE_SOFTNESS } from '../ik/abi.js';
 import type * as OrtNamespace from 'onnxruntime-web';
 import { onnxMetadata } from './onnx-metadata.js';
 import { readUrl } from '../io/read-url.js';
@@ -151,6 +152,13 @@ export class NetworkOutput {
   }
 }
 
+/** A model's knee softness (m): absent means the default; one the solver refuses fails the load. */
+function kneeSoftness(v: unknown, what: string): number {
+  if (v === undefined || v === null) return DEFAULT_KNEE_SOFTNESS;
+  if (typeof v !== 'number' || !(v >= 0 && v <= MAX_KNEE_SOFTNESS)) throw new ModelLoadError(what, `metadata knee_softness is ${String(v)} (the solver takes 0 to ${MAX_KNEE_SOFTNESS} m)`);
+  return v;
+}
+
 /** n numbers from `at` of `src` into `out` (a loop: no subarray view per network step). */
 function copyAt(out: Float32Array, src: Float32Array, at: number, n: number): void {
   for (let i = 0; i < n; i++) out[i] = src[at + i]!;
@@ -273,7 +281,7 @@ export class NetworkModel {
       fivePoint,
       solver: modelKind.startsWith('manikin'),
       points: fivePoint ? 5 : 3,
-      kneeSoftness: typeof cfg.knee_softness === 'number' && cfg.knee_softness >= 0 ? cfg.knee_softness : DEFAULT_KNEE_SOFTNESS,
+      kneeSoftness: kneeSoftness(cfg.knee_softness, what),
     };
   }
 

@@ -274,8 +274,9 @@ export class NetworkScheduler {
     }
   }
 
-  /** Drop the offline outputs. */
+  /** Drop the offline outputs (and leave collect mode, if a solve stopped before running them). */
   endReplay(): void {
+    this._collect = null;
     this._replay = [];
     this._replayEpochs = [];
     this._next = 0;

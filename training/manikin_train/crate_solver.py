@@ -67,7 +67,7 @@ ERROR_NAMES: dict[int, str] = {
     -6: "RangeInverted", -7: "SwivelReferenceInvalid", -8: "SwingAxisInvalid", -10: "ParentRotationInvalid",
     -11: "BasePositionInvalid", -12: "TargetPositionInvalid", -13: "TargetRotationInvalid", -14: "SwivelInvalid",
     -15: "AimInvalid", -16: "MidPositionInvalid", -17: "BaseRotationInvalid", -18: "RootPositionInvalid",
-    -19: "LocalRotationInvalid", -20: "BodyInvalid", -30: "BadArguments",
+    -19: "LocalRotationInvalid", -20: "BodyInvalid", -21: "AssemblyInvalid", -30: "BadArguments",
 }
 ERROR_CODES: dict[str, int] = {name: code for code, name in ERROR_NAMES.items()}
 #: The argument each input error code names, per call.
@@ -207,7 +207,9 @@ def body_specs(offsets) -> np.ndarray:
         if rc < 0:
             raise LimbSolverError(rc, "offsets", detail="the crate refuses this body")
         for slot in range(_BODY_SLOTS):
-            lib.ik_get_limb(slot, _addr(out[slot]))
+            rc = lib.ik_get_limb(slot, _addr(out[slot]))
+            if rc < 0:
+                raise LimbSolverError(rc, "offsets", detail=f"the crate gave no spec for limb {slot}")
             _in_slots[slot] = out[slot].tobytes()
     return out
 

@@ -30,7 +30,7 @@ def _cases() -> list[dict]:
         rot = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
         points = rest @ rot.T + [rng.uniform(-2, 2), 0, rng.uniform(-2, 2)]
         cases.append(points)
-    # Left and right sums within, at and beyond LATERAL_MIN of each other seen from above.
+    # Left and right sums within and beyond LATERAL_MIN of each other seen from above.
     for gap in (0.0, 0.5e-3, 0.9e-3, 1.1e-3, 2e-3):
         p = np.array([[0, 1.6, 0], [0.2, 1.2, 0.0], [-0.2, 1.2, 0.0], [0.0, 0.1, 0.0], [0.0, 0.1, 0.0]])
         p[1, 0] = p[2, 0] = 0.0
