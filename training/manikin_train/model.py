@@ -46,7 +46,9 @@ TORSO_COUNT = 7
 POINTS = 5
 FEATURES_PER_POINT = 6
 POINT_FEATURES = POINTS * FEATURES_PER_POINT + 2
-MODEL_KINDS = ("manikin", "direct", "manikin-5p", "direct-5p")
+#: `manikin-l`: the offline model (issue: the paper's MANIKIN-L), manikin's outputs from a
+#: bidirectional GRU that sees the window's future frames too.
+MODEL_KINDS = ("manikin", "direct", "manikin-5p", "direct-5p", "manikin-l")
 
 
 @dataclass(frozen=True)
@@ -81,12 +83,17 @@ class ModelConfig:
         return self.kind.startswith("manikin")
 
     @property
+    def bidirectional(self) -> bool:
+        """Sees the future as well as the past (`manikin-l`, for recorded tracks): no streaming."""
+        return self.kind == "manikin-l"
+
+    @property
     def input_features(self) -> int:
         return POINT_FEATURES if self.five_point else INPUT_FEATURES
 
     @property
     def outputs(self) -> int:
-        if self.kind == "manikin":
+        if self.kind in ("manikin", "manikin-l"):
             return 6 + TORSO_COUNT * 6 + 4 * 2 + 2 * 3 + 2 * 3 + 2
         if self.kind == "manikin-5p":
             return 6 + TORSO_COUNT * 6 + 4 * 2 + 2 * 6 + 2 * 3 + 2
@@ -236,13 +243,15 @@ class StreamingModel(nn.Module):
         super().__init__()
         self.config = config
         self.inp = nn.Sequential(nn.Linear(config.input_features, config.hidden), nn.GELU())
-        self.gru = nn.GRU(config.hidden, config.hidden, num_layers=config.layers, batch_first=True)
-        self.head = nn.Sequential(nn.Linear(config.hidden, config.hidden), nn.GELU(), nn.Linear(config.hidden, config.outputs))
+        directions = 2 if config.bidirectional else 1
+        self.gru = nn.GRU(config.hidden, config.hidden, num_layers=config.layers, batch_first=True, bidirectional=config.bidirectional)
+        self.head = nn.Sequential(nn.Linear(directions * config.hidden, config.hidden), nn.GELU(), nn.Linear(config.hidden, config.outputs))
         self.register_buffer("feature_mean", torch.zeros(config.input_features))
         self.register_buffer("feature_std", torch.ones(config.input_features))
 
     def initial_state(self, batch: int) -> torch.Tensor:
-        return torch.zeros(self.config.layers, batch, self.config.hidden)
+        directions = 2 if self.config.bidirectional else 1
+        return torch.zeros(directions * self.config.layers, batch, self.config.hidden)
 
     def features(self, *inputs):
         """Features, heading and origin of the inputs: (pos, rot, prev_pos, prev_rot, scale) for

@@ -438,3 +438,29 @@ def test_eval_stands_alone_from_the_training_loop():
 
     code = "import sys, manikin_train.evaluate; sys.exit('manikin_train.train' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+def test_manikin_l_sees_the_future_and_trains(tmp_path, clip):
+    """The offline kind: a bidirectional GRU, so an output depends on later frames (manikin's
+    does not), and a tiny run of it lowers the loss like the others."""
+    fs = frame_set([clip, clip], 1.6715)
+    torch.manual_seed(0)
+    outs = {}
+    for kind in ("manikin", "manikin-l"):
+        model = StreamingModel(ModelConfig(kind=kind, hidden=16, layers=1)).eval()
+        ex = fs.clip(0)
+        pos = torch.as_tensor(ex["tracker_positions"][None, :30], dtype=torch.float32)
+        rot = torch.as_tensor(ex["tracker_rotations"][None, :30], dtype=torch.float32)
+        late = pos.clone()
+        late[:, 20:, :, 1] += 0.3  # only frames 20 on change
+        with torch.no_grad():
+            a, _ = model(pos, rot, pos[:, 0], rot[:, 0], torch.ones(1), model.initial_state(1))
+            b, _ = model(late, rot, late[:, 0], rot[:, 0], torch.ones(1), model.initial_state(1))
+        outs[kind] = float((a["swivel_cos_sin"][:, :10] - b["swivel_cos_sin"][:, :10]).abs().max())
+    assert outs["manikin"] == 0.0
+    assert outs["manikin-l"] > 1e-6
+    cfg = TrainConfig(name="manikin-l", model=ModelConfig(kind="manikin-l", hidden=24, layers=1), run_dir=str(tmp_path), window=20, batch=4,
+                      steps_per_epoch=15, epochs=4, validation_clips=1, seed=3)
+    train(cfg, train_set=fs, val_set=fs, progress=False, log=lambda *_: None)
+    log = [__import__("json").loads(line) for line in (tmp_path / "log.jsonl").read_text().splitlines()]
+    assert log[-1]["train"]["total"] < 0.7 * log[0]["train"]["total"]
