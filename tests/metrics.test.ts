@@ -8,10 +8,15 @@ describe('frameErrors', () => {
     const pred = new Float64Array(3 * JOINT_COUNT);
     pred.set([0.03, 0.04, 0], 3 * Joint.left_wrist); // 5 cm off
     pred.set([0, 0, 0.22], 3 * Joint.head); // 22 cm off
+    pred.set([0.1, 0, 0], 3 * Joint.left_knee); // 10 cm off
+    pred.set([0, 0.08, 0], 3 * Joint.left_foot); // 8 cm off
     const e = frameErrors(pred, gt, 0);
-    expect(e.mpjpe).toBeCloseTo((0.05 + 0.22) / JOINT_COUNT, 12);
+    expect(e.mpjpe).toBeCloseTo((0.05 + 0.22 + 0.1 + 0.08) / JOINT_COUNT, 12);
+    // The groups by hand: upper body 14 joints (head, wrist), lower body 8 (knee, foot), feet 4 (ankles, feet).
+    expect(e.upperPe).toBeCloseTo((0.05 + 0.22) / 14, 12);
+    expect(e.lowerPe).toBeCloseTo((0.1 + 0.08) / 8, 12);
     expect(e.handPe).toBeCloseTo(0.025, 12);
-    expect(e.footPe).toBe(0);
+    expect(e.footPe).toBeCloseTo(0.02, 12);
   });
 
   it('agrees with sequenceMetrics: its MPJPE, U-PE, L-PE, H-PE and F-PE are the frames\' means, in cm', () => {

@@ -138,5 +138,20 @@ describe('NetworkScheduler', () => {
     }
     expect(offOut).toEqual(liveOut);
     expect(liveOut[30]![2]).toBe(1); // the second stream started from a reset state
+    // Replayed without the first stream's last frames, its last outputs are never due: the
+    // second stream still starts from its own first output.
+    const skip = new NetworkScheduler(new StandIn());
+    skip.collect();
+    for (let i = 0; i < times.length; i++) {
+      if (fresh(i)) skip.reset();
+      skip.frame({ lastTime: times[i]!, fresh: fresh(i), positions: at(times[i]!), rotations: rot }, true);
+    }
+    await skip.runCollected();
+    for (let i = 0; i < times.length; i++) {
+      if (i >= 20 && i < 30) continue;
+      skip.replayTo(times[i]!, fresh(i));
+      if (i === 30) expect([skip.count, skip.newer.contacts[1]]).toEqual([1, 1]);
+    }
+    expect([skip.count, skip.newer.contacts[1]]).toEqual([liveOut[59]![0], liveOut[59]![2]]);
   });
 });
