@@ -124,13 +124,18 @@ describe('NetworkScheduler', () => {
       await live.settle();
       liveOut.push([live.count, live.newer.contacts[0]!, live.newer.contacts[1]!]);
     }
-    const off = new NetworkScheduler(new StandIn());
-    off.collect();
-    for (let i = 0; i < times.length; i++) {
-      if (fresh(i)) off.reset();
-      off.frame({ lastTime: times[i]!, fresh: fresh(i), positions: at(times[i]!), rotations: rot }, true);
-    }
-    await off.runCollected();
+    /** The frames collected offline and the network run over them. */
+    const collected = async () => {
+      const sc = new NetworkScheduler(new StandIn());
+      sc.collect();
+      for (let i = 0; i < times.length; i++) {
+        if (fresh(i)) sc.reset();
+        sc.frame({ lastTime: times[i]!, fresh: fresh(i), positions: at(times[i]!), rotations: rot }, true);
+      }
+      await sc.runCollected();
+      return sc;
+    };
+    const off = await collected();
     const offOut: number[][] = [];
     for (let i = 0; i < times.length; i++) {
       off.replayTo(times[i]!, fresh(i));
@@ -140,13 +145,7 @@ describe('NetworkScheduler', () => {
     expect(liveOut[30]![2]).toBe(1); // the second stream started from a reset state
     // Replayed without the first stream's last frames, its last outputs are never due: the
     // second stream still starts from its own first output.
-    const skip = new NetworkScheduler(new StandIn());
-    skip.collect();
-    for (let i = 0; i < times.length; i++) {
-      if (fresh(i)) skip.reset();
-      skip.frame({ lastTime: times[i]!, fresh: fresh(i), positions: at(times[i]!), rotations: rot }, true);
-    }
-    await skip.runCollected();
+    const skip = await collected();
     for (let i = 0; i < times.length; i++) {
       if (i >= 20 && i < 30) continue;
       skip.replayTo(times[i]!, fresh(i));
