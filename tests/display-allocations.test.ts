@@ -20,7 +20,9 @@ const MAX_BYTES_PER_FRAME = 4;
 describe('the display update allocates nothing per frame', () => {
   it('three points (hands tracked; a hand lost 2 s in every 5) and five points (a wrist and an ankle lost)', () => {
     const root = fileURLToPath(new URL('..', import.meta.url));
-    const run = spawnSync('npx', ['tsx', 'bench/display-allocations-node.ts', '--frames', '4000'], { cwd: root, encoding: 'utf8' });
+    // Optimisation on the main thread (--no-concurrent-recompilation): on a busy machine a
+    // background compile would leave code unoptimised, and boxing, into the counted sessions.
+    const run = spawnSync(process.execPath, ['--no-concurrent-recompilation', '--import', 'tsx', 'bench/display-allocations-node.ts', '--frames', '6000'], { cwd: root, encoding: 'utf8' });
     expect(run.status, `bench/display-allocations-node.ts failed: ${(run.stderr ?? '').slice(-2000)}`).toBe(0);
     const counts = JSON.parse(run.stdout.trim().split('\n').pop()!) as Record<'tracked' | 'lostHand' | 'fivePoint', AllocationCount>;
     for (const [kind, c] of Object.entries(counts)) {
