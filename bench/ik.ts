@@ -8,7 +8,7 @@
  */
 import { Bone, BufferGeometry, Float32BufferAttribute, Skeleton, SkinnedMesh, Uint16BufferAttribute } from 'three';
 import { CCDIKSolver, type IK } from 'three/addons/animation/CCDIKSolver.js';
-import { BodyInput, BodyResult, INPUT, LIMB_JOINTS, LimbInput, LimbResult, LimbSolver, LimbState, OUTPUT, PARENTS, SolveFlags, createBody, forwardKinematics } from '../src/index.js';
+import { BODY_INPUT, BodyInput, BodyResult, INPUT, Joint, LIMB_JOINTS, LimbInput, LimbResult, LimbSolver, LimbState, OUTPUT, PARENTS, SolveFlags, createBody, forwardKinematics } from '../src/index.js';
 import type { Body } from '../src/index.js';
 import { measure, type TimingOptions } from './harness.js';
 
@@ -216,7 +216,7 @@ function quatMultiply(a: ArrayLike<number>, b: ArrayLike<number>, out: Float64Ar
 export const DEFAULT_SEED = 0x6d616e69;
 
 /** Numbers of a body frame the bench writes (the body input up to its assembly switches). */
-const BODY_FRAME = 135;
+const BODY_FRAME = BODY_INPUT.ROOT_FROM_HEAD;
 
 /**
  * `n` whole-body inputs of a body turning and bending over time (head target, root yaw, torso
@@ -235,23 +235,25 @@ function makeBodyFrames(rng: Rng, solver: LimbSolver, body: Body, n: number): Fl
     const f = new Float64Array(BODY_FRAME);
     const yaw = 0.8 * Math.sin(0.7 * t + phase[0]!);
     f.set([0.3 * Math.sin(t), 1.6 + 0.05 * Math.sin(2 * t), 0.2 * Math.cos(t)], 0);
-    for (let j = 0; j < 22; j++) f[3 + 4 * j + 3] = 1;
-    f.set([0, Math.sin(yaw / 2), 0, Math.cos(yaw / 2)], 3);
+    const R = BODY_INPUT.LOCAL_ROTATIONS;
+    for (let j = 0; j < 22; j++) f[R + 4 * j + 3] = 1;
+    f.set([0, Math.sin(yaw / 2), 0, Math.cos(yaw / 2)], R);
     const bend = 0.15 * Math.sin(1.3 * t + phase[1]!);
-    for (const j of [3, 6, 9]) f.set([Math.sin(bend / 2), 0, 0, Math.cos(bend / 2)], 3 + 4 * j);
+    for (const j of [Joint.spine1, Joint.spine2, Joint.spine3]) f.set([Math.sin(bend / 2), 0, 0, Math.cos(bend / 2)], R + 4 * j);
     const c = Math.cos(yaw), sn = Math.sin(yaw);
     LIMB_JOINTS.forEach(([base], l) => {
-      const at = 91 + 11 * l;
+      const at = BODY_INPUT.LIMBS + BODY_INPUT.LIMB_LEN * l;
       const reach = solver.reach(l).maxDistance;
       const a = 2.1 * t + phase[l]!;
       const d = l < 2 ? [0.5 * Math.cos(a) * (l === 0 ? 1 : -1), -0.6 + 0.4 * Math.sin(a), 0.5] : [0.05 * Math.sin(a), -1, 0.15 * Math.cos(a)];
       const k = (l < 2 ? 0.7 : 0.97) * reach / Math.hypot(d[0]!, d[1]!, d[2]!);
       // Around the rest joint below the head, turned with the root.
-      const x = pos[3 * base]! - pos[45]! + k * d[0]!, z = pos[3 * base + 2]! - pos[47]! + k * d[2]!;
-      f.set([f[0]! + c * x + sn * z, f[1]! + pos[3 * base + 1]! - pos[46]! + k * d[1]!, f[2]! - sn * x + c * z], at);
-      f.set([0, 0, 0, 1], at + 3);
-      f[at + 7] = 0.3 * Math.sin(a);
-      if (l >= 2) f.set([0, -0.4, 0.9], at + 8);
+      const h = 3 * Joint.head;
+      const x = pos[3 * base]! - pos[h]! + k * d[0]!, z = pos[3 * base + 2]! - pos[h + 2]! + k * d[2]!;
+      f.set([f[0]! + c * x + sn * z, f[1]! + pos[3 * base + 1]! - pos[h + 1]! + k * d[1]!, f[2]! - sn * x + c * z], at);
+      f.set([0, 0, 0, 1], at + BODY_INPUT.LIMB_TARGET_ROTATION);
+      f[at + BODY_INPUT.LIMB_SWIVEL] = 0.3 * Math.sin(a);
+      if (l >= 2) f.set([0, -0.4, 0.9], at + BODY_INPUT.LIMB_AIM);
     });
     frames.push(f);
   }

@@ -46,10 +46,26 @@ pub const KNEE_LEAST_GAP: f64 = 0.001;
 /// The largest knee softness a body input may ask for (m).
 pub const MAX_KNEE_SOFTNESS: f64 = 0.2;
 
-/// Whether no limb moves joint `j` (pelvis, spine, neck, head, collars): not a limb joint, and
-/// not a foot (below an ankle).
+/// The joints no limb moves (pelvis, spine, neck, head, collars): not a limb joint, and not a
+/// foot (below an ankle). A table built at compile time, so the per-frame solve only reads it.
+const IN_TORSO: [bool; JOINT_COUNT] = {
+    let mut mask = [true; JOINT_COUNT];
+    let mut l = 0;
+    while l < LIMB_JOINTS.len() {
+        let mut k = 0;
+        while k < 3 {
+            mask[LIMB_JOINTS[l][k]] = false;
+            k += 1;
+        }
+        l += 1;
+    }
+    mask[joint::LEFT_FOOT] = false;
+    mask[joint::RIGHT_FOOT] = false;
+    mask
+};
+
 fn in_torso(j: usize) -> bool {
-    !LIMB_JOINTS.iter().any(|l| l.contains(&j)) && j != joint::LEFT_FOOT && j != joint::RIGHT_FOOT
+    IN_TORSO[j]
 }
 
 /// Reach assist: where the torso leaves a wrist target beyond the arm's reach `d_max`, the
