@@ -68,7 +68,7 @@ export const BENCHES: Readonly<Record<string, Bench>> = Object.freeze({
     },
   },
   pipeline: {
-    description: 'network step, display update (solver + avatar), allocations, offline solve',
+    description: 'network step, display update (solver + avatar), allocations, offline solve (manikin-s; manikin-l on a 60 s track)',
     async run(o: BenchOptions): Promise<BenchOutput> {
       const f = await runPipelineBench({ env: o.env, samples: o.samples, log: o.log });
       const ms = (x: number) => `${x.toFixed(3)} ms`;
@@ -80,6 +80,7 @@ export const BENCHES: Readonly<Record<string, Bench>> = Object.freeze({
         ['a hand lost 2 s in every 5: allocated per frame', `${f.lost_hand_allocated_bytes_per_frame.toFixed(2)} bytes (sessions: ${f.lost_hand_allocated_bytes_per_frame_sessions.map((b) => b.toFixed(2)).join(', ')})`],
         ['five-point mode (manikin-5p): display update p50, allocated per frame', `${ms(f.five_point_display_update_ms_p50)}, ${f.five_point_allocated_bytes_per_frame.toFixed(2)} bytes (sessions: ${f.five_point_allocated_bytes_per_frame_sessions.map((b) => b.toFixed(2)).join(', ')})`],
         ['offline solve', `${f.offline_frames_per_s.toFixed(0)} frames/s`],
+        ['offline solve, manikin-l on a 60 s track at 30 fps', `${f.offline_l_frames_per_s.toFixed(0)} frames/s; ready to play in the demo (parse + manikin-l + direct + heuristic) ${f.offline_l_60s_ready_s.toFixed(2)} s`],
         ['model', `${f.model} (${f.model_parameters_note})`],
       ];
       return { json: { ...f }, rows };

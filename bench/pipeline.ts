@@ -23,11 +23,19 @@
  *   (manikin-5p, FivePointFrame input streamed the same way from the track's head, wrist and feet
  *   joints, the left ankle and right wrist lost 2 s in every 5: held, eased, relaxed, recovered),
  *   `five_point_allocation_sites` its top three stacks.
- * - offline_frames_per_s: `Manikin.solveFrames` over the sample tracks (what `manikin solve` runs).
+ * - offline_frames_per_s: `Manikin.solveFrames` over the sample tracks with manikin-s (what
+ *   `manikin solve --model manikin-s` runs).
+ * - offline_l_*: the offline model (manikin-l, what `manikin solve` runs by default) on a
+ *   60-second track at 30 fps (the walk track played forwards and back): `offline_l_frames_per_s`
+ *   its `solveFrames` throughput, `offline_l_60s_ready_s` the time from the dropped file's text
+ *   to a track ready to play in the demo (parse, then the demo's three solves: manikin-l, direct
+ *   and the heuristic rig), medians of three runs.
  */
 import { ManikinAvatar } from '../src/avatar/manikin-avatar.js';
+import { heuristicMotion } from '../src/baselines/heuristic.js';
+import { LimbSolver } from '../src/ik/limb-solver.js';
 import { createManikin, type TrackerFrame } from '../src/runtime/manikin.js';
-import { parseTrack } from '../src/tracks/track-format.js';
+import { parseTrack, stringifyTrack, type Track } from '../src/tracks/track-format.js';
 import { trackBody, trackFrames } from '../src/tracks/track-frames.js';
 import { countDisplayAllocations, fivePointStream, streamFrames } from './display-allocations.js';
 import { median } from './harness.js';
@@ -51,6 +59,9 @@ export interface PipelineFigures {
   five_point_allocated_bytes_per_frame: number;
   five_point_allocated_bytes_per_frame_sessions: number[];
   offline_frames_per_s: number;
+  offline_l_frames_per_s: number;
+  offline_l_60s_ready_s: number;
+  offline_l_model: string;
   update_with_network_ms_p50: number;
   update_with_network_ms_p99: number;
   allocation_sites: string[];
@@ -181,6 +192,37 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
   const offline = frames / ((performance.now() - t0) / 1000);
   const info = m.network.info;
   await m.dispose();
+
+  // 5. The offline model on a 60-second track: throughput, and ready to play in the demo.
+  o.log('bench: pipeline: offline manikin-l, a 60 s track');
+  const solverSource = env === 'node' ? { solver: new URL('../src/ik/wasm-ik.wasm', import.meta.url) } : {};
+  const ml = await createManikin({ model: await asset(env, 'models/manikin-l.onnx'), outputTiming: 'latest', ...solverSource });
+  const md = await createManikin({ model: await asset(env, 'models/direct.onnx'), outputTiming: 'latest', ...solverSource });
+  const rig = await LimbSolver.load(solverSource.solver);
+  const longText = stringifyTrack(pingPong(track, 60 * 30));
+  await ml.solveFrames(trackFrames(track)); // warm
+  const solveS: number[] = [];
+  const readyS: number[] = [];
+  let longFrames = 0;
+  for (let rep = 0; rep < 3; rep++) {
+    const t1 = performance.now();
+    const long = parseTrack(longText);
+    const body = trackBody(long);
+    const lf = trackFrames(long);
+    ml.setBody(body);
+    const t2 = performance.now();
+    const solved = await ml.solveFrames(lf);
+    solveS.push((performance.now() - t2) / 1000);
+    longFrames = solved.frames;
+    md.setBody(body);
+    await md.solveFrames(lf);
+    heuristicMotion(rig, body, lf, 'hold', 'three-point');
+    readyS.push((performance.now() - t1) / 1000);
+  }
+  const lInfo = ml.network.info;
+  await ml.dispose();
+  await md.dispose();
+  rig.dispose();
   return {
     env,
     network_step_ms_p50: median(stepMs),
@@ -194,6 +236,9 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
     five_point_allocated_bytes_per_frame: countedFive.allocated,
     five_point_allocated_bytes_per_frame_sessions: countedFive.sessions,
     offline_frames_per_s: offline,
+    offline_l_frames_per_s: longFrames / median(solveS),
+    offline_l_60s_ready_s: median(readyS),
+    offline_l_model: `${lInfo.name} (${lInfo.kind}, windows of ${lInfo.window} frames, ${lInfo.overlap} shared)`,
     update_with_network_ms_p50: median(withNet),
     update_with_network_ms_p99: percentile(withNet, 99),
     allocation_sites: counted.sites,
@@ -204,4 +249,22 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
     model: info.name,
     model_parameters_note: `${info.kind}, GRU ${info.layers} x ${info.hidden}, ${info.fps} Hz`,
   };
+}
+
+/** `frames` frames at 30 fps of `track` played forwards and back (a long track from a short one; no ground truth). */
+function pingPong(track: Track, frames: number): Track {
+  const n = track.frames;
+  const at = (i: number) => {
+    const k = i % (2 * n - 2);
+    return k < n ? k : 2 * n - 2 - k;
+  };
+  const pick = (a: readonly number[], size: number) => Array.from({ length: frames * size }, (_, j) => a[size * at(Math.floor(j / size)) + (j % size)]!);
+  const tracker = <T extends { positions: number[]; rotations: number[]; valid?: boolean[] }>(t: T): T => {
+    const { valid: _valid, ...rest } = t;
+    void _valid;
+    return { ...rest, positions: pick(t.positions, 3), rotations: pick(t.rotations, 4) } as T;
+  };
+  const { groundTruth: _gt, feet: _feet, pelvis: _pelvis, ...rest } = track;
+  void _gt, _feet, _pelvis;
+  return { ...rest, frames, fps: 30, times: Array.from({ length: frames }, (_, i) => i / 30), head: tracker(track.head), left: tracker(track.left), right: tracker(track.right) };
 }

@@ -108,9 +108,22 @@ describe('manikin solve', () => {
     expect(r3.stderr).not.toMatch(/frames/);
   });
 
+  it('solves with manikin-l by default, manikin-s when asked, and refuses an unknown model name', () => {
+    const dir = mkdtempSync(join(tmpdir(), 'manikin-model-'));
+    for (const [args, model] of [[[], 'manikin-l'], [['--model', 'manikin-s'], 'manikin-s']] as const) {
+      const out = join(dir, `${model}.json`);
+      const r = spawnSync(process.execPath, [CLI, 'solve', TRACK, '--out', out, '--quiet', ...args], { encoding: 'utf8' });
+      expect(r.status, r.stderr).toBe(0);
+      expect(JSON.parse(readFileSync(out, 'utf8')).model).toBe(model);
+    }
+    const bad = spawnSync(process.execPath, [CLI, 'solve', TRACK, '--out', join(dir, 'x.json'), '--model', 'manikin-xl'], { encoding: 'utf8' });
+    expect(bad.status).toBe(1);
+    expect(bad.stderr).toMatch(/--model: unknown model "manikin-xl" \(the bundled manikin-l, manikin-s, direct, manikin-5p, direct-5p, or a path to an \.onnx file\)/);
+  });
+
   it('refuses an unknown or empty model name in eval, naming the ones it knows', () => {
     for (const [models, message] of [
-      ['nope', /--models: unknown model "nope" \(names: the bundled manikin-s, direct, manikin-5p, direct-5p, the baselines heuristic, heuristic-5p, or a path to an \.onnx file\)/],
+      ['nope', /--models: unknown model "nope" \(names: the bundled manikin-l, manikin-s, direct, manikin-5p, direct-5p, the baselines heuristic, heuristic-5p, or a path to an \.onnx file\)/],
       ['manikin-s,', /--models: an empty name in "manikin-s,"/],
     ] as const) {
       const r = spawnSync(process.execPath, [CLI, 'eval', TRACK, '--models', models], { encoding: 'utf8' });

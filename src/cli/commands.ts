@@ -32,6 +32,11 @@ export async function readTrackFile(path: string): Promise<Track> {
 }
 
 export interface SolveOptions {
+  /**
+   * A bundled model's name (manikin-l, manikin-s, direct, manikin-5p, direct-5p) or a path to an
+   * .onnx file. Default: manikin-l, the offline model (it sees the whole recording); manikin-5p
+   * with `mode: 'five-point'`.
+   */
   model?: string;
   /** 'five-point': solve from the track's head, wrist and feet positions (default model manikin-5p). */
   mode?: ManikinMode;
@@ -72,7 +77,7 @@ export async function solveTrackFile(trackPath: string, outPath: string, options
   const track = await readTrackFile(trackPath);
   const body = trackBody(track);
   const mopts: ManikinOptions = { body, outputTiming: 'latest' };
-  if (options.model) mopts.model = new URL(options.model, `file://${process.cwd()}/`);
+  mopts.model = modelUrl(options.model ?? (options.mode === 'five-point' ? 'manikin-5p' : 'manikin-l'), '--model');
   if (options.mode) mopts.mode = options.mode;
   const m = await createManikin(mopts);
   if (m.mode === 'five-point' && !track.feet) {
@@ -96,7 +101,14 @@ export async function solveTrackFile(trackPath: string, outPath: string, options
 }
 
 /** The networks bundled with the package (dist/models). */
-export const BUNDLED_MODELS: readonly string[] = Object.freeze(['manikin-s', 'direct', 'manikin-5p', 'direct-5p']);
+export const BUNDLED_MODELS: readonly string[] = Object.freeze(['manikin-l', 'manikin-s', 'direct', 'manikin-5p', 'direct-5p']);
+
+/** A bundled model's name, or a path to an .onnx file (relative to the working folder), as a URL. */
+export function modelUrl(name: string, flag: string): URL {
+  if (name.endsWith('.onnx')) return new URL(name, `file://${process.cwd()}/`);
+  if (!BUNDLED_MODELS.includes(name)) throw new Error(`${flag}: unknown model "${name}" (the bundled ${BUNDLED_MODELS.join(', ')}, or a path to an .onnx file)`);
+  return new URL(`../models/${name}.onnx`, import.meta.url);
+}
 
 export async function evalTrackFiles(paths: readonly string[], models: readonly string[], modelDir?: string): Promise<EvalResult> {
   const sources: Record<string, URL | null> = {};

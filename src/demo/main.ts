@@ -1,6 +1,7 @@
 /**
- * The demo: playback of the bundled sample tracks on the CC0 avatar, solved by manikin-s (the
- * network through onnxruntime-web and the wasm limb solver), with the `direct` and `heuristic`
+ * The demo: playback of the bundled sample tracks on the CC0 avatar, solved by manikin-l (the
+ * offline network, which sees the whole track, through onnxruntime-web and the wasm limb solver;
+ * live WebXR uses the real-time manikin-s), with the `direct` and `heuristic`
  * baselines side by side, the ground-truth skeleton, tracker gizmos, a live error readout and a
  * HUD. Open your own track (drag and drop or pick); download the solved motion as BVH or glTF.
  * Five-point mode solves the same tracks from the head, wrist and ankle positions alone
@@ -43,7 +44,7 @@ type Slot = 'main' | 'direct' | 'heuristic';
 const SLOTS: readonly Slot[] = ['main', 'direct', 'heuristic'];
 const OFFSET_X: Record<Slot, number> = { main: 0, direct: -1.1, heuristic: 1.1 };
 const MODEL_NAMES: Record<ManikinMode, Record<Slot, string>> = {
-  'three-point': { main: 'manikin-s', direct: 'direct', heuristic: 'heuristic' },
+  'three-point': { main: 'manikin-l', direct: 'direct', heuristic: 'heuristic' },
   'five-point': { main: 'manikin-5p', direct: 'direct-5p', heuristic: 'heuristic-5p' },
 };
 /** The slot that shows a model (by name) in the current mode. */
@@ -148,7 +149,7 @@ const modelUrl = (name: string) => new URL(`/models/${name}.onnx`, location.href
 status('loading the network and the solver...');
 const offline: Record<ManikinMode, { main: Manikin; direct: Manikin }> = {
   'three-point': {
-    main: await createManikin({ model: modelUrl('manikin-s'), outputTiming: 'latest' }),
+    main: await createManikin({ model: modelUrl('manikin-l'), outputTiming: 'latest' }),
     direct: await createManikin({ model: modelUrl('direct'), outputTiming: 'latest' }),
   },
   'five-point': {
@@ -293,7 +294,7 @@ async function useTrack(track: Track, label: string, licence: string): Promise<v
   $('licence').textContent = licence;
   status(`${label}: ${track.frames} frames at ${(track.fps ?? 0).toFixed(0)} fps`);
   const timing = await timeRuntime(track);
-  $('hud-solve').textContent = `network ${timing.networkMs.toFixed(2)} ms/step, solver ${timing.solverUs.toFixed(0)} us/frame\noffline solve ${solved.networkMs.toFixed(2)} ms/frame`;
+  $('hud-solve').textContent = `live ${live.network.info.name}: network ${timing.networkMs.toFixed(2)} ms/step, solver ${timing.solverUs.toFixed(0)} us/frame\noffline solve (${MODEL_NAMES[mode].main}) ${solved.networkMs.toFixed(2)} ms/frame`;
   showFrame(0);
 }
 
@@ -439,10 +440,15 @@ $('record').onclick = () => {
 };
 $('calibrate').onclick = () => status(xrMode.calibrate());
 
+let inXR = false;
 renderer.setAnimationLoop((xrTime: number, xrFrame?: XRFrame) => {
   const now = performance.now();
   if (xrFrameHook(xrTime, xrFrame)) {
-    // In VR the user's own body only: no playback overlays or baselines.
+    // In VR the user's own body only (the live manikin-s): no playback overlays or baselines.
+    if (!inXR) {
+      inXR = true;
+      $('legend-main').textContent = `${live.network.info.name} (live)`;
+    }
     for (const g of gizmos) g.visible = false;
     gtLines.visible = false;
     avatars.direct.visible = false;
@@ -450,6 +456,10 @@ renderer.setAnimationLoop((xrTime: number, xrFrame?: XRFrame) => {
     renderer.render(scene, camera);
     lastT = now;
     return;
+  }
+  if (inXR) {
+    inXR = false;
+    $('legend-main').textContent = MODEL_NAMES[mode].main;
   }
   const dt = (now - lastT) / 1000;
   lastT = now;

@@ -31,7 +31,7 @@ import { restHeadHeight } from '../body/kinematics.js';
 import { JOINT_COUNT } from '../body/skeleton.js';
 import { LimbSolver, type SolverSource } from '../ik/limb-solver.js';
 import { calibrateBody } from './calibration.js';
-import { describeSource, ModelLoadError, NetworkModel, type ModelSource, type NetworkModelOptions } from './network-model.js';
+import { describeSource, ModelLoadError, NetworkModel, OfflineModelError, type ModelSource, type NetworkModelOptions } from './network-model.js';
 import { NetworkScheduler } from './network-scheduler.js';
 import { PoseSolver } from './pose-solve.js';
 import { SolvedMotion } from './solved-motion.js';
@@ -79,7 +79,11 @@ export interface ManikinOptions extends ConditioningOptions {
    * given model's kind, else 'three-point'; a mode that does not fit the model fails at load.
    */
   mode?: ManikinMode;
-  /** The ONNX model (URL, path URL or bytes); default: the bundled manikin-s (manikin-5p in five-point mode). */
+  /**
+   * The ONNX model (URL, path URL or bytes); default: the bundled manikin-s (manikin-5p in
+   * five-point mode). The offline manikin-l (bundled as models/manikin-l.onnx) solves recorded
+   * tracks only: `solveFrames` works, `update` throws an OfflineModelError.
+   */
   model?: ModelSource;
   /** The wasm limb solver; default: the bundled wasm-ik.wasm. */
   solver?: SolverSource;
@@ -177,6 +181,7 @@ export class Manikin {
    * between network ticks, and for measuring the display path alone.
    */
   update(frame: TrackerFrame | FivePointFrame, options?: { network?: boolean }): ManikinPose {
+    if (this.network.info.offline) throw new OfflineModelError(this.network.info.name);
     if (this._ingest(frame, options === undefined || options.network !== false)) {
       this._solveTime = frame.time;
       this._solve();
@@ -186,6 +191,7 @@ export class Manikin {
 
   /** A frame, after the network has run every tick due by its time (offline use, tests). */
   async updateAsync(frame: TrackerFrame | FivePointFrame): Promise<ManikinPose> {
+    if (this.network.info.offline) throw new OfflineModelError(this.network.info.name);
     if (this._ingest(frame, true)) {
       await this.settle();
       this._solveTime = frame.time;

@@ -9,6 +9,10 @@
  * only (`point_positions`, `prev_points`); `manikin-5p` predicts the world wrist rotations in
  * place of ankle targets (the ankles are given).
  *
+ * The offline kind (`manikin-l`) sees past and future frames and has no state: `runSequence`
+ * cuts a track into overlapping windows, runs them as one batch and blends them
+ * (offline-windows.ts); it cannot stream (`step` throws).
+ *
  * Rotations come out as row-major 3 x 3 matrices; `NetworkOutput` turns them into quaternions
  * with gl-matrix, once per network step.
  */
@@ -17,10 +21,11 @@ import { MAX_KNEE_SOFTNESS } from '../ik/abi.js';
 import type * as OrtNamespace from 'onnxruntime-web';
 import { onnxMetadata } from './onnx-metadata.js';
 import { readUrl } from '../io/read-url.js';
+import { WindowBlend, windowPlan } from './offline-windows.js';
 
 export type Ort = typeof OrtNamespace;
-export type ModelKind = 'manikin' | 'direct' | 'manikin-5p' | 'direct-5p';
-const KINDS: readonly ModelKind[] = ['manikin', 'direct', 'manikin-5p', 'direct-5p'];
+export type ModelKind = 'manikin' | 'direct' | 'manikin-5p' | 'direct-5p' | 'manikin-l';
+const KINDS: readonly ModelKind[] = ['manikin', 'direct', 'manikin-5p', 'direct-5p', 'manikin-l'];
 /** A model file: a URL (http(s), file or relative), its bytes, or an already created session's bytes. */
 export type ModelSource = URL | string | ArrayBuffer | ArrayBufferView;
 
@@ -46,6 +51,19 @@ export interface ModelInfo {
   readonly points: number;
   /** Soft knees (m) the model was trained with (ModelConfig.knee_softness). */
   readonly kneeSoftness: number;
+  /** Sees the future (`manikin-l`): recorded tracks only, in windows (`runSequence`), no streaming. */
+  readonly offline: boolean;
+  /** The offline kind's windows: frames per window, and frames neighbours share. */
+  readonly window: number;
+  readonly overlap: number;
+}
+
+/** A streaming step asked of the offline model. */
+export class OfflineModelError extends Error {
+  override readonly name = 'OfflineModelError';
+  constructor(readonly model: string) {
+    super(`manikin model ${model} is the offline kind (manikin-l: it sees the future): it solves recorded tracks (solveFrames, \`manikin solve\`), not live frames; use manikin-s for live tracking`);
+  }
 }
 
 export class ModelLoadError extends Error {
@@ -71,6 +89,7 @@ const OUTPUTS: Record<ModelKind, readonly string[]> = {
   direct: ['root_rotation', 'local_rotations', 'state_out'],
   'manikin-5p': ['root_rotation', 'torso_rotations', 'swivel_cos_sin', 'wrist_rotations', 'toe_directions', 'contacts', 'state_out'],
   'direct-5p': ['root_rotation', 'local_rotations', 'state_out'],
+  'manikin-l': ['root_rotation', 'torso_rotations', 'swivel_cos_sin', 'ankle_targets', 'toe_directions', 'contacts'],
 };
 /** The default knee softness of models whose metadata predates the field (torch_kinematics.KNEE_SOFTNESS). */
 const DEFAULT_KNEE_SOFTNESS = 0.01;
@@ -78,20 +97,22 @@ export const TORSO_COUNT = 7;
 const DIRECT_JOINTS = 22;
 
 /**
- * The model's input tensors over the given buffers, batch 1, `frames` steps: the three-point set
- * (tracker positions and rotations) or the five-point one (point positions; `rot` and `prevRot`
- * unused).
+ * The model's input tensors over the given buffers, `batch` sequences of `frames` steps: the
+ * three-point set (tracker positions and rotations) or the five-point one (point positions;
+ * `rot` and `prevRot` unused); the offline kind takes no state.
  */
-function makeFeeds(ort: Ort, info: ModelInfo, frames: number, pos: Float32Array, rot: Float32Array, prevPos: Float32Array, prevRot: Float32Array, scale: Float32Array, state: Float32Array): Record<string, OrtNamespace.Tensor> {
+function makeFeeds(ort: Ort, info: ModelInfo, frames: number, pos: Float32Array, rot: Float32Array, prevPos: Float32Array, prevRot: Float32Array, scale: Float32Array, state: Float32Array | null, batch = 1): Record<string, OrtNamespace.Tensor> {
   const T = ort.Tensor;
   const p = info.points;
-  const common = { scale: new T('float32', scale, [1]), state: new T('float32', state, [info.layers, 1, info.hidden]) };
-  if (info.fivePoint) return { point_positions: new T('float32', pos, [1, frames, p, 3]), prev_points: new T('float32', prevPos, [1, p, 3]), ...common };
+  const b = batch;
+  const common: Record<string, OrtNamespace.Tensor> = { scale: new T('float32', scale, [b]) };
+  if (state) common.state = new T('float32', state, [info.layers, b, info.hidden]);
+  if (info.fivePoint) return { point_positions: new T('float32', pos, [b, frames, p, 3]), prev_points: new T('float32', prevPos, [b, p, 3]), ...common };
   return {
-    tracker_positions: new T('float32', pos, [1, frames, 3, 3]),
-    tracker_rotations: new T('float32', rot, [1, frames, 3, 4]),
-    prev_positions: new T('float32', prevPos, [1, 3, 3]),
-    prev_rotations: new T('float32', prevRot, [1, 3, 4]),
+    tracker_positions: new T('float32', pos, [b, frames, 3, 3]),
+    tracker_rotations: new T('float32', rot, [b, frames, 3, 4]),
+    prev_positions: new T('float32', prevPos, [b, 3, 3]),
+    prev_rotations: new T('float32', prevRot, [b, 3, 4]),
     ...common,
   };
 }
@@ -210,7 +231,7 @@ export class NetworkModel {
     this._prevRot = new Float32Array(12);
     this._scale = new Float32Array(1);
     this._state = new Float32Array(info.layers * info.hidden);
-    this._feeds = makeFeeds(_ort, info, 1, this._pos, this._rot, this._prevPos, this._prevRot, this._scale, this._state);
+    this._feeds = makeFeeds(_ort, info, 1, this._pos, this._rot, this._prevPos, this._prevRot, this._scale, info.offline ? null : this._state);
   }
 
   /** Load and check a model; any problem is a ModelLoadError naming the file. */
@@ -229,7 +250,7 @@ export class NetworkModel {
       throw new ModelLoadError(what, `is not a loadable ONNX model (${(e as Error).message})`);
     }
     const model = new NetworkModel(ort, session, info);
-    const missing = (info.fivePoint ? POINT_INPUTS : INPUTS).filter((n) => !session.inputNames.includes(n));
+    const missing = (info.fivePoint ? POINT_INPUTS : INPUTS).filter((n) => !(info.offline && n === 'state') && !session.inputNames.includes(n));
     const outs = OUTPUTS[info.kind].filter((n) => !session.outputNames.includes(n));
     if (missing.length || outs.length) {
       throw new ModelLoadError(what, `is not a manikin ${info.kind} model (missing inputs [${missing.join(', ')}], outputs [${outs.join(', ')}])`);
@@ -237,7 +258,8 @@ export class NetworkModel {
     try {
       // One trial step so shape or operator problems show here, not on the first frame.
       model._setIdentityInput();
-      await model._runStep();
+      if (info.offline) await model.runSequence(2, new Float32Array([...model._pos, ...model._pos]), new Float32Array([...model._rot, ...model._rot]), 1);
+      else await model._runStep();
       model.reset();
     } catch (e) {
       throw new ModelLoadError(what, `failed a trial run (${(e as Error).message})`);
@@ -263,6 +285,15 @@ export class NetworkModel {
     if (!KINDS.includes(kind as ModelKind)) throw new ModelLoadError(what, `has unknown model kind ${String(kind)}`);
     const modelKind = kind as ModelKind;
     const fivePoint = modelKind.endsWith('-5p');
+    const offline = modelKind === 'manikin-l';
+    const windowOf = (k: string, least: number, dflt: number) => {
+      const v = cfg[k] ?? dflt;
+      if (typeof v !== 'number' || !Number.isInteger(v) || v < least) throw new ModelLoadError(what, `metadata ${k} is ${String(v)}`);
+      return v;
+    };
+    const window = offline ? windowOf('offline_window', 1, 240) : 0;
+    const overlap = offline ? windowOf('offline_overlap', 0, 60) : 0;
+    if (offline && overlap >= window) throw new ModelLoadError(what, `metadata offline_overlap ${overlap} is not below offline_window ${window}`);
     const num = (k: string) => {
       const v = cfg[k];
       if (typeof v !== 'number' || !Number.isFinite(v) || v <= 0) throw new ModelLoadError(what, `metadata ${k} is ${String(v)}`);
@@ -282,6 +313,9 @@ export class NetworkModel {
       solver: modelKind.startsWith('manikin'),
       points: fivePoint ? 5 : 3,
       kneeSoftness: kneeSoftness(cfg.knee_softness, what),
+      offline,
+      window,
+      overlap,
     };
   }
 
@@ -305,6 +339,7 @@ export class NetworkModel {
 
   private async _runStep(): Promise<OrtNamespace.InferenceSession.OnnxValueMapType> {
     if (this._disposed) throw new Error('NetworkModel: disposed');
+    if (this.info.offline) throw new OfflineModelError(this.info.name);
     return this._session.run(this._feeds);
   }
 
@@ -368,6 +403,8 @@ export class NetworkModel {
    */
   async runSequence(frames: number, positions: Float32Array, rotations: Float32Array, scale: number): Promise<SequenceOutputs> {
     if (frames < 1) throw new RangeError('NetworkModel.runSequence: no frames');
+    if (this._disposed) throw new Error('NetworkModel: disposed');
+    if (this.info.offline) return this._runWindows(frames, positions, rotations, scale);
     // The stream's priming (see `prime`): the first frame repeated in front, outputs dropped.
     const p = this.info.primeSteps;
     const n = frames + p;
@@ -409,6 +446,40 @@ export class NetworkModel {
       out.wristRotations.set(step.wristRotations, 8 * t);
     }
     return out;
+  }
+
+  /**
+   * The offline kind over a whole sequence: its windows (offline-windows.ts) as one batch, each
+   * window's first frame preceded by the frame before it (the track's first frame for the
+   * first window), the outputs blended.
+   */
+  private async _runWindows(frames: number, positions: Float32Array, rotations: Float32Array, scale: number): Promise<SequenceOutputs> {
+    const plan = windowPlan(frames, this.info.window, this.info.overlap);
+    const { starts, length, weights } = plan;
+    const b = starts.length;
+    const np = 3 * this.info.points;
+    const pos = new Float32Array(np * length * b);
+    const rot = new Float32Array(12 * length * b);
+    const prevPos = new Float32Array(np * b);
+    const prevRot = new Float32Array(12 * b);
+    for (let k = 0; k < b; k++) {
+      const s = starts[k]!;
+      pos.set(positions.subarray(np * s, np * (s + length)), np * length * k);
+      rot.set(rotations.subarray(12 * s, 12 * (s + length)), 12 * length * k);
+      const p = Math.max(s - 1, 0);
+      prevPos.set(positions.subarray(np * p, np * (p + 1)), np * k);
+      prevRot.set(rotations.subarray(12 * p, 12 * (p + 1)), 12 * k);
+    }
+    const r = await this._session.run(makeFeeds(this._ort, this.info, length, pos, rot, prevPos, prevRot, new Float32Array(b).fill(scale), null, b));
+    const blend = new WindowBlend(frames, !this.info.solver);
+    const step = new NetworkOutput();
+    for (let k = 0; k < b; k++) {
+      for (let i = 0; i < length; i++) {
+        this._decode(r, k * length + i, step);
+        blend.add(starts[k]! + i, weights[k * length + i]!, step);
+      }
+    }
+    return blend.finish();
   }
 
   async dispose(): Promise<void> {

@@ -37,7 +37,7 @@ async function skinPixels(page: Page, path: string): Promise<number> {
     g.drawImage(img, 0, 0);
     const d = g.getImageData(0, 0, c.width, c.height).data;
     let skin = 0;
-    // Warm, reddish pixels: the manikin-s avatar's skin tone, lit.
+    // Warm, reddish pixels: the manikin-l avatar's skin tone, lit.
     for (let i = 0; i < d.length; i += 4) if (d[i]! > d[i + 2]! + 25 && d[i]! > 90 && d[i + 1]! > 50) skin++;
     return skin;
   }, shot.toString('base64'));
@@ -86,17 +86,17 @@ describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium'
     expect(Number(m![2])).toBeGreaterThan(0);
   });
 
-  it("plays a sample track with the avatar's joints where the Node runtime puts them (1 mm)", async () => {
+  it("plays a sample track with the avatar's joints where the Node runtime puts them (1 mm), solved by the offline manikin-l", async () => {
     const file = await page.evaluate(() => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.tracks[0]!);
     const track = parseTrack(readFileSync(new URL(`../../public/tracks/${file}`, import.meta.url), 'utf8'));
-    const m = await createManikin({ model: new URL('../../public/models/manikin-s.onnx', import.meta.url), solver: new URL('../../src/ik/wasm-ik.wasm', import.meta.url), body: trackBody(track), outputTiming: 'latest' });
+    const m = await createManikin({ model: new URL('../../public/models/manikin-l.onnx', import.meta.url), solver: new URL('../../src/ik/wasm-ik.wasm', import.meta.url), body: trackBody(track), outputTiming: 'latest' });
     const node = await m.solveFrames(trackFrames(track));
     await m.dispose();
     const frames = [0, 17, Math.floor(track.frames / 2), track.frames - 1];
     const got = await page.evaluate((fs) => {
       const d = (window as unknown as { __manikinDemo: Demo }).__manikinDemo;
       d.pause();
-      return fs.map((i) => ({ solved: d.positions('manikin-s', i), rendered: d.rendered('manikin-s', i) }));
+      return fs.map((i) => ({ solved: d.positions('manikin-l', i), rendered: d.rendered('manikin-l', i) }));
     }, frames);
     let worst = 0;
     let worstRendered = 0;
@@ -181,7 +181,7 @@ describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium'
     await skinPixels(page, fileURLToPath(new URL('demo-five-point-drag.png', OUTPUT_DIR)));
     await page.click('#drag-targets');
     await page.selectOption('#mode', 'three-point');
-    await page.waitForFunction(() => document.getElementById('legend-main')!.textContent === 'manikin-s', undefined, { timeout: 30_000 });
+    await page.waitForFunction(() => document.getElementById('legend-main')!.textContent === 'manikin-l', undefined, { timeout: 30_000 });
     expect(errors).toEqual([]);
   });
 
@@ -267,7 +267,7 @@ describe.skipIf(!haveChromium)('demo in WebXR, emulated Meta Quest 3 (IWER)', ()
     const { applyOffset: offset, handOffset: hand } = await import('../../src/runtime/devices.js');
     let replayWorst = 0;
     for (let i = 0; i < track.frames; i += 5) {
-      const joints = await page.evaluate((k) => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.positions('manikin-s', k), i);
+      const joints = await page.evaluate((k) => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.positions('manikin-l', k), i);
       const p = new Float64Array(3);
       offset(track.right.positions.slice(3 * i, 3 * i + 3), track.right.rotations.slice(4 * i, 4 * i + 4), hand('controller', 'right', track.right.profile), p, new Float64Array(4));
       replayWorst = Math.max(replayWorst, Math.hypot(joints[63]! - p[0]!, joints[64]! - p[1]!, joints[65]! - p[2]!));

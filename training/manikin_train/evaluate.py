@@ -31,6 +31,7 @@ from .retarget import forward_kinematics as forward_kinematics_np
 from .rotations import matrix_to_quat as matrix_to_quat_np
 from .metrics import sequence_metrics, summarize
 from .model import ModelConfig, load_model, matrix_to_quat
+from .offline_windows import run_windowed
 from .pose_assembly import predict_pose, root_from_head, torso_local
 from .torch_kinematics import BodySolver, soften_reach
 from .training_data import FrameSet, eval_set, frame_set, people_set, rest_head_height
@@ -62,8 +63,15 @@ class OnnxModel:
 
     def run(self, frames: list[np.ndarray], scale: float) -> dict:
         """Outputs over a whole sequence of `frames` ([positions, rotations] or [points], each
-        (T, ...)), streamed from a zero state after the priming steps."""
+        (T, ...)): streamed from a zero state after the priming steps, or (the offline kind) in
+        blended windows."""
         c = self.config
+        if self.model_config.offline:
+            def batch(windows, prev):
+                arrays = windows + prev + [np.full(len(windows[0]), scale)]
+                got = self.session.run(None, {n: a.astype(np.float32) for n, a in zip(self.inputs, arrays)})
+                return dict(zip(self.outputs, got))
+            return _as_torch(run_windowed(batch, frames, self.model_config.offline_window, self.model_config.offline_overlap))
         p = int(c.get("prime_steps", 0))
         frames = _prime_inputs(frames, p)
         arrays = [f[None] for f in frames] + [f[None, 0] for f in frames] + [np.array([scale]), np.zeros((c["layers"], 1, c["hidden"]))]
@@ -80,10 +88,22 @@ class TorchModel:
 
     @torch.no_grad()
     def run(self, frames: list[np.ndarray], scale: float) -> dict:
+        cfg = self.model_config
+        if cfg.offline:
+            def batch(windows, prev):
+                t = [torch.as_tensor(f, dtype=torch.float32) for f in windows + prev]
+                out, _ = self.model(*t, torch.full((len(windows[0]),), scale, dtype=torch.float32), self.model.initial_state(len(windows[0])))
+                return {k: v.numpy() for k, v in out.items()}
+            return _as_torch(run_windowed(batch, frames, cfg.offline_window, cfg.offline_overlap))
         steps = int(self.config.get("prime_steps", 0))
         t = [torch.as_tensor(f, dtype=torch.float32)[None] for f in _prime_inputs(frames, steps)]
         out, _ = self.model(*t, *[f[:, 0] for f in t], torch.tensor([scale], dtype=torch.float32), self.model.initial_state(1))
         return {k: v[:, steps:].double() for k, v in out.items()}
+
+
+def _as_torch(outputs: dict) -> dict:
+    """Blended offline outputs (T, ...) as the streaming runners return them: (1, T, ...) float64."""
+    return {k: torch.as_tensor(v, dtype=torch.float64)[None] for k, v in outputs.items()}
 
 
 def _prime_inputs(frames: list[np.ndarray], steps: int) -> list[np.ndarray]:

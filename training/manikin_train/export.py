@@ -18,6 +18,10 @@ right ankle, m), prev_points (B, 5, 3), scale and state. Outputs (`manikin-5p`):
 torso_rotations, swivel_cos_sin, wrist_rotations (B, T, 2, 3, 3) (world, left and right),
 toe_directions, contacts, state_out; the leg solver's ankle targets are the given ankles.
 (`direct-5p`): as `direct`.
+
+The offline kind (`manikin-l`) has no state: its inputs are the first five above for B windows
+of a track (offline_windows.py cuts and blends them), its outputs manikin's without state_out;
+a window starts from a zero state inside the graph (bidirectional GRU) or has none (conv).
 """
 
 from __future__ import annotations
@@ -43,8 +47,14 @@ OUTPUT_NAMES = {
 }
 
 
+OUTPUT_NAMES["manikin-l"] = OUTPUT_NAMES["manikin"][:-1]
+
+
 def input_names(model: StreamingModel) -> list[str]:
-    return POINT_INPUT_NAMES if model.config.five_point else INPUT_NAMES
+    names = POINT_INPUT_NAMES if model.config.five_point else INPUT_NAMES
+    return names[:-1] if model.config.offline else names
+
+
 OPSET = 17
 
 
@@ -54,12 +64,20 @@ class _Exported(nn.Module):
         self.model = model
 
     def forward(self, *inputs):
+        if self.model.config.offline:
+            out, _ = self.model(*inputs, None)
+            return tuple(out[n] for n in OUTPUT_NAMES[self.model.config.kind])
         out, state_out = self.model(*inputs)
         names = OUTPUT_NAMES[self.model.config.kind][:-1]
         return tuple(out[n] for n in names) + (state_out,)
 
 
 def example_inputs(model: StreamingModel, batch: int = 1, frames: int = 4, seed: int = 0) -> tuple:
+    args = _example_inputs(model, batch, frames, seed)
+    return args[:-1] if model.config.offline else args
+
+
+def _example_inputs(model: StreamingModel, batch: int, frames: int, seed: int) -> tuple:
     g = torch.Generator().manual_seed(seed)
     pos = torch.randn(batch, frames, 3, 3, generator=g) * 0.3 + torch.tensor([0.0, 1.4, 0.0])
     if model.config.five_point:
@@ -79,11 +97,13 @@ def export_onnx(model: StreamingModel, path: Path, *, metadata: dict | None = No
     names = OUTPUT_NAMES[model.config.kind]
     inputs = input_names(model)
     frames_inputs = 1 if model.config.five_point else 2
-    dyn = {n: ({0: "batch", 1: "frames"} if k < frames_inputs else {0: "batch"}) for k, n in enumerate(inputs[:-1])}
-    dyn["state"] = {1: "batch"}
-    for n in names[:-1]:
+    stateful = not model.config.offline
+    dyn = {n: ({0: "batch", 1: "frames"} if k < frames_inputs else {0: "batch"}) for k, n in enumerate(inputs[:-1] if stateful else inputs)}
+    for n in names[:-1] if stateful else names:
         dyn[n] = {0: "batch", 1: "frames"}
-    dyn["state_out"] = {1: "batch"}
+    if stateful:
+        dyn["state"] = {1: "batch"}
+        dyn["state_out"] = {1: "batch"}
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     torch.onnx.export(wrapper, args, str(path), input_names=inputs, output_names=names, dynamic_axes=dyn, opset_version=OPSET, dynamo=False)
@@ -120,6 +140,8 @@ def check_parity(model: StreamingModel, path: Path, *, frames: int = 50, batch: 
     got = sess.run(None, {n: a.numpy() for n, a in zip(names, args)})
     for r, g in zip(ref, got):
         worst = max(worst, float(np.abs(r.numpy() - g).max()))
+    if model.config.offline:
+        return worst
     # Continue from the state (streaming, one frame).
     k = 1 if model.config.five_point else 2
     args2 = tuple(a[:, -1:] for a in args[:k]) + tuple(a[:, -2] for a in args[:k]) + (args[-2], ref[-1])
@@ -149,6 +171,14 @@ def _training_data(run_config: dict) -> list[str]:
     return out
 
 
+def _backbone(cfg: ModelConfig) -> str:
+    if cfg.temporal == "conv":
+        return f"{cfg.layers} residual non-causal temporal convolutions (kernel 3, dilations 1 to {2 ** (cfg.layers - 1)}: {cfg.receptive_half} frames either side)"
+    if cfg.bidirectional:
+        return f"bidirectional GRU {cfg.layers} x {cfg.hidden} per direction (each window from a zero state)"
+    return f"GRU {cfg.layers} x {cfg.hidden} (state passed in and out)"
+
+
 def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | None, onnx_path: Path, finetune: dict | list | None = None,
                run_config: dict | None = None) -> str:
     cfg = model.config
@@ -166,7 +196,9 @@ def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | 
         (f"- input: positions only of head, wrists and ankles, 5 x 6 features (heading-frame position, velocity) + the heading's turn (2), scaled to a {cfg.reference_height} m reference body"
          if cfg.five_point else
          f"- input: 3 trackers x 18 features (heading-frame 6D rotation, rotational velocity, position, velocity), scaled to a {cfg.reference_height} m reference body"),
-        f"- backbone: Linear({cfg.input_features}, {cfg.hidden}) + GELU, GRU {cfg.layers} x {cfg.hidden} (state passed in and out), MLP head to {cfg.outputs} numbers",
+        f"- backbone: Linear({cfg.input_features}, {cfg.hidden}) + GELU, {_backbone(cfg)}, MLP head to {cfg.outputs} numbers",
+        *([f"- offline: sees past and future; a track runs in windows of {cfg.offline_window} frames, {cfg.offline_overlap} shared by neighbours and blended "
+           "(`training/manikin_train/offline_windows.py`); for recorded tracks, not live streaming"] if cfg.offline else []),
         f"- parameters: {parameter_count(model):,}",
         f"- FLOPs per frame: {flops_per_frame(cfg):,} (multiply-adds x 2)",
         f"- rate: {cfg.fps:g} frames per second (the runtime resamples tracker input to it)",

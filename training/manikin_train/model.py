@@ -34,6 +34,7 @@ from dataclasses import asdict, dataclass
 
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from .body import JOINT_COUNT
 from .torch_kinematics import quat_from_mat3
@@ -49,6 +50,7 @@ POINT_FEATURES = POINTS * FEATURES_PER_POINT + 2
 #: `manikin-l`: the offline model (issue: the paper's MANIKIN-L), manikin's outputs from a
 #: bidirectional GRU that sees the window's future frames too.
 MODEL_KINDS = ("manikin", "direct", "manikin-5p", "direct-5p", "manikin-l")
+TEMPORAL_KINDS = ("gru", "conv")
 
 
 @dataclass(frozen=True)
@@ -67,10 +69,31 @@ class ModelConfig:
     #: targets within this of full reach in. Five-point models, whose ankle targets are given,
     #: use less, so the feet stay on them.
     knee_softness: float = 0.01
+    #: The offline kind's temporal layers: "gru" (bidirectional GRU, `layers` deep) or "conv"
+    #: (non-causal temporal convolution: `layers` residual blocks of kernel 3, dilations 1, 2,
+    #: 4, ..., so each frame sees 2**layers - 1 frames either side). Causal kinds use "gru".
+    temporal: str = "gru"
+    #: The offline kind runs a whole track in windows of this many frames, neighbours sharing
+    #: `offline_overlap` of them, blended (offline_windows.py).
+    offline_window: int = 240
+    offline_overlap: int = 60
+    #: Dropout in training (none in eval and export): between GRU layers or after each
+    #: convolution, and on the head's input. 0 in every model before manikin-l's.
+    dropout: float = 0.0
 
     def __post_init__(self) -> None:
         if self.kind not in MODEL_KINDS:
             raise ValueError(f"ModelConfig: kind must be one of {MODEL_KINDS}, got {self.kind!r}")
+        if self.temporal not in TEMPORAL_KINDS:
+            raise ValueError(f"ModelConfig: temporal must be one of {TEMPORAL_KINDS}, got {self.temporal!r}")
+        if self.temporal != "gru" and not self.offline:
+            raise ValueError(f"ModelConfig: temporal {self.temporal!r} sees the future: only the offline kind (manikin-l) can use it")
+        if self.offline and self.prime_steps:
+            raise ValueError("ModelConfig: the offline kind has no stream to prime (prime_steps must be 0)")
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"ModelConfig: dropout must be in [0, 1), got {self.dropout}")
+        if not 0 <= self.offline_overlap < self.offline_window:
+            raise ValueError(f"ModelConfig: need 0 <= offline_overlap < offline_window, got {self.offline_overlap}, {self.offline_window}")
 
     @property
     def five_point(self) -> bool:
@@ -83,9 +106,20 @@ class ModelConfig:
         return self.kind.startswith("manikin")
 
     @property
-    def bidirectional(self) -> bool:
-        """Sees the future as well as the past (`manikin-l`, for recorded tracks): no streaming."""
+    def offline(self) -> bool:
+        """Sees the future as well as the past (`manikin-l`, for recorded tracks): no streaming;
+        run over windows of a whole track with no state carried between them."""
         return self.kind == "manikin-l"
+
+    @property
+    def bidirectional(self) -> bool:
+        """The offline kind's bidirectional GRU."""
+        return self.offline and self.temporal == "gru"
+
+    @property
+    def receptive_half(self) -> int | None:
+        """Frames either side a frame's outputs depend on (conv), None where unbounded (GRU)."""
+        return 2**self.layers - 1 if self.temporal == "conv" else None
 
     @property
     def input_features(self) -> int:
@@ -236,6 +270,22 @@ def point_features(pos, prev_pos, scale, fps: float):
     return torch.cat([torch.cat([p, v], dim=-1).flatten(-2), turn], dim=-1), h, origin
 
 
+class TemporalConv(nn.Module):
+    """Non-causal dilated convolutions over time (batch, time, hidden), residual, edges held
+    (replicate padding: a window's first and last frames see the pose held still)."""
+
+    def __init__(self, hidden: int, blocks: int, dropout: float = 0.0) -> None:
+        super().__init__()
+        self.blocks = nn.ModuleList(nn.Conv1d(hidden, hidden, 3, dilation=2**i, padding=2**i, padding_mode="replicate") for i in range(blocks))
+        self.dropout = dropout
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = x.transpose(1, 2)
+        for conv in self.blocks:
+            y = y + F.dropout(F.gelu(conv(y)), self.dropout, self.training)
+        return y.transpose(1, 2)
+
+
 class StreamingModel(nn.Module):
     """Features -> Linear -> GRU (state in and out) -> head, then outputs in the world frame."""
 
@@ -244,12 +294,19 @@ class StreamingModel(nn.Module):
         self.config = config
         self.inp = nn.Sequential(nn.Linear(config.input_features, config.hidden), nn.GELU())
         directions = 2 if config.bidirectional else 1
-        self.gru = nn.GRU(config.hidden, config.hidden, num_layers=config.layers, batch_first=True, bidirectional=config.bidirectional)
+        if config.temporal == "conv":
+            self.conv = TemporalConv(config.hidden, config.layers, config.dropout)
+            directions = 1
+        else:
+            self.gru = nn.GRU(config.hidden, config.hidden, num_layers=config.layers, batch_first=True, bidirectional=config.bidirectional,
+                              dropout=config.dropout if config.layers > 1 else 0.0)
         self.head = nn.Sequential(nn.Linear(directions * config.hidden, config.hidden), nn.GELU(), nn.Linear(config.hidden, config.outputs))
         self.register_buffer("feature_mean", torch.zeros(config.input_features))
         self.register_buffer("feature_std", torch.ones(config.input_features))
 
     def initial_state(self, batch: int) -> torch.Tensor:
+        if self.config.temporal == "conv":
+            return torch.zeros(0, batch, self.config.hidden)  # no state: passed through unchanged
         directions = 2 if self.config.bidirectional else 1
         return torch.zeros(directions * self.config.layers, batch, self.config.hidden)
 
@@ -267,7 +324,12 @@ class StreamingModel(nn.Module):
         scale = inputs[-1]
         feats, h, origin = self.features(*inputs)
         x = self.inp((feats - self.feature_mean) / self.feature_std)
-        y, state = self.gru(x, state)
+        if self.config.temporal == "conv":
+            y = self.conv(x)
+        else:
+            y, state = self.gru(x, state)
+        if self.config.dropout:
+            y = F.dropout(y, self.config.dropout, self.training)
         raw = self.head(y)
         return self.decode(raw, h, origin, scale), state
 
@@ -303,11 +365,16 @@ def parameter_count(model: nn.Module) -> int:
 
 
 def flops_per_frame(config: ModelConfig) -> int:
-    """Multiply-adds x 2 of one frame through the network (linear layers and GRU gates)."""
+    """Multiply-adds x 2 of one frame through the network (linear layers, GRU gates or
+    convolutions)."""
     h = config.hidden
-    mac = config.input_features * h + h * h + h * config.outputs
+    if config.temporal == "conv":
+        return 2 * (config.input_features * h + h * h + h * config.outputs + config.layers * 3 * h * h)
+    directions = 2 if config.bidirectional else 1
+    mac = config.input_features * h + directions * h * h + h * config.outputs
     for layer in range(config.layers):
-        mac += 3 * (h * h + h * h)
+        inputs = h if layer == 0 else directions * h
+        mac += directions * 3 * (inputs * h + h * h)
     return 2 * mac
 
 

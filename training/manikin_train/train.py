@@ -41,6 +41,7 @@ import torch
 
 from .body import Joint
 from .model import ModelConfig, StreamingModel, matrix_to_6d, parameter_count, quat_to_6d
+from .offline_windows import run_windowed
 from .pose_assembly import predict_pose
 from .torch_kinematics import BodySolver, TorchLimbSpec
 from .training_data import FrameSet, WindowSampler, eval_set, limb_specs, training_variants
@@ -283,9 +284,12 @@ def validate(model: StreamingModel, fs: FrameSet, specs: list, clips: int) -> di
     errs, hands, feet = [], [], []
     for i in range(min(clips, fs.clips)):
         b = clip_batch(fs.clip(i))
-        pin = primed(*network_inputs(model.config, b), model.config.prime_steps)
-        out, _ = model(*pin, _tensor(fs.scale[i : i + 1]), model.initial_state(1))
-        out = drop_primed(out, model.config.prime_steps)
+        if model.config.offline:
+            out = _offline_outputs(model, b, float(fs.scale[i]))
+        else:
+            pin = primed(*network_inputs(model.config, b), model.config.prime_steps)
+            out, _ = model(*pin, _tensor(fs.scale[i : i + 1]), model.initial_state(1))
+            out = drop_primed(out, model.config.prime_steps)
         wp, _ = predict_pose(model.config, out, make_solver(specs, np.array([i]), fs.offsets, model.config.knee_softness), b["tracker_positions"], b["tracker_rotations"], b["feet"])
         ex = fs.clip(i)
         e = (wp[0] - _tensor(ex["joint_positions"])).norm(dim=-1) * 100
@@ -294,6 +298,19 @@ def validate(model: StreamingModel, fs: FrameSet, specs: list, clips: int) -> di
         feet.append(float(e[:, FEET].mean()))
     model.train()
     return {"MPJPE": float(np.mean(errs)), "H-PE": float(np.mean(hands)), "F-PE": float(np.mean(feet))}
+
+
+def _offline_outputs(model: StreamingModel, b: dict, scale: float) -> dict:
+    """The offline kind over a whole clip as it runs when shipped: blended windows."""
+    cfg = model.config
+
+    def batch(windows, prev):
+        t = [torch.as_tensor(np.asarray(f), dtype=torch.float32) for f in windows + prev]
+        out, _ = model(*t, torch.full((len(windows[0]),), scale), model.initial_state(len(windows[0])))
+        return {k: v.numpy() for k, v in out.items()}
+
+    frames = [x[0].numpy() for x in network_inputs(cfg, b)[0]]
+    return {k: _tensor(v)[None] for k, v in run_windowed(batch, frames, cfg.offline_window, cfg.offline_overlap).items()}
 
 
 def clip_batch(ex: dict) -> dict:

@@ -235,6 +235,38 @@ def test_onnx_export_matches_torch(trained, tmp_path):
         assert meta["manikin.kind"] == kind and "state" in [i.name for i in m.graph.input] and "state_out" in [o.name for o in m.graph.output]
 
 
+@pytest.mark.parametrize("temporal", ["gru", "conv"])
+def test_offline_export_runs_windows_like_torch(temporal, tmp_path, clip):
+    """manikin-l exports without state (a window starts from zero inside the graph), its ONNX
+    outputs match torch's on a batch of windows, and the eval's ONNX runner (blended windows
+    through onnxruntime) gives the torch runner's outputs on a track of several windows."""
+    pytest.importorskip("onnxruntime")
+    import onnx
+
+    from manikin_train.evaluate import OnnxModel, TorchModel
+    from manikin_train.export import check_parity, export_onnx
+
+    torch.manual_seed(1)
+    model = StreamingModel(ModelConfig(kind="manikin-l", temporal=temporal, hidden=16, layers=2, offline_window=24, offline_overlap=8)).eval()
+    path = export_onnx(model, tmp_path / "l.onnx")
+    assert check_parity(model, path) < 1e-4
+    m = onnx.load(str(path))
+    assert [i.name for i in m.graph.input] == ["tracker_positions", "tracker_rotations", "prev_positions", "prev_rotations", "scale"]
+    assert "state_out" not in [o.name for o in m.graph.output]
+    ckpt = tmp_path / "l.pt"
+    torch.save({"config": {"model": model.config.as_dict()}, "model": model.state_dict()}, ckpt)
+    fs = frame_set([clip], 1.6715)
+    ex = fs.clip(0)
+    frames = [np.asarray(ex["tracker_positions"], dtype=np.float64), np.asarray(ex["tracker_rotations"], dtype=np.float64)]
+    t = len(frames[0])
+    assert t > 2 * 24  # several windows
+    a = OnnxModel(path).run(frames, 1.0)
+    b = TorchModel(ckpt).run(frames, 1.0)
+    for k in b:
+        assert a[k].shape == b[k].shape == (1, t) + b[k].shape[2:]
+        assert float((a[k] - b[k]).abs().max()) < 1e-4, k
+
+
 def test_hands_are_on_the_trackers_for_manikin(trained):
     fs, runs = trained
     from manikin_train.evaluate import TorchModel
@@ -461,6 +493,34 @@ def test_manikin_l_sees_the_future_and_trains(tmp_path, clip):
     assert outs["manikin-l"] > 1e-6
     cfg = TrainConfig(name="manikin-l", model=ModelConfig(kind="manikin-l", hidden=24, layers=1), run_dir=str(tmp_path), window=20, batch=4,
                       steps_per_epoch=15, epochs=4, validation_clips=1, seed=3)
+    train(cfg, train_set=fs, val_set=fs, progress=False, log=lambda *_: None)
+    log = [__import__("json").loads(line) for line in (tmp_path / "log.jsonl").read_text().splitlines()]
+    assert log[-1]["train"]["total"] < 0.7 * log[0]["train"]["total"]
+
+
+def test_manikin_l_conv_sees_its_receptive_field_and_trains(tmp_path, clip):
+    """The offline kind's temporal convolution: frame t's outputs depend on frames within
+    `receptive_half` of it and on no others; it has no state; a tiny run lowers the loss."""
+    fs = frame_set([clip, clip], 1.6715)
+    torch.manual_seed(0)
+    config = ModelConfig(kind="manikin-l", temporal="conv", hidden=16, layers=3)
+    assert config.receptive_half == 7 and not config.bidirectional
+    model = StreamingModel(config).eval()
+    ex = fs.clip(0)
+    pos = torch.as_tensor(ex["tracker_positions"][None, :40], dtype=torch.float32)
+    rot = torch.as_tensor(ex["tracker_rotations"][None, :40], dtype=torch.float32)
+    late = pos.clone()
+    late[:, 20:, :, 1] += 0.3
+    with torch.no_grad():
+        a, sa = model(pos, rot, pos[:, 0], rot[:, 0], torch.ones(1), model.initial_state(1))
+        b, _ = model(late, rot, late[:, 0], rot[:, 0], torch.ones(1), model.initial_state(1))
+    change = (a["swivel_cos_sin"] - b["swivel_cos_sin"]).abs().amax(dim=(0, 2, 3))
+    assert float(change[: 20 - 7].max()) == 0.0
+    assert float(change[20 - 7]) > 1e-6
+    assert sa.numel() == 0
+    with pytest.raises(ValueError, match="only the offline kind"):
+        ModelConfig(kind="manikin", temporal="conv")
+    cfg = TrainConfig(name="manikin-lc", model=config, run_dir=str(tmp_path), window=20, batch=4, steps_per_epoch=15, epochs=4, validation_clips=1, seed=3)
     train(cfg, train_set=fs, val_set=fs, progress=False, log=lambda *_: None)
     log = [__import__("json").loads(line) for line in (tmp_path / "log.jsonl").read_text().splitlines()]
     assert log[-1]["train"]["total"] < 0.7 * log[0]["train"]["total"]
