@@ -106,3 +106,32 @@ describe('manikin-l, the offline model', () => {
     expect(atBorder).toBeLessThanOrEqual(inside);
   });
 });
+
+describe('manikin-l windows in groups', () => {
+  it('gives the same outputs whether the windows run in one call or one at a time', async () => {
+    const { NetworkModel } = await import('../src/runtime/network-model.js');
+    const track = load('02_06.track.json');
+    const frames = trackFrames(track);
+    const n = frames.length;
+    const pos = new Float32Array(9 * n);
+    const rot = new Float32Array(12 * n);
+    frames.forEach((f, i) => {
+      (['head', 'left', 'right'] as const).forEach((k, j) => {
+        pos.set(f[k]!.position as number[], 9 * i + 3 * j);
+        rot.set(f[k]!.orientation as number[], 12 * i + 4 * j);
+      });
+    });
+    const all = await NetworkModel.load(MODEL);
+    const one = await NetworkModel.load(MODEL, { windowBatch: 1 });
+    const a = await all.runSequence(n, pos, rot, 1);
+    const b = await one.runSequence(n, pos, rot, 1);
+    for (const k of ['rootRotations', 'torsoRotations', 'swivelCosSin', 'ankleTargets', 'toeDirections', 'contacts'] as const) {
+      let worst = 0;
+      for (let i = 0; i < a[k].length; i++) worst = Math.max(worst, Math.abs(a[k][i]! - b[k][i]!));
+      expect(worst, k).toBeLessThan(1e-5);
+    }
+    await all.dispose();
+    await one.dispose();
+    await expect(NetworkModel.load(MODEL, { windowBatch: 0 })).rejects.toThrow(/windowBatch must be a positive integer/);
+  });
+});

@@ -80,6 +80,11 @@ export interface NetworkModelOptions {
   proxy?: boolean;
   /** wasm threads (1 unless the page is cross-origin isolated). */
   threads?: number;
+  /**
+   * The offline kind: windows per onnxruntime call (default 32, 4 minutes of a track at 30 fps;
+   * a long track's windows run in groups so memory stays bounded; offline_windows.py MAX_BATCH).
+   */
+  windowBatch?: number;
 }
 
 const INPUTS = ['tracker_positions', 'tracker_rotations', 'prev_positions', 'prev_rotations', 'scale', 'state'] as const;
@@ -224,6 +229,7 @@ export class NetworkModel {
     private readonly _ort: Ort,
     private readonly _session: OrtNamespace.InferenceSession,
     readonly info: ModelInfo,
+    private readonly _windowBatch = 32,
   ) {
     this._pos = new Float32Array(3 * info.points);
     this._rot = new Float32Array(12);
@@ -249,7 +255,9 @@ export class NetworkModel {
     } catch (e) {
       throw new ModelLoadError(what, `is not a loadable ONNX model (${(e as Error).message})`);
     }
-    const model = new NetworkModel(ort, session, info);
+    const wb = options.windowBatch ?? 32;
+    if (!(Number.isInteger(wb) && wb >= 1)) throw new RangeError(`NetworkModel: windowBatch must be a positive integer, got ${String(options.windowBatch)}`);
+    const model = new NetworkModel(ort, session, info, wb);
     const missing = (info.fivePoint ? POINT_INPUTS : INPUTS).filter((n) => !(info.offline && n === 'state') && !session.inputNames.includes(n));
     const outs = OUTPUTS[info.kind].filter((n) => !session.outputNames.includes(n));
     if (missing.length || outs.length) {
@@ -454,29 +462,30 @@ export class NetworkModel {
    * first window), the outputs blended.
    */
   private async _runWindows(frames: number, positions: Float32Array, rotations: Float32Array, scale: number): Promise<SequenceOutputs> {
-    const plan = windowPlan(frames, this.info.window, this.info.overlap);
-    const { starts, length, weights } = plan;
-    const b = starts.length;
+    const { starts, length, weights } = windowPlan(frames, this.info.window, this.info.overlap);
     const np = 3 * this.info.points;
-    const pos = new Float32Array(np * length * b);
-    const rot = new Float32Array(12 * length * b);
-    const prevPos = new Float32Array(np * b);
-    const prevRot = new Float32Array(12 * b);
-    for (let k = 0; k < b; k++) {
-      const s = starts[k]!;
-      pos.set(positions.subarray(np * s, np * (s + length)), np * length * k);
-      rot.set(rotations.subarray(12 * s, 12 * (s + length)), 12 * length * k);
-      const p = Math.max(s - 1, 0);
-      prevPos.set(positions.subarray(np * p, np * (p + 1)), np * k);
-      prevRot.set(rotations.subarray(12 * p, 12 * (p + 1)), 12 * k);
-    }
-    const r = await this._session.run(makeFeeds(this._ort, this.info, length, pos, rot, prevPos, prevRot, new Float32Array(b).fill(scale), null, b));
     const blend = new WindowBlend(frames, !this.info.solver);
     const step = new NetworkOutput();
-    for (let k = 0; k < b; k++) {
-      for (let i = 0; i < length; i++) {
-        this._decode(r, k * length + i, step);
-        blend.add(starts[k]! + i, weights[k * length + i]!, step);
+    for (let g = 0; g < starts.length; g += this._windowBatch) {
+      const b = Math.min(this._windowBatch, starts.length - g);
+      const pos = new Float32Array(np * length * b);
+      const rot = new Float32Array(12 * length * b);
+      const prevPos = new Float32Array(np * b);
+      const prevRot = new Float32Array(12 * b);
+      for (let k = 0; k < b; k++) {
+        const s = starts[g + k]!;
+        pos.set(positions.subarray(np * s, np * (s + length)), np * length * k);
+        rot.set(rotations.subarray(12 * s, 12 * (s + length)), 12 * length * k);
+        const p = Math.max(s - 1, 0);
+        prevPos.set(positions.subarray(np * p, np * (p + 1)), np * k);
+        prevRot.set(rotations.subarray(12 * p, 12 * (p + 1)), 12 * k);
+      }
+      const r = await this._session.run(makeFeeds(this._ort, this.info, length, pos, rot, prevPos, prevRot, new Float32Array(b).fill(scale), null, b));
+      for (let k = 0; k < b; k++) {
+        for (let i = 0; i < length; i++) {
+          this._decode(r, k * length + i, step);
+          blend.add(starts[g + k]! + i, weights[(g + k) * length + i]!, step);
+        }
       }
     }
     return blend.finish();

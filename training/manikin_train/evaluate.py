@@ -1,8 +1,10 @@
 """`python -m manikin_train eval --models manikin-s,direct,heuristic <split or tracks> --json`.
 
 Runs the shipped ONNX models (`public/models/<name>.onnx`, through onnxruntime, exactly what the
-browser runs) or a checkpoint (`path/to/best.pt`), and the `heuristic` baseline, online: each
-sequence is streamed from a zero recurrent state, so every frame sees only the past. The body
+browser runs) or a checkpoint (`path/to/best.pt`), and the `heuristic` baseline, each as it is
+used: the real-time models online (each sequence streamed from a zero recurrent state, so every
+frame sees only the past), the offline `manikin-l` over the whole sequence in blended windows
+(offline_windows.py), as `manikin solve` and the demo's playback run it. The body
 is each sequence's own (the solver uses it; the network sees inputs scaled to its reference
 body). Sequences at a rate that is a whole multiple of the model's (CMU's 120 fps) are taken
 every k-th frame; other rates are resampled (positions linearly, rotations by normalized lerp).

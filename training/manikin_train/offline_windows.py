@@ -84,17 +84,27 @@ def blend_windows(outputs: dict[str, np.ndarray], starts: list[int], weights: np
     return out
 
 
-def run_windowed(run_batch: Callable[..., dict], frames: list[np.ndarray], window: int, overlap: int) -> dict[str, np.ndarray]:
+#: Windows per network call (a long track's windows run in groups, so memory stays bounded:
+#: 32 windows of 240 frames is 4 minutes of a track at 30 fps).
+MAX_BATCH = 32
+
+
+def run_windowed(run_batch: Callable[..., dict], frames: list[np.ndarray], window: int, overlap: int, max_batch: int = MAX_BATCH) -> dict[str, np.ndarray]:
     """A whole sequence's outputs {name: (T, ...)}: `frames` ([positions, rotations] or
-    [points], each (T, ...)) cut into windows, `run_batch(windows, previous)` run once on all of
-    them (windows: arrays (W, length, ...); previous: each window's frame before its first, the
-    track's first frame for the first window), and the windows blended."""
+    [points], each (T, ...)) cut into windows, `run_batch(windows, previous)` run on groups of
+    at most `max_batch` of them (windows: arrays (W, length, ...); previous: each window's frame
+    before its first, the track's first frame for the first window), and the windows blended."""
     t = len(frames[0])
     starts, weights = window_weights(t, window, overlap)
     length = weights.shape[1]
-    batch = [np.stack([f[s : s + length] for s in starts]) for f in frames]
-    prev = [np.stack([f[max(s - 1, 0)] for s in starts]) for f in frames]
-    return blend_windows(run_batch(batch, prev), starts, weights, t)
+    parts: dict[str, list] = {}
+    for g in range(0, len(starts), max_batch):
+        group = starts[g : g + max_batch]
+        batch = [np.stack([f[s : s + length] for s in group]) for f in frames]
+        prev = [np.stack([f[max(s - 1, 0)] for s in group]) for f in frames]
+        for k, v in run_batch(batch, prev).items():
+            parts.setdefault(k, []).append(np.asarray(v))
+    return blend_windows({k: np.concatenate(v) for k, v in parts.items()}, starts, weights, t)
 
 
-__all__ = ["blend_windows", "run_windowed", "window_starts", "window_weights"]
+__all__ = ["MAX_BATCH", "blend_windows", "run_windowed", "window_starts", "window_weights"]

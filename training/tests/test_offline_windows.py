@@ -71,6 +71,21 @@ def test_no_seam_where_windows_disagree():
     assert steps.max() < 0.25 * 0.09
 
 
+
+def test_windows_in_groups_give_the_same_blend():
+    """A long track's windows run in groups of at most max_batch: the same outputs as one call."""
+    rng = np.random.default_rng(0)
+    t = 2000
+    pos = rng.normal(size=(t, 3, 3))
+
+    def run_batch(windows, prev):
+        w = windows[0]
+        return {"ankle_targets": w[:, :, :2] + prev[0][:, None, :2] * 0.5}
+
+    a = run_windowed(run_batch, [pos], 120, 30)
+    b = run_windowed(run_batch, [pos], 120, 30, max_batch=1)
+    np.testing.assert_allclose(a["ankle_targets"], b["ankle_targets"], atol=1e-12)
+
 CASES = [(1, 240, 60), (100, 240, 60), (241, 240, 60), (500, 120, 40), (37, 10, 3), (25, 10, 0)]
 
 
