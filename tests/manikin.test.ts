@@ -212,7 +212,39 @@ describe('robustness', () => {
     await expect(createManikin({ model: new TextEncoder().encode('not a model at all, just text'), solver: SOLVER })).rejects.toThrow(ModelLoadError);
     await expect(createManikin({ model: MODEL, solver: new TextEncoder().encode('nope') })).rejects.toThrow(SolverLoadError);
   });
+
+  it("refuses a model whose torso joints are not the runtime's, naming both", async () => {
+    const bytes = new Uint8Array(readFileSync(MODEL));
+    // One more metadata entry (ModelProto field 14) after the file's: the later value wins.
+    const other = withMetadata(bytes, 'manikin.torso_joints', JSON.stringify(['spine1', 'spine2', 'spine3', 'neck', 'head', 'left_shoulder', 'right_shoulder']));
+    await expect(createManikin({ model: other, solver: SOLVER })).rejects.toThrow(
+      /predicts the torso joints \[spine1, spine2, spine3, neck, head, left_shoulder, right_shoulder\]; this runtime's are \[spine1, spine2, spine3, neck, head, left_collar, right_collar\]/,
+    );
+    await expect(createManikin({ model: withMetadata(bytes, 'manikin.torso_joints', '{"a": 1}'), solver: SOLVER })).rejects.toThrow(/manikin.torso_joints is/);
+    // The same entry with the runtime's joints loads.
+    const same = await createManikin({ model: withMetadata(bytes, 'manikin.torso_joints', JSON.stringify(['spine1', 'spine2', 'spine3', 'neck', 'head', 'left_collar', 'right_collar'])), solver: SOLVER });
+    await same.dispose();
+  });
 });
+
+/** `bytes` (an ONNX model) with a metadata entry appended: protobuf field 14 {1: key, 2: value}. */
+function withMetadata(bytes: Uint8Array, key: string, value: string): Uint8Array {
+  const varint = (n: number) => {
+    const out: number[] = [];
+    while (n >= 0x80) {
+      out.push((n & 0x7f) | 0x80);
+      n >>>= 7;
+    }
+    out.push(n);
+    return out;
+  };
+  const str = (field: number, s: string) => {
+    const b = new TextEncoder().encode(s);
+    return [(field << 3) | 2, ...varint(b.length), ...b];
+  };
+  const entry = [...str(1, key), ...str(2, value)];
+  return new Uint8Array([...bytes, (14 << 3) | 2, ...varint(entry.length), ...entry]);
+}
 
 describe('calibration', () => {
   function tpose(height: number, upperArm: number, forearm: number) {

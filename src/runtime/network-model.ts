@@ -17,6 +17,7 @@
  * with gl-matrix, once per network step.
  */
 import { mat3, quat } from 'gl-matrix';
+import { JOINT_NAMES, Joint } from '../body/skeleton.js';
 import { MAX_KNEE_SOFTNESS } from '../ik/abi.js';
 import type * as OrtNamespace from 'onnxruntime-web';
 import { onnxMetadata } from './onnx-metadata.js';
@@ -24,8 +25,8 @@ import { readUrl } from '../io/read-url.js';
 import { WindowBlend, windowPlan } from './offline-windows.js';
 
 export type Ort = typeof OrtNamespace;
-export type ModelKind = 'manikin' | 'direct' | 'manikin-5p' | 'direct-5p' | 'manikin-l';
-const KINDS: readonly ModelKind[] = ['manikin', 'direct', 'manikin-5p', 'direct-5p', 'manikin-l'];
+export type ModelKind = 'manikin' | 'direct' | 'manikin-5p' | 'direct-5p' | 'manikin-l' | 'manikin-l5p';
+const KINDS: readonly ModelKind[] = ['manikin', 'direct', 'manikin-5p', 'direct-5p', 'manikin-l', 'manikin-l5p'];
 /** A model file: a URL (http(s), file or relative), its bytes, or an already created session's bytes. */
 export type ModelSource = URL | string | ArrayBuffer | ArrayBufferView;
 
@@ -95,10 +96,16 @@ const OUTPUTS: Record<ModelKind, readonly string[]> = {
   'manikin-5p': ['root_rotation', 'torso_rotations', 'swivel_cos_sin', 'wrist_rotations', 'toe_directions', 'contacts', 'state_out'],
   'direct-5p': ['root_rotation', 'local_rotations', 'state_out'],
   'manikin-l': ['root_rotation', 'torso_rotations', 'swivel_cos_sin', 'ankle_targets', 'toe_directions', 'contacts'],
+  'manikin-l5p': ['root_rotation', 'torso_rotations', 'swivel_cos_sin', 'wrist_rotations', 'toe_directions', 'contacts'],
 };
 /** The default knee softness of models whose metadata predates the field (torch_kinematics.KNEE_SOFTNESS). */
 const DEFAULT_KNEE_SOFTNESS = 0.01;
-export const TORSO_COUNT = 7;
+/**
+ * The torso joints the solver kinds predict, in their output order (training/examples.py
+ * TORSO_JOINTS); a model file's `manikin.torso_joints` must name the same, or it is refused.
+ */
+export const TORSO_JOINTS = [Joint.spine1, Joint.spine2, Joint.spine3, Joint.neck, Joint.head, Joint.left_collar, Joint.right_collar] as const;
+export const TORSO_COUNT = TORSO_JOINTS.length;
 const DIRECT_JOINTS = 22;
 
 /**
@@ -183,6 +190,18 @@ function kneeSoftness(v: unknown, what: string): number {
   if (v === undefined || v === null) return DEFAULT_KNEE_SOFTNESS;
   if (typeof v !== 'number' || !(v >= 0 && v <= MAX_KNEE_SOFTNESS)) throw new ModelLoadError(what, `metadata knee_softness is ${String(v)} (the solver takes 0 to ${MAX_KNEE_SOFTNESS} m)`);
   return v;
+}
+
+/** The metadata's torso joint names (a JSON list of strings). */
+function torsoJointsOf(v: string | undefined, what: string): string[] {
+  let names: unknown;
+  try {
+    names = JSON.parse(v ?? 'null');
+  } catch {
+    throw new ModelLoadError(what, 'has unreadable manikin.torso_joints metadata');
+  }
+  if (!Array.isArray(names) || !names.every((n) => typeof n === 'string')) throw new ModelLoadError(what, `metadata manikin.torso_joints is ${String(v)} (a list of joint names)`);
+  return names as string[];
 }
 
 /** n numbers from `at` of `src` into `out` (a loop: no subarray view per network step). */
@@ -292,8 +311,8 @@ export class NetworkModel {
     const kind = cfg.kind;
     if (!KINDS.includes(kind as ModelKind)) throw new ModelLoadError(what, `has unknown model kind ${String(kind)}`);
     const modelKind = kind as ModelKind;
-    const fivePoint = modelKind.endsWith('-5p');
-    const offline = modelKind === 'manikin-l';
+    const fivePoint = modelKind.endsWith('5p');
+    const offline = modelKind === 'manikin-l' || modelKind === 'manikin-l5p';
     const windowOf = (k: string, least: number, dflt: number) => {
       const v = cfg[k] ?? dflt;
       if (typeof v !== 'number' || !Number.isInteger(v) || v < least) throw new ModelLoadError(what, `metadata ${k} is ${String(v)}`);
@@ -302,6 +321,12 @@ export class NetworkModel {
     const window = offline ? windowOf('offline_window', 1, 240) : 0;
     const overlap = offline ? windowOf('offline_overlap', 0, 60) : 0;
     if (offline && overlap >= window) throw new ModelLoadError(what, `metadata offline_overlap ${overlap} is not below offline_window ${window}`);
+    const solver = modelKind.startsWith('manikin');
+    const torsoJoints = solver ? torsoJointsOf(md['manikin.torso_joints'], what) : [];
+    const expected = TORSO_JOINTS.map((j) => JOINT_NAMES[j]!);
+    if (solver && torsoJoints.join() !== expected.join()) {
+      throw new ModelLoadError(what, `predicts the torso joints [${torsoJoints.join(', ')}]; this runtime's are [${expected.join(', ')}] (a model trained on another joint set would turn the wrong bones)`);
+    }
     const num = (k: string) => {
       const v = cfg[k];
       if (typeof v !== 'number' || !Number.isFinite(v) || v <= 0) throw new ModelLoadError(what, `metadata ${k} is ${String(v)}`);
@@ -315,10 +340,10 @@ export class NetworkModel {
       fps: num('fps'),
       referenceHeight: num('reference_height'),
       licence: md['manikin.licence'] ?? 'unknown',
-      torsoJoints: JSON.parse(md['manikin.torso_joints'] ?? '[]') as string[],
+      torsoJoints,
       primeSteps: typeof cfg.prime_steps === 'number' && cfg.prime_steps >= 0 ? cfg.prime_steps : 0,
       fivePoint,
-      solver: modelKind.startsWith('manikin'),
+      solver,
       points: fivePoint ? 5 : 3,
       kneeSoftness: kneeSoftness(cfg.knee_softness, what),
       offline,

@@ -17,10 +17,8 @@ import type { Body } from '../body/body-model.js';
 import { forwardKinematics } from '../body/kinematics.js';
 import { JOINT_COUNT, Joint } from '../body/skeleton.js';
 import { BodyInput, BodyResult, LimbState, type LimbSolver } from '../ik/limb-solver.js';
-import { TORSO_COUNT, type ModelInfo, type NetworkOutput } from './network-model.js';
+import { TORSO_COUNT, TORSO_JOINTS, type ModelInfo, type NetworkOutput } from './network-model.js';
 import { slerpInto } from './quat64.js';
-
-const TORSO_JOINTS = [Joint.spine1, Joint.spine2, Joint.spine3, Joint.neck, Joint.head, Joint.left_collar, Joint.right_collar] as const;
 
 /** Where a solved frame is written (ManikinPose's buffers). */
 export interface PoseBuffers {

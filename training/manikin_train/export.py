@@ -48,6 +48,7 @@ OUTPUT_NAMES = {
 
 
 OUTPUT_NAMES["manikin-l"] = OUTPUT_NAMES["manikin"][:-1]
+OUTPUT_NAMES["manikin-l5p"] = OUTPUT_NAMES["manikin-5p"][:-1]
 
 
 def input_names(model: StreamingModel) -> list[str]:

@@ -49,7 +49,7 @@ FEATURES_PER_POINT = 6
 POINT_FEATURES = POINTS * FEATURES_PER_POINT + 2
 #: `manikin-l`: the offline model (issue: the paper's MANIKIN-L), manikin's outputs from a
 #: bidirectional GRU that sees the window's future frames too.
-MODEL_KINDS = ("manikin", "direct", "manikin-5p", "direct-5p", "manikin-l")
+MODEL_KINDS = ("manikin", "direct", "manikin-5p", "direct-5p", "manikin-l", "manikin-l5p")
 TEMPORAL_KINDS = ("gru", "conv")
 
 
@@ -98,7 +98,7 @@ class ModelConfig:
     @property
     def five_point(self) -> bool:
         """Positions of head, hands and feet in, no rotations (the `-5p` kinds)."""
-        return self.kind.endswith("-5p")
+        return self.kind.endswith("5p")
 
     @property
     def solver(self) -> bool:
@@ -109,7 +109,7 @@ class ModelConfig:
     def offline(self) -> bool:
         """Sees the future as well as the past (`manikin-l`, for recorded tracks): no streaming;
         run over windows of a whole track with no state carried between them."""
-        return self.kind == "manikin-l"
+        return self.kind in ("manikin-l", "manikin-l5p")
 
     @property
     def bidirectional(self) -> bool:
@@ -129,7 +129,7 @@ class ModelConfig:
     def outputs(self) -> int:
         if self.kind in ("manikin", "manikin-l"):
             return 6 + TORSO_COUNT * 6 + 4 * 2 + 2 * 3 + 2 * 3 + 2
-        if self.kind == "manikin-5p":
+        if self.kind in ("manikin-5p", "manikin-l5p"):
             return 6 + TORSO_COUNT * 6 + 4 * 2 + 2 * 6 + 2 * 3 + 2
         return JOINT_COUNT * 6
 

@@ -267,6 +267,32 @@ def test_offline_export_runs_windows_like_torch(temporal, tmp_path, clip):
         assert float((a[k] - b[k]).abs().max()) < 1e-4, k
 
 
+def test_offline_five_point_exports_and_runs_windows(tmp_path, clip):
+    """manikin-l5p: five-point inputs (no state), manikin-5p's outputs, the same runs in ONNX and torch."""
+    pytest.importorskip("onnxruntime")
+    import onnx
+
+    from manikin_train.evaluate import OnnxModel, TorchModel
+    from manikin_train.export import check_parity, export_onnx
+
+    torch.manual_seed(2)
+    model = StreamingModel(ModelConfig(kind="manikin-l5p", hidden=16, layers=1, offline_window=24, offline_overlap=8)).eval()
+    assert model.config.five_point and model.config.offline and model.config.bidirectional
+    path = export_onnx(model, tmp_path / "l5p.onnx")
+    assert check_parity(model, path) < 1e-4
+    m = onnx.load(str(path))
+    assert [i.name for i in m.graph.input] == ["point_positions", "prev_points", "scale"]
+    assert "wrist_rotations" in [o.name for o in m.graph.output] and "state_out" not in [o.name for o in m.graph.output]
+    ckpt = tmp_path / "l5p.pt"
+    torch.save({"config": {"model": model.config.as_dict()}, "model": model.state_dict()}, ckpt)
+    ex = frame_set([clip], 1.6715).clip(0)
+    points = np.concatenate([ex["tracker_positions"], ex["joint_positions"][:, [7, 8]]], axis=1).astype(np.float64)
+    a = OnnxModel(path).run([points], 1.0)
+    b = TorchModel(ckpt).run([points], 1.0)
+    for k in b:
+        assert float((a[k] - b[k]).abs().max()) < 1e-4, k
+
+
 def test_hands_are_on_the_trackers_for_manikin(trained):
     fs, runs = trained
     from manikin_train.evaluate import TorchModel
