@@ -56,13 +56,15 @@ describe('offline windows', () => {
 
 describe('manikin-l, the offline model', () => {
   let m: Manikin;
-  const long = load('02_06.track.json'); // 19 s at 30 fps: three windows of 240 frames
+  const long = load('02_06.track.json'); // 19 s at 30 fps: several of the model's windows
   beforeAll(async () => {
     m = await createManikin({ model: MODEL, solver: SOLVER, body: trackBody(long), outputTiming: 'latest' });
   });
 
   it('is offline: it solves recorded tracks, and refuses live frames with the reason', () => {
-    expect(m.network.info).toMatchObject({ kind: 'manikin-l', offline: true, window: 240, overlap: 60 });
+    expect(m.network.info).toMatchObject({ kind: 'manikin-l', offline: true });
+    expect(m.network.info.overlap).toBeGreaterThan(0);
+    expect(m.network.info.overlap).toBeLessThan(m.network.info.window);
     const first = trackFrames(long)[0]!;
     expect(() => m.update(first)).toThrow(OfflineModelError);
     expect(() => m.update(first)).toThrow(/offline kind.*use manikin-s for live/);
@@ -83,7 +85,7 @@ describe('manikin-l, the offline model', () => {
     expect(hands).toBeLessThan(5e-4);
     // The largest joint step from frame i - 1 to i, at the frames where a window starts or ends
     // (the track is at the model's 30 fps: a frame is a tick) against every other frame's.
-    const plan = windowPlan(n, 240, 60);
+    const plan = windowPlan(n, m.network.info.window, m.network.info.overlap);
     expect(plan.starts.length).toBeGreaterThanOrEqual(3);
     const border = new Set<number>();
     plan.starts.forEach((s, k) => {

@@ -6,7 +6,7 @@
   data stats [--cache DIR] [--json]
   data splits [--bandai DIR] [--cmu DIR] [--extra DIR]
   train --config configs/<name>.json [--cache DIR] [--run-dir DIR] [--epochs N] [--max-minutes M]
-  export [--runs DIR] [--out public/models] [--models manikin-s,direct,manikin-5p,direct-5p] [--results docs/results] [--cards-only]
+  export [--runs DIR] [--out public/models] [--models manikin-s,direct,manikin-5p,direct-5p or name=run] [--offline-window W:O] [--results docs/results] [--cards-only]
   profile-step [--config configs/manikin-s.json] [--batch B] [--window W] [--operators]
   samples [--out public/tracks]
   plot-error --models manikin-s,direct,heuristic <track.json> --out docs/figures/<name>.svg
@@ -115,7 +115,17 @@ def _train(a: argparse.Namespace) -> int:
 def _export(a: argparse.Namespace) -> int:
     from .export import export_run
 
-    results = [export_run(name, a.runs / name, a.out, results_dir=a.results, cards_only=a.cards_only) for name in a.models.split(",")]
+    window = None
+    if a.offline_window:
+        try:
+            window = tuple(int(x) for x in a.offline_window.split(":"))
+            assert len(window) == 2
+        except (ValueError, AssertionError):
+            raise ValueError(f"--offline-window: expected WINDOW:OVERLAP (frames), got {a.offline_window!r}") from None
+    results = []
+    for item in a.models.split(","):
+        name, _, run = item.partition("=")
+        results.append(export_run(name, a.runs / (run or name), a.out, results_dir=a.results, cards_only=a.cards_only, offline_window=window))
     print(json.dumps(results))
     return 0
 
@@ -216,9 +226,10 @@ def main(argv: list[str] | None = None) -> int:
     ex = sub.add_parser("export", help="trained runs to ONNX in public/models, with model cards")
     ex.add_argument("--runs", type=Path, default=Path("runs"))
     ex.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent.parent / "public" / "models")
-    ex.add_argument("--models", default="manikin-s,direct,manikin-5p,direct-5p")
+    ex.add_argument("--models", default="manikin-s,direct,manikin-5p,direct-5p", help="names, or name=run to export runs/<run> as <name>")
     ex.add_argument("--results", type=Path, default=Path(__file__).resolve().parent.parent.parent / "docs" / "results", help="eval-*.json tables for the model cards")
     ex.add_argument("--cards-only", action="store_true", help="rewrite the model cards only (after `eval --save`)")
+    ex.add_argument("--offline-window", help="the offline kind's windows WINDOW:OVERLAP (frames) in place of the run's (chosen on validation: docs/RESULTS.md)")
     ex.set_defaults(run=_export)
     ev = sub.add_parser("eval", help="metrics of models on a split or on tracks with ground truth")
     ev.add_argument("--models", default="manikin-s,direct,heuristic")

@@ -27,6 +27,7 @@ a window starts from a zero state inside the graph (bidirectional GRU) or has no
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -250,9 +251,14 @@ def card_metrics(name: str, results_dir: Path) -> dict | None:
     return rows or None
 
 
-def export_run(name: str, run_dir: Path, out_dir: Path, *, results_dir: Path | None = None, cards_only: bool = False) -> dict:
+def export_run(name: str, run_dir: Path, out_dir: Path, *, results_dir: Path | None = None, cards_only: bool = False,
+               offline_window: tuple[int, int] | None = None) -> dict:
     ckpt = Path(run_dir) / "best.pt"
     model = load_model(ckpt)
+    if offline_window:
+        if not model.config.offline:
+            raise ValueError(f"export: --offline-window is for the offline kind; {name} is {model.config.kind}")
+        model.config = replace(model.config, offline_window=offline_window[0], offline_overlap=offline_window[1])
     summary = json.loads((Path(run_dir) / "summary.json").read_text()) if (Path(run_dir) / "summary.json").exists() else {}
     run_config = json.loads((Path(run_dir) / "config.json").read_text()) if (Path(run_dir) / "config.json").exists() else {}
     path = Path(out_dir) / f"{name}.onnx"
