@@ -120,6 +120,15 @@ export class Manikin {
     this.scheduler = new NetworkScheduler(network, options.outputTiming ?? 'smooth');
     this.poseSolver = new PoseSolver(solver, network.info, this._body);
     this.setBody(this._body);
+    if (network.info.offline) {
+      // The offline model solves recorded tracks only. (Set here, not checked in `update`: a
+      // check there stops V8 inlining the display path, which then boxes numbers.)
+      const refuse = (): never => {
+        throw new OfflineModelError(network.info.name);
+      };
+      this.update = refuse;
+      this.updateAsync = refuse;
+    }
   }
 
   /** Load the model and the solver (errors name the file at fault) and make a pipeline. */
@@ -181,7 +190,6 @@ export class Manikin {
    * between network ticks, and for measuring the display path alone.
    */
   update(frame: TrackerFrame | FivePointFrame, options?: { network?: boolean }): ManikinPose {
-    if (this.network.info.offline) throw new OfflineModelError(this.network.info.name);
     if (this._ingest(frame, options === undefined || options.network !== false)) {
       this._solveTime = frame.time;
       this._solve();
@@ -191,7 +199,6 @@ export class Manikin {
 
   /** A frame, after the network has run every tick due by its time (offline use, tests). */
   async updateAsync(frame: TrackerFrame | FivePointFrame): Promise<ManikinPose> {
-    if (this.network.info.offline) throw new OfflineModelError(this.network.info.name);
     if (this._ingest(frame, true)) {
       await this.settle();
       this._solveTime = frame.time;
