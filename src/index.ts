@@ -20,7 +20,7 @@ export type { ModelInfo, ModelKind, ModelSource, NetworkModelOptions } from './r
 export { CONTROLLER_PROFILES, GENERIC_CONTROLLER, HAND_WRIST, HEADSET_TO_HEAD, META_QUEST_TOUCH, applyOffset, controllerProfile, handOffset, headOffset } from './runtime/devices.js';
 export type { ControllerProfile, DeviceOffset, HandDevice as TrackerHandDevice, HeadDevice as TrackerHeadDevice, Side } from './runtime/devices.js';
 export { forwardKinematics, restHeadHeight } from './body/kinematics.js';
-export { trackBody, trackFrames } from './tracks/track-frames.js';
+export { trackBody, trackFrames, trackRate } from './tracks/track-frames.js';
 export { METRIC_NAMES, romViolations, sequenceMetrics, summarize } from './eval/metrics.js';
 export type { MetricName, Metrics, SequenceMetrics } from './eval/metrics.js';
 export { evaluateTracks, resampleTrack } from './eval/evaluate.js';

@@ -39,3 +39,12 @@ describe('TrackRecorder', () => {
     expect(() => new TrackRecorder({ head: 'headset', left: 'hand', right: 'hand' }).toTrack(info)).toThrow(/nothing has been recorded/);
   });
 });
+
+describe('trackRate', () => {
+  it("is the nominal fps, else the mean rate of the times (a WebXR recording's), else 30", async () => {
+    const { trackRate } = await import('../src/tracks/track-frames.js');
+    expect(trackRate({ fps: 120, frames: 3, times: [0, 1, 2] })).toBe(120);
+    expect(trackRate({ frames: 523, times: Array.from({ length: 523 }, (_, i) => i / 72) })).toBeCloseTo(72, 9);
+    expect(trackRate({ frames: 1, times: [5] })).toBe(30);
+  });
+});

@@ -12,7 +12,7 @@ import { evaluateTracks, HEURISTICS, type EvalResult } from '../eval/evaluate.js
 import { motionToBvh } from '../io/bvh-writer.js';
 import { createManikin, type ManikinMode, type ManikinOptions, type SolvedMotion } from '../runtime/manikin.js';
 import { parseTrack, type Track } from '../tracks/track-format.js';
-import { trackBody, trackFrames } from '../tracks/track-frames.js';
+import { trackBody, trackFrames, trackRate } from '../tracks/track-frames.js';
 
 export const MOTION_FORMAT = 'manikin-motion';
 export const MOTION_VERSION = 1;
@@ -94,7 +94,7 @@ export async function solveTrackFile(trackPath: string, outPath: string, options
     const { motionToGlb } = await import('../io/gltf-writer.js');
     await writeFile(outPath, new Uint8Array(await motionToGlb(body, solved)));
   } else {
-    const fps = track.fps ?? (track.frames > 1 ? (track.frames - 1) / (track.times[track.frames - 1]! - track.times[0]!) : 30);
+    const fps = trackRate(track);
     await writeFile(outPath, motionToBvh(body, { frames: solved.frames, fps, rootPositions: solved.rootPositions, localRotations: solved.localRotations }));
   }
   return { frames: solved.frames, rejected: solved.reasons.filter((r) => r).length, seconds, out: outPath };

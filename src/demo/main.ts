@@ -22,7 +22,7 @@ import { motionToBvh } from '../io/bvh-writer.js';
 import { createManikin, type Manikin, type ManikinMode, type SolvedMotion } from '../runtime/manikin.js';
 import { parseTrack, type Track } from '../tracks/track-format.js';
 import { bvhToTrack, type BvhJointMapName } from '../avatar/bvh-track.js';
-import { trackBody, trackFrames } from '../tracks/track-frames.js';
+import { trackBody, trackFrames, trackRate } from '../tracks/track-frames.js';
 import { stringifyTrack } from '../tracks/track-format.js';
 import { FivePointTargets } from './five-point.js';
 import { setupXR } from './xr.js';
@@ -292,7 +292,7 @@ async function useTrack(track: Track, label: string, licence: string): Promise<v
   followInit = false;
   time = 0;
   $('licence').textContent = licence;
-  status(`${label}: ${track.frames} frames at ${(track.fps ?? 0).toFixed(0)} fps`);
+  status(`${label}: ${track.frames} frames at ${trackRate(track).toFixed(0)} fps`);
   const timing = await timeRuntime(track);
   $('hud-solve').textContent = `live ${live.network.info.name}: network ${timing.networkMs.toFixed(2)} ms/step, solver ${timing.solverUs.toFixed(0)} us/frame\noffline solve (${MODEL_NAMES[mode].main}) ${solved.networkMs.toFixed(2)} ms/frame`;
   showFrame(0);
@@ -364,7 +364,7 @@ $('download-bvh').onclick = () => {
   if (!current) return;
   const m = current.motions.main;
   const t = current.track;
-  download('manikin-motion.bvh', motionToBvh(trackBody(t), { frames: t.frames, fps: t.fps ?? 30, rootPositions: m.rootPositions, localRotations: m.localRotations }), 'text/plain');
+  download('manikin-motion.bvh', motionToBvh(trackBody(t), { frames: t.frames, fps: trackRate(t), rootPositions: m.rootPositions, localRotations: m.localRotations }), 'text/plain');
 };
 $('download-glb').onclick = async () => {
   if (!current) return;

@@ -55,3 +55,14 @@ export function trackBody(track: Track): Body {
   }
   return createBody({ height: b.height, ...(b.boneLengths ?? {}) });
 }
+
+/**
+ * A track's frame rate: its nominal `fps`, else the mean rate of its `times` (a WebXR recording
+ * has no nominal rate), else 30 for a single frame.
+ */
+export function trackRate(track: Pick<Track, 'fps' | 'frames' | 'times'>): number {
+  if (track.fps !== undefined && track.fps > 0) return track.fps;
+  const n = track.frames;
+  const span = n > 1 ? track.times[n - 1]! - track.times[0]! : 0;
+  return span > 0 ? (n - 1) / span : 30;
+}

@@ -263,6 +263,8 @@ describe.skipIf(!haveChromium)('demo in WebXR, emulated Meta Quest 3 (IWER)', ()
     // The recording replays in Playback: the page solves it offline, and the solved right wrist is
     // on the recorded controller's wrist pose on every frame.
     await page.waitForFunction(() => /your recording: /.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 20_000 });
+    // The status line gives the recording's rate, measured from its times (it has no nominal fps).
+    expect(await page.textContent('#status')).toMatch(/your recording: \d+ frames at [1-9]\d* fps/);
     expect(await page.evaluate(() => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.frames())).toBe(track.frames);
     const { applyOffset: offset, handOffset: hand } = await import('../../src/runtime/devices.js');
     let replayWorst = 0;
