@@ -225,3 +225,13 @@ describe('track format: beyond the shared cases', () => {
     expect(performance.now() - t0).toBeLessThan(2000);
   });
 });
+
+describe('the schema validator', () => {
+  it('is generated ahead of time from the schema (no code compiled at run time) and is current', async () => {
+    const { execFileSync } = await import('node:child_process');
+    const { readFileSync: read } = await import('node:fs');
+    execFileSync(process.execPath, [new URL('../scripts/build-validators.mjs', import.meta.url).pathname, '--check']);
+    const src = read(new URL('../src/tracks/track-format.ts', import.meta.url), 'utf8');
+    expect(src).not.toMatch(/new Ajv|\.compile\(/);
+  });
+});

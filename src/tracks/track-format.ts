@@ -8,12 +8,13 @@
  *
  * Validation stops at the first problem: (1) an object with `"format": "manikin-track"` and a
  * version this reader knows; (2) every number finite; (3) the JSON Schema (ajv; of several
- * violations the first in path order is reported); (4) what a schema cannot say: array lengths
+ * violations the first in path order is reported; the validator is generated ahead of time,
+ * scripts/build-validators.mjs, so nothing is compiled at run time); (4) what a schema cannot say: array lengths
  * against `frames`, strictly increasing times, unit quaternions, a relative `source.file`,
  * `source.frameRange` start before end, an attribution for CC BY licences.
  */
-import Ajv2020 from 'ajv/dist/2020.js';
-import type { ErrorObject, ValidateFunction } from 'ajv/dist/2020.js';
+import type { ErrorObject } from 'ajv/dist/2020.js';
+import { validate as schemaValidate } from './track-schema-validator.js';
 import schema from '../../schemas/track.schema.json' with { type: 'json' };
 import { JOINT_COUNT, JOINT_NAMES } from '../body/skeleton.js';
 import type { JointName } from '../body/skeleton.js';
@@ -250,14 +251,14 @@ function checkFinite(value: unknown, path: string): void {
 
 // --- step 3: the schema -------------------------------------------------------------------------
 
-let compiled: ValidateFunction | null = null;
+/** The schema's validator: ajv standalone code generated ahead of time (scripts/build-validators.mjs), so no code is compiled at run time (a strict CSP forbids it). */
+interface SchemaValidator {
+  (data: unknown): boolean;
+  errors?: ErrorObject[] | null;
+}
 
-function schemaValidator(): ValidateFunction {
-  if (compiled === null) {
-    const ajv = new Ajv2020({ allErrors: true, verbose: true, strict: true });
-    compiled = ajv.compile(schema);
-  }
-  return compiled;
+function schemaValidator(): SchemaValidator {
+  return schemaValidate as SchemaValidator;
 }
 
 function schemaIssues(e: ErrorObject): Issue[] {

@@ -44,12 +44,14 @@ async function skinPixels(page: Page, path: string): Promise<number> {
 }
 
 /** The built demo (dist-demo) served by `vite preview`, open in Chromium at `query`, ready; console errors and page errors go to `errors`. */
-async function openDemo(query: string, viewport: { width: number; height: number }, errors: string[]): Promise<{ server: PreviewServer; browser: Browser; page: Page }> {
-  const server = await preview({ root, logLevel: 'error', preview: { port: 0, strictPort: false }, build: { outDir: 'dist-demo' } });
+async function openDemo(query: string, viewport: { width: number; height: number }, errors: string[], headers?: Record<string, string>): Promise<{ server: PreviewServer; browser: Browser; page: Page }> {
+  const server = await preview({ root, logLevel: 'error', preview: { port: 0, strictPort: false, ...(headers ? { headers } : {}) }, build: { outDir: 'dist-demo' } });
   const browser = await launchChromium();
   const page = await browser.newPage({ viewport });
   page.on('console', (m) => m.type() === 'error' && errors.push(m.text()));
   page.on('pageerror', (e) => errors.push(e.message));
+  // Content Security Policy violations, reported by the page itself.
+  await page.addInitScript(() => document.addEventListener('securitypolicyviolation', (e) => console.error(`CSP violation: ${e.violatedDirective} ${e.blockedURI}`)));
   await page.goto(`${server.resolvedUrls!.local[0]!}${query}`);
   await page.waitForFunction(() => (window as unknown as { __manikinDemo?: { ready: boolean } }).__manikinDemo?.ready === true, undefined, { timeout: 90_000 });
   return { server, browser, page };
@@ -276,6 +278,43 @@ describe.skipIf(!haveChromium)('demo in WebXR, emulated Meta Quest 3 (IWER)', ()
     }
     expect(replayWorst).toBeLessThan(1e-4);
     await page.screenshot({ path: fileURLToPath(new URL('demo-xr.png', OUTPUT_DIR)) });
+    expect(errors).toEqual([]);
+  });
+});
+
+/** The CSP the library and the demo need (README): scripts from the page's origin and wasm compilation, no 'unsafe-eval'. */
+const STRICT_CSP = "script-src 'self' 'wasm-unsafe-eval'";
+
+describe.skipIf(!haveChromium)('demo under a strict Content Security Policy', () => {
+  let server: PreviewServer;
+  let browser: Browser;
+  let page: Page;
+  const errors: string[] = [];
+
+  beforeAll(async () => {
+    await build({ root, logLevel: 'error', build: { outDir: 'dist-demo', emptyOutDir: true } });
+    ({ server, browser, page } = await openDemo('?emulate=quest3', { width: 900, height: 600 }, errors, { 'Content-Security-Policy': STRICT_CSP }));
+  }, 180_000);
+  afterAll(() => closeDemo(server, browser));
+
+  it(`plays a track and runs a WebXR session with no violation (${STRICT_CSP})`, async () => {
+    // The header is on the page (a CSP the server did not send would test nothing).
+    const policy = await page.evaluate(async () => (await fetch(location.href)).headers.get('content-security-policy'));
+    expect(policy).toBe(STRICT_CSP);
+    await page.waitForFunction(() => / frames at \d+ fps/.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 60_000 });
+    // Solved (onnxruntime-web, the wasm solver) and drawn: the avatar's joints are on the page.
+    const joints = await page.evaluate(() => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.rendered('manikin-l', 0));
+    expect(joints.length).toBe(66);
+    expect(joints.every(Number.isFinite)).toBe(true);
+    await page.waitForFunction(() => (window as unknown as { __manikinDemo: { xr: { supported: boolean } } }).__manikinDemo.xr.supported && !(document.getElementById('enter-vr') as HTMLButtonElement).disabled, undefined, { timeout: 20_000 });
+    await page.evaluate(() => document.getElementById('enter-vr')!.click());
+    await page
+      .waitForFunction(() => (window as unknown as { __manikinDemo: { xr: { last(): { frame: unknown } } } }).__manikinDemo.xr.last().frame !== null, undefined, { timeout: 20_000 })
+      .catch(async (e: Error) => {
+        throw new Error(`${e.message}; status: ${await page.textContent('#status')}; errors: ${errors.join(' | ')}`);
+      });
+    const wrist = await page.evaluate(() => (window as unknown as { __manikinDemo: { xr: { last(): { wrist: number[] } } } }).__manikinDemo.xr.last().wrist);
+    expect(wrist.every(Number.isFinite)).toBe(true);
     expect(errors).toEqual([]);
   });
 });
