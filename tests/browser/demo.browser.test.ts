@@ -57,6 +57,23 @@ async function openDemo(query: string, viewport: { width: number; height: number
   return { server, browser, page };
 }
 
+let built: Promise<unknown> | null = null;
+/** Builds the demo into dist-demo once per run of this file, for whichever block opens it first (a filtered run included). */
+const buildDemo = () => (built ??= build({ root, logLevel: 'error', build: { outDir: 'dist-demo', emptyOutDir: true } }));
+
+/** The built demo opened before a block's tests and closed after them: its page and the errors it reports. */
+function openedDemo(query: string, viewport: { width: number; height: number }, headers?: Record<string, string>): { page: Page; errors: string[] } {
+  const demo = { page: null as unknown as Page, errors: [] as string[] };
+  let server: PreviewServer | undefined;
+  let browser: Browser | undefined;
+  beforeAll(async () => {
+    await buildDemo();
+    ({ server, browser, page: demo.page } = await openDemo(query, viewport, demo.errors, headers));
+  }, 180_000);
+  afterAll(() => closeDemo(server, browser));
+  return demo;
+}
+
 async function closeDemo(server: PreviewServer | undefined, browser: Browser | undefined): Promise<void> {
   await browser?.close();
   await new Promise<void>((r) => (server ? server.httpServer.close(() => r()) : r()));
@@ -69,7 +86,7 @@ describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium'
   const errors: string[] = [];
 
   beforeAll(async () => {
-    await build({ root, logLevel: 'error', build: { outDir: 'dist-demo', emptyOutDir: true } });
+    await buildDemo();
     ({ server, browser, page } = await openDemo('', { width: 1100, height: 720 }, errors));
   }, 180_000);
   afterAll(() => closeDemo(server, browser));
@@ -211,7 +228,7 @@ describe.skipIf(!haveChromium)('demo in WebXR, emulated Meta Quest 3 (IWER)', ()
   const errors: string[] = [];
 
   beforeAll(async () => {
-    // The build of the first describe block is reused (dist-demo).
+    await buildDemo();
     ({ server, browser, page } = await openDemo('?emulate=quest3', { width: 900, height: 600 }, errors));
   }, 180_000);
   afterAll(() => closeDemo(server, browser));
@@ -286,18 +303,10 @@ describe.skipIf(!haveChromium)('demo in WebXR, emulated Meta Quest 3 (IWER)', ()
 const STRICT_CSP = "script-src 'self' 'wasm-unsafe-eval'";
 
 describe.skipIf(!haveChromium)('demo under a strict Content Security Policy', () => {
-  let server: PreviewServer;
-  let browser: Browser;
-  let page: Page;
-  const errors: string[] = [];
-
-  beforeAll(async () => {
-    await build({ root, logLevel: 'error', build: { outDir: 'dist-demo', emptyOutDir: true } });
-    ({ server, browser, page } = await openDemo('?emulate=quest3', { width: 900, height: 600 }, errors, { 'Content-Security-Policy': STRICT_CSP }));
-  }, 180_000);
-  afterAll(() => closeDemo(server, browser));
+  const demo = openedDemo('?emulate=quest3', { width: 900, height: 600 }, { 'Content-Security-Policy': STRICT_CSP });
 
   it(`plays a track and runs a WebXR session with no violation (${STRICT_CSP})`, async () => {
+    const { page, errors } = demo;
     // The header is on the page (a CSP the server did not send would test nothing).
     const policy = await page.evaluate(async () => (await fetch(location.href)).headers.get('content-security-policy'));
     expect(policy).toBe(STRICT_CSP);
