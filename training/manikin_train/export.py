@@ -227,7 +227,8 @@ def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | 
                         "for research and non-commercial use."]
     if metrics:
         lines += ["## Metrics", "", "`python -m manikin_train eval` (cm; MPJVE cm/s; Jitter 10^2 m/s^3; FootSkate cm/s; Pops per 100,000 frames). "
-                  "bandai-test is of the actors the model trained on (seen actors); cmu-02 and people-test are people it never saw.", ""]
+                  "bandai-test is of the actors the model trained on (seen actors); cmu-02 and people-test are people it never saw."
+                  + (" Scored as it is used: offline, each whole sequence in the windows above (the real-time models stream online)." if cfg.offline else ""), ""]
         keys = list(next(iter(metrics.values())).keys())
         lines.append("| set | " + " | ".join(keys) + " |")
         lines.append("|---" * (len(keys) + 1) + "|")
