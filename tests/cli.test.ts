@@ -108,6 +108,17 @@ describe('manikin solve', () => {
     expect(r3.stderr).not.toMatch(/frames/);
   });
 
+  it('refuses a track whose times are all multiplied by 1e300 (still increasing) at once, naming the frame (it used to run on with no output)', () => {
+    const dir = mkdtempSync(join(tmpdir(), 'manikin-times-'));
+    const track = JSON.parse(readFileSync(TRACK, 'utf8'));
+    track.times = track.times.map((t: number) => (t + 1) * 1e300);
+    const path = join(dir, 'huge-times.json');
+    writeFileSync(path, JSON.stringify(track));
+    const r = spawnSync(process.execPath, [CLI, 'solve', path, '--out', join(dir, 'x.json'), '--quiet'], { encoding: 'utf8', timeout: 30_000 });
+    expect(r.status, r.stderr).toBe(1);
+    expect(r.stderr).toMatch(/huge-times\.json: \/times\/0: frame 0: time 1e\+300 s is beyond 1000000000 s/);
+  });
+
   it('solves with manikin-l by default, manikin-s when asked, and refuses an unknown model name', () => {
     const dir = mkdtempSync(join(tmpdir(), 'manikin-model-'));
     for (const [args, model] of [[[], 'manikin-l'], [['--model', 'manikin-s'], 'manikin-s']] as const) {

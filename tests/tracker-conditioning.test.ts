@@ -39,6 +39,8 @@ describe('TrackerConditioner', () => {
     const before = Float64Array.from(c.positions);
     expect(c.condition(null as never)).toMatch(/no frame/);
     expect(c.condition({ ...frame(2), time: Number.NaN })).toMatch(/frame.time is NaN/);
+    // An absurd clock (a tick period added to 1e300 s leaves it unchanged): refused, not looped on.
+    expect(c.condition({ ...frame(2), time: 1e300 })).toMatch(/frame.time = 1e\+300 s is beyond 1000000000 s/);
     expect(c.condition(frame(1))).toMatch(/not after the last frame/);
     expect(c.condition({ ...frame(2), head: null })).toMatch(/head not tracked/);
     expect(c.condition({ ...frame(2), left: pose(Number.NaN, 0, 0) })).toMatch(/left/);

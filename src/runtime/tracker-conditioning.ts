@@ -24,7 +24,7 @@ import { applyOffset, handOffset, headOffset, pointJoint, type Side } from './de
 import { fivePointLateral } from '../body/heading.js';
 import { copy, headingOf, multiply64, slerp64, WEIGHT } from './quat64.js';
 import { IDENTITY_Q64, LOST_AT, PointState, RECOVER_AT, RECOVER_FOR, type HandTracking } from './point-state.js';
-import { isFiniteNumber, pointsProblem, poseProblem, type FivePointFrame, type HandInput, type PointInput, type TrackerFrame } from './tracker-input.js';
+import { isFiniteNumber, MAX_TIME, pointsProblem, poseProblem, type FivePointFrame, type HandInput, type PointInput, type TrackerFrame } from './tracker-input.js';
 
 export type { HandTracking } from './point-state.js';
 
@@ -51,6 +51,13 @@ export const MAX_POINT_NUMBERS = 15;
 
 const SIDES: readonly Side[] = ['left', 'right'];
 const POINT_TRACKING = ['left', 'right', 'leftFoot', 'rightFoot'] as const;
+/** Why a frame's time is refused: not a finite number, or beyond MAX_TIME. */
+function timeProblem(frame: { time: unknown }): string {
+  const t = frame.time;
+  if (!isFiniteNumber(t)) return `frame.time is ${String(t)}`;
+  return `frame.time = ${t} s is beyond ${MAX_TIME} s (seconds within 1e9 of zero)`;
+}
+
 export class TrackerConditioner {
   /** Effective positions this frame: head joint, left, right wrist (and left, right ankle in five-point mode). */
   readonly positions = new Float64Array(MAX_POINT_NUMBERS);
@@ -148,7 +155,9 @@ export class TrackerConditioner {
     // (No optional chaining here: V8 boxes the double that `frame?.time` reads.)
     if (frame === null || frame === undefined) return 'no frame (null or undefined)';
     const t = frame.time;
-    if (!isFiniteNumber(t)) return `frame.time is ${String(t)}`;
+    // (One test, its message built elsewhere from the frame: a bigger function here stops V8
+    // inlining the frame's reads, which then box the double.)
+    if (typeof t !== 'number' || !(t <= MAX_TIME && t >= -MAX_TIME)) return timeProblem(frame);
     if (this.lastTime === this.lastTime && t <= this.lastTime) return `frame at ${t} s is not after the last frame (${this.lastTime} s): late or out of order`;
     if (!frame.head) return 'head not tracked: the pose is held';
     if (this.fivePoint) {

@@ -18,6 +18,7 @@ import { validate as schemaValidate } from './track-schema-validator.js';
 import schema from '../../schemas/track.schema.json' with { type: 'json' };
 import { JOINT_COUNT, JOINT_NAMES } from '../body/skeleton.js';
 import type { JointName } from '../body/skeleton.js';
+import { MAX_TIME } from '../runtime/tracker-input.js';
 
 /** Value of the track's `format` field. */
 export const TRACK_FORMAT = 'manikin-track';
@@ -350,13 +351,19 @@ function checkPointTrack(t: PointTrack, path: string, frames: number): void {
   if (t.rotations !== undefined) checkQuaternions(t.rotations, `${path}/rotations`);
 }
 
+/** Largest |time| (s) of a track's frame: the runtime's bound on a frame's time (tracker-input.ts MAX_TIME). */
+export const MAX_TRACK_TIME = MAX_TIME;
+
 const ABSOLUTE = /^([/\\]|[A-Za-z]:)/;
 
 function checkSemantics(track: Track): void {
   const { frames, times } = track;
   checkCount(times, '/times', frames, 1);
-  for (let i = 1; i < times.length; i++) {
-    if (!(times[i]! > times[i - 1]!)) {
+  for (let i = 0; i < times.length; i++) {
+    if (Math.abs(times[i]!) > MAX_TRACK_TIME) {
+      throw new TrackFormatError(`/times/${i}`, `frame ${i}: time ${times[i]} s is beyond ${MAX_TRACK_TIME} s (times are seconds within 1e9 of zero)`);
+    }
+    if (i > 0 && !(times[i]! > times[i - 1]!)) {
       throw new TrackFormatError(
         `/times/${i}`,
         `frame ${i}: time ${times[i]} s is not after frame ${i - 1}'s ${times[i - 1]} s (times must strictly increase)`,

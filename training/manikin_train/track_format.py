@@ -364,12 +364,22 @@ def _check_point_track(tracker: Mapping, path: str, frames: int) -> None:
 _ABSOLUTE = re.compile(r"^([/\\]|[A-Za-z]:)")
 
 
+#: Largest |time| (s) of a track's frame: 31 years; beyond it a clock is wrong, and a 30 Hz tick
+#: no longer fits in a double.
+MAX_TRACK_TIME = 1e9
+
+
 def _check_semantics(track: Mapping) -> None:
     frames = int(track["frames"])  # an integer by the schema (JSON may spell it 5.0)
     times = track["times"]
     _check_count(times, "/times", frames, 1)
     t = np.asarray(times, dtype=np.float64)
+    far = np.flatnonzero(np.abs(t) > MAX_TRACK_TIME)
     bad = np.flatnonzero(~(np.diff(t) > 0))
+    # The first problem in frame order; at one frame the bound is checked first.
+    if far.size and (not bad.size or far[0] <= bad[0] + 1):
+        i = int(far[0])
+        raise TrackFormatError(f"/times/{i}", f"frame {i}: time {_js_number(times[i])} s is beyond {_js_number(MAX_TRACK_TIME)} s (times are seconds within 1e9 of zero)")
     if bad.size:
         i = int(bad[0]) + 1
         raise TrackFormatError(
