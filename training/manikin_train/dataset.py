@@ -73,6 +73,8 @@ def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str
         licence, labels = CMU_TRACK_LICENCE, {}
     else:
         raise ValueError(f"load_clip: {path.name}: unsupported file type {path.suffix!r} (expected .bvh or .amc)")
+    if motion.positions.shape[0] == 0:
+        raise ValueError(f"{path.name}: has no frames (a header and no motion): nothing to convert")
     p, r = apply_joint_map(motion, jm)
     c, calibration = calibrated_retarget(p, r, fps=motion.fps, unit_to_metres=motion.unit_to_metres, up=motion.up, right_side_roll=jm.right_side_roll,
                                          torso_neutral=jm.torso_neutral, source=path.name, licence=licence[1], labels=labels)

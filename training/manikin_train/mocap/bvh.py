@@ -129,14 +129,20 @@ class _Tokens:
             raise self.error(line, f"{what} needs {count} numbers, got {' '.join(toks)!r}") from None
 
 
+#: Deepest joint nesting a hierarchy may have (the parser recurses once a level).
+MAX_DEPTH = 256
+
+
 def _parse_hierarchy(tk: _Tokens) -> tuple[list[_Joint], int]:
     joints: list[_Joint] = []
     names: dict[str, int] = {}
     ncols = 0
 
-    def parse_block(name: str, parent: int, line: int, end_site: bool) -> None:
+    def parse_block(name: str, parent: int, line: int, end_site: bool, depth: int = 0) -> None:
         nonlocal ncols
         label = ("End Site" if end_site else "JOINT " + name, line)
+        if depth > MAX_DEPTH:
+            raise tk.error(line, f"the hierarchy is nested deeper than {MAX_DEPTH} joints (a body has about 30 from the root to a fingertip)")
         tk.expect("{", label)
         # OFFSET first (required)
         t, n = tk.next("OFFSET", label)
@@ -186,12 +192,12 @@ def _parse_hierarchy(tk: _Tokens) -> tuple[list[_Joint], int]:
                 if nxt is not None and nxt[1] == cn and _CHANNEL.match(nxt[0]):
                     raise tk.error(cn, f"CHANNELS {count} but more channel names on the line")
             elif up == "JOINT":
-                parse_block(new_joint("JOINT", n), idx, n, False)
+                parse_block(new_joint("JOINT", n), idx, n, False, depth + 1)
             elif up == "END":
                 s, sn = tk.next("'Site'", label)
                 if s.upper() != "SITE":
                     raise tk.error(sn, f"expected 'End Site', got 'End {s}'")
-                parse_block(name + "_end", idx, n, True)
+                parse_block(name + "_end", idx, n, True, depth + 1)
             else:
                 raise tk.error(n, f"unexpected {t!r} in JOINT {name} (expected CHANNELS, JOINT, End Site or '}}')")
 

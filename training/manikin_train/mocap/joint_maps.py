@@ -154,11 +154,11 @@ class JointMap:
                 extra = [x for x in v if x not in ("between", "t")]
                 if extra or not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(p, str) and p for p in pair)):
                     raise JointMapError(
-                        f"joint map {name}: {k}: expected {{\"between\": [\"A\", \"B\"], \"t\": 0.5}}, got {json.dumps(v)}"
+                        f"joint map {name}: {k}: expected {{\"between\": [\"A\", \"B\"], \"t\": 0.5}}, got {_shown(v)}"
                     )
                 t = v.get("t", 0.5)
                 if isinstance(t, bool) or not isinstance(t, (int, float)):
-                    raise JointMapError(f"joint map {name}: {k}: t must be a number in [0, 1], got {json.dumps(t)}")
+                    raise JointMapError(f"joint map {name}: {k}: t must be a number in [0, 1], got {_shown(t)}")
                 try:
                     sources.append(Between(pair[0], pair[1], float(t)))
                 except JointMapError as e:
@@ -166,11 +166,11 @@ class JointMap:
             else:
                 raise JointMapError(
                     f"joint map {name}: {k}: expected a source joint name or "
-                    f"{{\"between\": [\"A\", \"B\"], \"t\": 0.5}}, got {json.dumps(v)}"
+                    f"{{\"between\": [\"A\", \"B\"], \"t\": 0.5}}, got {_shown(v)}"
                 )
         roll = data.get("_right_side_roll")
         if roll is not None and (isinstance(roll, bool) or not isinstance(roll, (int, float)) or not math.isfinite(roll)):
-            raise JointMapError(f"joint map {name}: _right_side_roll must be a number of degrees, got {json.dumps(roll)}")
+            raise JointMapError(f"joint map {name}: _right_side_roll must be a number of degrees, got {_shown(roll)}")
         head = data.get("_head_level")
         if head is not None:
             head = _unit_quaternion(head, f"joint map {name}: _head_level")
@@ -185,7 +185,7 @@ def _torso_neutral_from_json(value, name: str) -> dict | None:
 
     allowed = [JOINT_NAMES[j] for j in TORSO_CHAIN]
     if not isinstance(value, Mapping):
-        raise JointMapError(f"joint map {name}: _torso_neutral must be an object {{torso joint: [x, y, z, w]}} ({', '.join(allowed)}), got {json.dumps(value)[:80]}")
+        raise JointMapError(f"joint map {name}: _torso_neutral must be an object {{torso joint: [x, y, z, w]}} ({', '.join(allowed)}), got {_shown(value)}")
     out = {}
     for k, q in value.items():
         if k not in allowed:
@@ -197,7 +197,7 @@ def _torso_neutral_from_json(value, name: str) -> dict | None:
 def _unit_quaternion(q, what: str) -> tuple:
     ok = isinstance(q, list) and len(q) == 4 and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in q)
     if not ok or abs(math.sqrt(sum(x * x for x in q)) - 1.0) > 1e-3:
-        raise JointMapError(f"{what} must be a unit quaternion [x, y, z, w], got {json.dumps(q)[:80]}")
+        raise JointMapError(f"{what} must be a unit quaternion [x, y, z, w], got {_shown(q)}")
     return tuple(float(x) for x in q)
 
 
@@ -382,7 +382,19 @@ def load_joint_map(preset_or_json_path: str | os.PathLike | JointMap) -> JointMa
             data = json.load(f)
     except json.JSONDecodeError as e:
         raise JointMapError(f"joint map {label}: line {e.lineno}: not valid JSON: {e.msg}") from None
+    except RecursionError:
+        raise JointMapError(f"joint map {label}: nested too deeply to read (a joint map is an object of names and {{\"between\": ...}} entries)") from None
     return JointMap.from_dict(data, label)
+
+
+def _shown(v) -> str:
+    """A value as JSON for a message: at most 120 characters, and a word for one nested too
+    deeply to write."""
+    try:
+        text = json.dumps(v)
+    except (RecursionError, ValueError):
+        return "a value nested too deeply to show"
+    return text if len(text) <= 120 else text[:117] + "..."
 
 
 def _strip(name: str) -> str:
