@@ -235,3 +235,18 @@ describe('the schema validator', () => {
     expect(src).not.toMatch(/new Ajv|\.compile\(/);
   });
 });
+
+describe('track format: nesting', () => {
+  it('refuses a document nested 100,000 deep with a TrackFormatError, not a stack overflow', async () => {
+    const { parseTrack, TrackFormatError } = await import('../src/tracks/track-format.js');
+    const text = '{"format": "manikin-track", "version": 1, "labels": ' + '['.repeat(100_000) + ']'.repeat(100_000) + '}';
+    let caught: unknown;
+    try {
+      parseTrack(text);
+    } catch (e) {
+      caught = e;
+    }
+    expect(caught).toBeInstanceOf(TrackFormatError);
+    expect((caught as Error).message).toMatch(/nested (deeper than 32 levels|too deeply to read)/);
+  });
+});

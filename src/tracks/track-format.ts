@@ -233,20 +233,28 @@ function checkHeader(value: unknown): asserts value is JsonObject {
 
 // --- step 2: finite numbers ---------------------------------------------------------------------
 
-function checkFinite(value: unknown, path: string): void {
+/** Deepest nesting of arrays and objects a track may have (its deepest field is 4 levels down). */
+export const MAX_NESTING = 32;
+const TOO_DEEP = `is nested deeper than ${MAX_NESTING} levels (no part of a track is)`;
+
+function checkFinite(value: unknown, path: string, depth = 0): void {
   if (typeof value === 'number') {
     if (!Number.isFinite(value)) throw new TrackFormatError(path, `must be a finite number, got ${String(value)}`);
-  } else if (Array.isArray(value)) {
+    return;
+  }
+  if (typeof value !== 'object' || value === null) return;
+  if (depth >= MAX_NESTING) throw new TrackFormatError(path, TOO_DEEP);
+  if (Array.isArray(value)) {
     for (let i = 0; i < value.length; i++) {
       const v: unknown = value[i];
       if (typeof v === 'number') {
         if (!Number.isFinite(v)) throw new TrackFormatError(`${path}/${i}`, `must be a finite number, got ${String(v)}`);
       } else if (typeof v === 'object' && v !== null) {
-        checkFinite(v, `${path}/${i}`);
+        checkFinite(v, `${path}/${i}`, depth + 1);
       }
     }
   } else if (isObject(value)) {
-    for (const key of Object.keys(value).sort()) checkFinite(value[key], `${path}/${escapeSegment(key)}`);
+    for (const key of Object.keys(value).sort()) checkFinite(value[key], `${path}/${escapeSegment(key)}`, depth + 1);
   }
 }
 
@@ -429,6 +437,7 @@ export function parseTrack(text: string): Track {
   try {
     value = JSON.parse(text);
   } catch (e) {
+    if (e instanceof RangeError) throw new TrackFormatError('', `is nested too deeply to read (no part of a track is deeper than ${MAX_NESTING} levels)`);
     const found = locateJsonError(text);
     const native = e instanceof Error ? e.message : String(e);
     if (found === null) throw new TrackFormatError('', `not valid JSON: ${native}`);

@@ -246,7 +246,13 @@ def _check_header(obj: Any) -> None:
 # --- step 2: finite numbers ------------------------------------------------------------------
 
 
+#: Deepest nesting of arrays and objects a track may have (its deepest field is 4 levels down).
+MAX_NESTING = 32
+
+
 def _check_finite(value: Any, segments: list) -> None:
+    if isinstance(value, (Mapping, list, tuple)) and len(segments) >= MAX_NESTING:
+        raise TrackFormatError(_pointer(segments), f"is nested deeper than {MAX_NESTING} levels (no part of a track is)")
     if isinstance(value, Mapping):
         for key in sorted(value.keys(), key=str):
             _check_finite(value[key], segments + [key])
@@ -448,6 +454,8 @@ def read_track(path: Union[str, os.PathLike]) -> dict:
         raise TrackFormatError(
             "", f"not valid JSON at line {e.lineno}, column {e.colno} (offset {e.pos}): {e.msg}"
         ) from None
+    except RecursionError:
+        raise TrackFormatError("", f"is nested too deeply to read (no part of a track is deeper than {MAX_NESTING} levels)") from None
     validate_track(obj)
     return obj
 

@@ -263,3 +263,11 @@ def test_make_track_reports_where():
         )
     assert info.value.path == "/left/rotations"
     assert "has 12 numbers, expected 4 per frame x 4 frames = 16" in info.value.message
+
+
+def test_a_document_nested_100000_deep_is_a_track_format_error(tmp_path):
+    """Not a RecursionError: the reader names the problem (the shared cases hold a 100-deep one)."""
+    path = tmp_path / "deep.json"
+    path.write_text('{"format": "manikin-track", "version": 1, "labels": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    with pytest.raises(TrackFormatError, match="nested too deeply to read"):
+        read_track(path)
