@@ -53,3 +53,17 @@ def test_a_joint_map_nested_too_deep(tmp_path, capsys, shape):
             v = '{"between": [' + v + ', "Spine"]}'
         path.write_text(json.dumps({"pelvis": "Hips"})[:-1] + ', "spine1": ' + v + "}")
     assert "joint map map.json: nested too deeply to read" in _track(capsys, BVH, "--map", path, "--out", tmp_path / "x.json")
+
+
+@pytest.mark.parametrize("change, word", [(lambda n: 1_000_000_000 if n == 3 else n, "frame 1000000000 follows frame 2"),
+                                          (lambda n: 2 if n == 3 else n, "frame 2 follows frame 2"),
+                                          (lambda n: {3: 4, 4: 3}.get(n, n), "frame 4 follows frame 2")])
+def test_amc_frame_numbers_that_jump_repeat_or_run_backwards(tmp_path, capsys, change, word):
+    out = []
+    for line in (FIXTURES / "02_01_60f.amc").read_text().splitlines():
+        s = line.strip()
+        out.append(str(change(int(s))) if s.isdigit() else line)
+    path = tmp_path / "numbers.amc"
+    path.write_text("\n".join(out) + "\n")
+    err = _track(capsys, path, "--asf", FIXTURES / "02.asf", "--out", tmp_path / "x.json")
+    assert "numbers.amc:" in err and word in err and "numbered one after another" in err

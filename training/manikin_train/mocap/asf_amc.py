@@ -359,7 +359,10 @@ def _parse_amc(text: str, source: str, skel: AsfSkeleton) -> tuple[np.ndarray, s
         tok = line.split()
         if len(tok) == 1 and tok[0].isdigit():
             close_frame()
-            frame_no = int(tok[0])
+            number = int(tok[0])
+            if frame_no is not None and number != frame_no + 1:
+                raise AsfAmcError(source, n, f"frame {number} follows frame {frame_no}: AMC frames are numbered one after another (a frame missing, repeated or out of order)")
+            frame_no = number
             frame_line = n
             rows.append(np.zeros(ncols))
             seen = set()
