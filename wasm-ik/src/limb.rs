@@ -105,6 +105,59 @@ pub enum SolveError {
 }
 
 impl SolveError {
+    /// Every error, in code order.
+    pub const ALL: [SolveError; 21] = [
+        SolveError::SpecNotFinite,
+        SolveError::MidOffsetZero,
+        SolveError::EndOffsetZero,
+        SolveError::HingeAxisZero,
+        SolveError::HingeDegenerate,
+        SolveError::RangeInverted,
+        SolveError::SwivelReferenceInvalid,
+        SolveError::SwingAxisInvalid,
+        SolveError::ParentRotationInvalid,
+        SolveError::BasePositionInvalid,
+        SolveError::TargetPositionInvalid,
+        SolveError::TargetRotationInvalid,
+        SolveError::SwivelInvalid,
+        SolveError::AimInvalid,
+        SolveError::MidPositionInvalid,
+        SolveError::BaseRotationInvalid,
+        SolveError::RootPositionInvalid,
+        SolveError::LocalRotationInvalid,
+        SolveError::BodyInvalid,
+        SolveError::AssemblyInvalid,
+        SolveError::BadArguments,
+    ];
+
+    /// What the error means, naming the input it refers to (the TypeScript wrapper's messages:
+    /// src/ik/abi.ts is generated from these).
+    pub fn message(self) -> &'static str {
+        match self {
+            SolveError::SpecNotFinite => "spec has a number that is not finite or beyond 1e6",
+            SolveError::MidOffsetZero => "spec.midOffset has zero length",
+            SolveError::EndOffsetZero => "spec.endOffset has zero length",
+            SolveError::HingeAxisZero => "spec.hingeAxis has zero length",
+            SolveError::HingeDegenerate => "spec.hingeAxis is parallel to the end segment, so the hinge cannot bend the limb",
+            SolveError::RangeInverted => "spec has a range with min > max, a range outside [-pi, pi], or a hinge range that misses the flexion side",
+            SolveError::SwivelReferenceInvalid => "spec swivel reference is invalid (zero n0, t0 parallel to n0, or sign not +1/-1)",
+            SolveError::SwingAxisInvalid => "spec.swingAxis is zero or parallel to the end segment",
+            SolveError::ParentRotationInvalid => "input.parentRotation is not a finite unit quaternion",
+            SolveError::BasePositionInvalid => "input.basePosition is not finite or beyond 1e6 m",
+            SolveError::TargetPositionInvalid => "input.targetPosition is not finite or beyond 1e6 m",
+            SolveError::TargetRotationInvalid => "input.targetRotation is not a finite unit quaternion",
+            SolveError::SwivelInvalid => "input.swivel is not finite or beyond 1e6 rad",
+            SolveError::AimInvalid => "input.aim is not finite or beyond 1e6",
+            SolveError::MidPositionInvalid => "input.midPosition is not finite or beyond 1e6 m",
+            SolveError::BaseRotationInvalid => "input.baseRotation is not a finite unit quaternion",
+            SolveError::RootPositionInvalid => "input.rootPosition is not finite or beyond 1e6 m",
+            SolveError::LocalRotationInvalid => "a local rotation is not a finite unit quaternion",
+            SolveError::BodyInvalid => "body offsets are not finite or give a degenerate limb",
+            SolveError::AssemblyInvalid => "body input: rootFromHead or reachAssist is not 0 or 1, or kneeSoftness is outside [0, 0.2] m",
+            SolveError::BadArguments => "bad arguments (unknown slot, no body set, a buffer outside the module memory, or output overlapping input)",
+        }
+    }
+
     pub fn code(self) -> i32 {
         -(self as i32)
     }
