@@ -33,42 +33,32 @@ from typing import Optional
 
 import numpy as np
 
+from .abi import ERROR_NAMES, INPUT, JOINTS, OUTPUT, SLOTS, SPEC, STATE, SWIVEL_INPUT_LEN, SolveFlags
 from .body import JOINT_COUNT, LIMB_JOINTS, PARENTS
 
 CRATE = Path(__file__).resolve().parents[2] / "wasm-ik"
 BUILD_COMMAND = "cargo build --release --manifest-path wasm-ik/Cargo.toml"
 LIBRARY_FILE = {"darwin": "libwasm_ik.dylib", "win32": "wasm_ik.dll"}.get(sys.platform, "libwasm_ik.so")
 
-SPEC_LEN = 33
-INPUT_LEN = 18
-OUTPUT_LEN = 20
-STATE_LEN = 4
-SWIVEL_INPUT_LEN = 18
-SLOTS = 8
+# The layouts, flag bits and error codes, generated from the crate (abi.py: `cargo run --example gen_abi`).
+SPEC_LEN = SPEC.LEN
+INPUT_LEN = INPUT.LEN
+OUTPUT_LEN = OUTPUT.LEN
+STATE_LEN = STATE.LEN
 #: What `ik_layout(i)` must return for the layouts used here (0 spec, 1 input, 2 output, 3 state,
 #: 6 joints, 7 slots, 8 swivel input).
-LAYOUT = {0: SPEC_LEN, 1: INPUT_LEN, 2: OUTPUT_LEN, 3: STATE_LEN, 6: JOINT_COUNT, 7: SLOTS, 8: SWIVEL_INPUT_LEN}
+LAYOUT = {0: SPEC_LEN, 1: INPUT_LEN, 2: OUTPUT_LEN, 3: STATE_LEN, 6: JOINTS, 7: SLOTS, 8: SWIVEL_INPUT_LEN}
 _BODY_SLOTS = 4  # slots 0-3: the four limbs ik_solve_batch solves
 _LIMB_SLOT = 4  # the slot of per-limb calls
 
-# Flag bits (Rust `limb::flags`).
-TARGET_FAR = 1
-TARGET_NEAR = 2
-BASE_TWIST_LIMIT = 4
-END_TWIST_LIMIT = 8
-END_SWING_LIMIT = 16
-AXIS_FALLBACK = 32
-SWIVEL_UNDEFINED = 64
-CONTINUITY_BLEND = 128
-
-#: Rust `SolveError` codes (docs/solver-abi.md).
-ERROR_NAMES: dict[int, str] = {
-    -1: "SpecNotFinite", -2: "MidOffsetZero", -3: "EndOffsetZero", -4: "HingeAxisZero", -5: "HingeDegenerate",
-    -6: "RangeInverted", -7: "SwivelReferenceInvalid", -8: "SwingAxisInvalid", -10: "ParentRotationInvalid",
-    -11: "BasePositionInvalid", -12: "TargetPositionInvalid", -13: "TargetRotationInvalid", -14: "SwivelInvalid",
-    -15: "AimInvalid", -16: "MidPositionInvalid", -17: "BaseRotationInvalid", -18: "RootPositionInvalid",
-    -19: "LocalRotationInvalid", -20: "BodyInvalid", -21: "AssemblyInvalid", -30: "BadArguments",
-}
+TARGET_FAR = SolveFlags.TARGET_FAR
+TARGET_NEAR = SolveFlags.TARGET_NEAR
+BASE_TWIST_LIMIT = SolveFlags.BASE_TWIST_LIMIT
+END_TWIST_LIMIT = SolveFlags.END_TWIST_LIMIT
+END_SWING_LIMIT = SolveFlags.END_SWING_LIMIT
+AXIS_FALLBACK = SolveFlags.AXIS_FALLBACK
+SWIVEL_UNDEFINED = SolveFlags.SWIVEL_UNDEFINED
+CONTINUITY_BLEND = SolveFlags.CONTINUITY_BLEND
 ERROR_CODES: dict[str, int] = {name: code for code, name in ERROR_NAMES.items()}
 #: The argument each input error code names, per call.
 _SOLVE_FIELDS = {-10: "parent_rot", -11: "base", -12: "target", -13: "target_rot", -14: "swivel", -15: "aim"}
@@ -268,14 +258,15 @@ def limb_inputs(parent_rot, base, target, target_rot, swivel, aim=None) -> tuple
 
 def pose(out: np.ndarray) -> dict:
     """Flat outputs (..., 20) as a dict of arrays."""
+    o = OUTPUT
     return {
-        "base_rotation": out[..., 0:4],
-        "mid_rotation": out[..., 4:8],
-        "end_rotation": out[..., 8:12],
-        "mid_position": out[..., 12:15],
-        "end_position": out[..., 15:18],
-        "swivel": out[..., 18],
-        "flags": out[..., 19].astype(np.int64),
+        "base_rotation": out[..., o.BASE_ROTATION : o.BASE_ROTATION + 4],
+        "mid_rotation": out[..., o.MID_ROTATION : o.MID_ROTATION + 4],
+        "end_rotation": out[..., o.END_ROTATION : o.END_ROTATION + 4],
+        "mid_position": out[..., o.MID_POSITION : o.MID_POSITION + 3],
+        "end_position": out[..., o.END_POSITION : o.END_POSITION + 3],
+        "swivel": out[..., o.SWIVEL],
+        "flags": out[..., o.FLAGS].astype(np.int64),
     }
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import crate_solver
+from .abi import SPEC
 from .rotations import cross, dot3, normalize3, perpendicular, quat_from_axis_angle, quat_rotate
 
 #: Slack (sine-of-half-angle units) a twist or swing may pass a bound and still count inside
@@ -81,10 +82,11 @@ class LimbSpec:
         def rng(at: int) -> Range:
             return (float(raw[at]), float(raw[at + 1]))
 
-        o1, o2 = v3(0), v3(3)
-        hinge = normalize3(v3(6))
+        o1, o2 = v3(SPEC.MID_OFFSET), v3(SPEC.END_OFFSET)
+        hinge = normalize3(v3(SPEC.HINGE_AXIS))
         l1, l2 = float(np.sqrt(dot3(o1, o1))), float(np.sqrt(dot3(o2, o2)))
-        hinge_range, base_twist, end_twist, swing1, swing2 = rng(9), rng(11), rng(13), rng(18), rng(20)
+        hinge_range, base_twist, end_twist = rng(SPEC.HINGE_RANGE), rng(SPEC.BASE_TWIST), rng(SPEC.END_TWIST)
+        swing1, swing2 = rng(SPEC.SWING1), rng(SPEC.SWING2)
         p = hinge * float(dot3(o2, hinge))
         q = o2 - p
         w0 = o1 + p
@@ -98,9 +100,9 @@ class LimbSpec:
         k_max = math.cos(theta_lo - theta0)
         k_min = math.cos(theta_hi - theta0)
         o1n, o2n = o1 / l1, o2 / l2
-        swing_f = normalize3(perpendicular(v3(15), o2n))
-        n0 = normalize3(v3(22))
-        aim = v3(30)
+        swing_f = normalize3(perpendicular(v3(SPEC.SWING_AXIS), o2n))
+        n0 = normalize3(v3(SPEC.SWIVEL_AXIS))
+        aim = v3(SPEC.AIM_OFFSET)
         has_aim = float(np.sqrt(dot3(aim, aim))) > 1e-9
         bent = o1 + quat_rotate(quat_from_axis_angle(hinge, theta_lo + 1e-4), o2)
         return cls(
@@ -132,9 +134,9 @@ class LimbSpec:
             swing1_sin=(math.sin(0.5 * swing1[0]), math.sin(0.5 * swing1[1])),
             swing2_sin=(math.sin(0.5 * swing2[0]), math.sin(0.5 * swing2[1])),
             n0=n0,
-            t0=normalize3(perpendicular(v3(25), n0)),
-            sign=float(raw[28]),
-            twist_at_mid=float(raw[29]) != 0.0,
+            t0=normalize3(perpendicular(v3(SPEC.SWIVEL_ZERO), n0)),
+            sign=float(raw[SPEC.SWIVEL_SIGN]),
+            twist_at_mid=float(raw[SPEC.TWIST_AT_MID]) != 0.0,
             aim=normalize3(aim) if has_aim else np.zeros(3),
             has_aim=has_aim,
             straight_side=normalize3(perpendicular(o1, normalize3(bent))),

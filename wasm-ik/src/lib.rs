@@ -4,7 +4,7 @@
 //! `skeleton` the whole-body solve, `ffi` the only code that touches raw memory: plain
 //! `extern "C"` functions over linear memory for the TypeScript wrapper.
 
-pub mod abi_ts;
+pub mod abi_gen;
 pub mod body;
 pub mod ffi;
 pub mod limb;
