@@ -127,11 +127,25 @@ class ModelConfig:
 
     @property
     def outputs(self) -> int:
-        if self.kind in ("manikin", "manikin-l"):
-            return 6 + TORSO_COUNT * 6 + 4 * 2 + 2 * 3 + 2 * 3 + 2
-        if self.kind in ("manikin-5p", "manikin-l5p"):
-            return 6 + TORSO_COUNT * 6 + 4 * 2 + 2 * 6 + 2 * 3 + 2
-        return JOINT_COUNT * 6
+        return sum(n for _, n in self.output_layout)
+
+    @property
+    def output_layout(self) -> tuple[tuple[str, int], ...]:
+        """The head's raw numbers, block by block in order: (name, count). `decode` and the
+        training's output initialisation slice them by name (`output_slice`)."""
+        if not self.solver:
+            return (("local_rotations", JOINT_COUNT * 6),)
+        ends = ("wrist_rotations", 2 * 6) if self.five_point else ("ankle_targets", 2 * 3)
+        return (("rotations", 6 * (1 + TORSO_COUNT)), ("swivel_cos_sin", 4 * 2), ends, ("toe_directions", 2 * 3), ("contacts", 2))
+
+    def output_slice(self, name: str) -> slice:
+        """Where block `name` of `output_layout` lies in the head's raw numbers."""
+        at = 0
+        for block, n in self.output_layout:
+            if block == name:
+                return slice(at, at + n)
+            at += n
+        raise KeyError(f"ModelConfig: a {self.kind} model has no output block {name!r} (blocks: {', '.join(b for b, _ in self.output_layout)})")
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -341,22 +355,19 @@ class StreamingModel(nn.Module):
             m = sixd_to_matrix(raw.reshape(b, t, JOINT_COUNT, 6))
             root = h @ m[..., 0, :, :]
             return {"root_rotation": root, "local_rotations": torch.cat([root[..., None, :, :], m[..., 1:, :, :]], dim=-3)}
-        rots = sixd_to_matrix(raw[..., : 6 * (1 + TORSO_COUNT)].reshape(b, t, 1 + TORSO_COUNT, 6))
-        i = 6 * (1 + TORSO_COUNT)
-        cs = raw[..., i : i + 8].reshape(b, t, 4, 2)
+        at = self.config.output_slice
+        rots = sixd_to_matrix(raw[..., at("rotations")].reshape(b, t, 1 + TORSO_COUNT, 6))
+        cs = raw[..., at("swivel_cos_sin")].reshape(b, t, 4, 2)
         cs = cs / cs.norm(dim=-1, keepdim=True).clamp_min(1e-6)
         out = {"root_rotation": h @ rots[..., 0, :, :], "torso_rotations": rots[..., 1:, :, :], "swivel_cos_sin": cs}
-        i += 8
         if self.config.five_point:
             # World wrist rotations; the ankles are the given feet.
-            out["wrist_rotations"] = hm @ sixd_to_matrix(raw[..., i : i + 12].reshape(b, t, 2, 6))
-            i += 12
+            out["wrist_rotations"] = hm @ sixd_to_matrix(raw[..., at("wrist_rotations")].reshape(b, t, 2, 6))
         else:
-            out["ankle_targets"] = (hm @ raw[..., i : i + 6].reshape(b, t, 2, 3, 1))[..., 0] / scale[:, None, None, None] + origin[..., None, :]
-            i += 6
-        toes = raw[..., i : i + 6].reshape(b, t, 2, 3)
+            out["ankle_targets"] = (hm @ raw[..., at("ankle_targets")].reshape(b, t, 2, 3, 1))[..., 0] / scale[:, None, None, None] + origin[..., None, :]
+        toes = raw[..., at("toe_directions")].reshape(b, t, 2, 3)
         out["toe_directions"] = (hm @ (toes / toes.norm(dim=-1, keepdim=True).clamp_min(1e-6))[..., None])[..., 0]
-        out["contacts"] = torch.sigmoid(raw[..., i + 6 : i + 8])
+        out["contacts"] = torch.sigmoid(raw[..., at("contacts")])
         return out
 
 

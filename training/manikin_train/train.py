@@ -390,9 +390,8 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
         if cfg.model.solver:
             # Swivel outputs start at the data's mean direction (the limb's usual side).
             with torch.no_grad():
-                at = 6 * 8
                 mean_cs = torch.as_tensor(train_set.arrays["swivel_cos_sin"].reshape(-1, 8).mean(0))
-                model.head[-1].bias[at : at + 8] = mean_cs * 2.0
+                model.head[-1].bias[cfg.model.output_slice("swivel_cos_sin")] = mean_cs * 2.0
     log(f"{cfg.name}: {parameter_count(model):,} parameters, {train_set.clips} training clips ({int(train_set.lengths.sum()):,} frames)")
     stages = [cfg]
     for ft in finetune_stages(cfg.finetune):
