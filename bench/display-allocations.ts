@@ -146,6 +146,12 @@ export async function countAllocations(env: BenchEnv, loop: (from: number, to: n
   return { allocated: sessions[count - 1]!, sessions, sites };
 }
 
+/** Frame `i` of a track of `frames` frames played forwards and back (0, 1, .., n-1, n-2, .., 1, 0, 1, ..): a stream that never jumps. */
+export function pingPongFrame(i: number, frames: number): number {
+  const k = i % (2 * frames - 2);
+  return k < frames ? k : 2 * frames - 2 - k;
+}
+
 /**
  * Five-point frames at `rate` from a track's head, wrist and feet joints: one frame object, its
  * points overwritten for each frame; the track's frames back and forth, each held for as many
@@ -160,8 +166,7 @@ export function fivePointStream(track: Track, rate: number): { frame(i: number):
   return {
     frame(i: number): FivePointFrame {
       f.time = i / rate;
-      const k = Math.floor((i * fps) / rate) % (2 * n - 2);
-      const j = k < n ? k : 2 * n - 2 - k;
+      const j = pingPongFrame(Math.floor((i * fps) / rate), n);
       for (let p = 0; p < 5; p++) {
         const a = src[p]!;
         const o = points[p]!.position;

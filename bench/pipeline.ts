@@ -37,7 +37,7 @@ import { LimbSolver } from '../src/ik/limb-solver.js';
 import { createManikin, type TrackerFrame } from '../src/runtime/manikin.js';
 import { parseTrack, stringifyTrack, type Track } from '../src/tracks/track-format.js';
 import { trackBody, trackFrames } from '../src/tracks/track-frames.js';
-import { countDisplayAllocations, fivePointStream, streamFrames } from './display-allocations.js';
+import { countDisplayAllocations, fivePointStream, pingPongFrame, streamFrames } from './display-allocations.js';
 import { median } from './harness.js';
 import type { BenchEnv } from './ik.js';
 
@@ -253,12 +253,7 @@ export async function runPipelineBench(o: { env: BenchEnv; samples?: number | un
 
 /** `frames` frames at 30 fps of `track` played forwards and back (a long track from a short one; no ground truth). */
 function pingPong(track: Track, frames: number): Track {
-  const n = track.frames;
-  const at = (i: number) => {
-    const k = i % (2 * n - 2);
-    return k < n ? k : 2 * n - 2 - k;
-  };
-  const pick = (a: readonly number[], size: number) => Array.from({ length: frames * size }, (_, j) => a[size * at(Math.floor(j / size)) + (j % size)]!);
+  const pick = (a: readonly number[], size: number) => Array.from({ length: frames * size }, (_, j) => a[size * pingPongFrame(Math.floor(j / size), track.frames) + (j % size)]!);
   const tracker = <T extends { positions: number[]; rotations: number[]; valid?: boolean[] }>(t: T): T => {
     const { valid: _valid, ...rest } = t;
     void _valid;

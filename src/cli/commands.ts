@@ -103,11 +103,16 @@ export async function solveTrackFile(trackPath: string, outPath: string, options
 /** The networks bundled with the package (dist/models). */
 export const BUNDLED_MODELS: readonly string[] = Object.freeze(['manikin-l', 'manikin-s', 'direct', 'manikin-5p', 'direct-5p']);
 
+/** A path to a file, relative to the working folder, as a URL. */
+const pathUrl = (file: string) => new URL(file, `file://${process.cwd()}/`);
+/** A bundled model (dist/models/<name>.onnx). */
+const bundledUrl = (name: string) => new URL(`../models/${name}.onnx`, import.meta.url);
+
 /** A bundled model's name, or a path to an .onnx file (relative to the working folder), as a URL. */
 export function modelUrl(name: string, flag: string): URL {
-  if (name.endsWith('.onnx')) return new URL(name, `file://${process.cwd()}/`);
+  if (name.endsWith('.onnx')) return pathUrl(name);
   if (!BUNDLED_MODELS.includes(name)) throw new Error(`${flag}: unknown model "${name}" (the bundled ${BUNDLED_MODELS.join(', ')}, or a path to an .onnx file)`);
-  return new URL(`../models/${name}.onnx`, import.meta.url);
+  return bundledUrl(name);
 }
 
 export async function evalTrackFiles(paths: readonly string[], models: readonly string[], modelDir?: string): Promise<EvalResult> {
@@ -116,9 +121,9 @@ export async function evalTrackFiles(paths: readonly string[], models: readonly 
   for (const name of models) {
     if (!name) throw new Error(`--models: an empty name in "${models.join(',')}" (names: ${known})`);
     if (HEURISTICS.includes(name)) sources[name] = null;
-    else if (name.endsWith('.onnx')) sources[name] = new URL(name, `file://${process.cwd()}/`);
+    else if (name.endsWith('.onnx')) sources[name] = pathUrl(name);
     else {
-      const url = modelDir ? new URL(`${name}.onnx`, `file://${resolve(modelDir)}/`) : new URL(`../models/${name}.onnx`, import.meta.url);
+      const url = modelDir ? new URL(`${name}.onnx`, `file://${resolve(modelDir)}/`) : bundledUrl(name);
       if (!existsSync(fileURLToPath(url))) {
         throw new Error(modelDir ? `--models: no model "${name}" in ${modelDir} (no ${name}.onnx there)` : `--models: unknown model "${name}" (names: ${known})`);
       }

@@ -22,7 +22,7 @@ import { MAX_KNEE_SOFTNESS } from '../ik/abi.js';
 import type * as OrtNamespace from 'onnxruntime-web';
 import { onnxMetadata } from './onnx-metadata.js';
 import { readUrl } from '../io/read-url.js';
-import { WindowBlend, windowPlan } from './offline-windows.js';
+import { emptySequence, WindowBlend, windowPlan } from './offline-windows.js';
 
 export type Ort = typeof OrtNamespace;
 export type ModelKind = 'manikin' | 'direct' | 'manikin-5p' | 'direct-5p' | 'manikin-l' | 'manikin-l5p';
@@ -452,17 +452,7 @@ export class NetworkModel {
     rot.set(rotations.subarray(0, 12 * frames), 12 * p);
     const feeds = makeFeeds(this._ort, this.info, n, pos, rot, positions.slice(0, np), rotations.slice(0, 12), new Float32Array([scale]), new Float32Array(this.info.layers * this.info.hidden));
     const r = await this._session.run(feeds);
-    const out: SequenceOutputs = {
-      frames,
-      rootRotations: new Float32Array(4 * frames),
-      torsoRotations: new Float32Array(4 * TORSO_COUNT * frames),
-      swivelCosSin: new Float32Array(8 * frames),
-      ankleTargets: new Float32Array(6 * frames),
-      toeDirections: new Float32Array(6 * frames),
-      contacts: new Float32Array(2 * frames),
-      wristRotations: new Float32Array(8 * frames),
-      localRotations: new Float32Array(this.info.solver ? 0 : 4 * DIRECT_JOINTS * frames),
-    };
+    const out = emptySequence(frames, !this.info.solver);
     const step = new NetworkOutput();
     for (let t = 0; t < frames; t++) {
       this._decode(r, t + p, step);

@@ -61,6 +61,11 @@ function sequenceArrays<A>(frames: number, localRotations: boolean, make: (n: nu
   };
 }
 
+/** Zeroed outputs of `frames` frames (`localRotations` sized only for the direct kinds). */
+export function emptySequence(frames: number, localRotations: boolean): SequenceOutputs {
+  return { frames, ...sequenceArrays(frames, localRotations, (n) => new Float32Array(n)) };
+}
+
 /**
  * Accumulates windows' outputs in float64 (sums of weighted values) and writes the blend. One
  * per offline run.
@@ -96,7 +101,7 @@ export class WindowBlend {
 
   /** The blended outputs. */
   finish(): SequenceOutputs {
-    const out: SequenceOutputs = { frames: this.frames, ...sequenceArrays(this.frames, this._local, (n) => new Float32Array(n)) };
+    const out = emptySequence(this.frames, this._local);
     const s = this._sums;
     const tot = this._total;
     for (let t = 0; t < this.frames; t++) {

@@ -58,7 +58,7 @@ export type ManikinMode = 'three-point' | 'five-point';
 /**
  * Largest accepted |frame time| (s): 31 years. Beyond it a clock is wrong, and the network's
  * 30 Hz ticks no longer advance (at 1e300 s adding a tick period leaves a double unchanged: an
- * endless loop). A track's times are held to the same bound (track-format.ts MAX_TRACK_TIME).
+ * endless loop). A track's times are held to the same bound (track-format.ts).
  */
 export const MAX_TIME = 1e9;
 /** Largest accepted position coordinate (m): beyond it a pose is absurd, not a room. */

@@ -359,17 +359,15 @@ function checkPointTrack(t: PointTrack, path: string, frames: number): void {
   if (t.rotations !== undefined) checkQuaternions(t.rotations, `${path}/rotations`);
 }
 
-/** Largest |time| (s) of a track's frame: the runtime's bound on a frame's time (tracker-input.ts MAX_TIME). */
-export const MAX_TRACK_TIME = MAX_TIME;
-
 const ABSOLUTE = /^([/\\]|[A-Za-z]:)/;
 
 function checkSemantics(track: Track): void {
   const { frames, times } = track;
   checkCount(times, '/times', frames, 1);
   for (let i = 0; i < times.length; i++) {
-    if (Math.abs(times[i]!) > MAX_TRACK_TIME) {
-      throw new TrackFormatError(`/times/${i}`, `frame ${i}: time ${times[i]} s is beyond ${MAX_TRACK_TIME} s (times are seconds within 1e9 of zero)`);
+    // The runtime's bound on a frame's time (tracker-input.ts MAX_TIME).
+    if (Math.abs(times[i]!) > MAX_TIME) {
+      throw new TrackFormatError(`/times/${i}`, `frame ${i}: time ${times[i]} s is beyond ${MAX_TIME} s (times are seconds within 1e9 of zero)`);
     }
     if (i > 0 && !(times[i]! > times[i - 1]!)) {
       throw new TrackFormatError(

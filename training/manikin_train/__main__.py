@@ -117,11 +117,10 @@ def _export(a: argparse.Namespace) -> int:
 
     window = None
     if a.offline_window:
-        try:
-            window = tuple(int(x) for x in a.offline_window.split(":"))
-            assert len(window) == 2
-        except (ValueError, AssertionError):
-            raise ValueError(f"--offline-window: expected WINDOW:OVERLAP (frames), got {a.offline_window!r}") from None
+        parts = a.offline_window.split(":")
+        if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
+            raise ValueError(f"--offline-window: expected WINDOW:OVERLAP (frames), got {a.offline_window!r}")
+        window = (int(parts[0]), int(parts[1]))
     results = []
     for item in a.models.split(","):
         name, _, run = item.partition("=")

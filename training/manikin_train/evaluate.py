@@ -92,11 +92,7 @@ class TorchModel:
     def run(self, frames: list[np.ndarray], scale: float) -> dict:
         cfg = self.model_config
         if cfg.offline:
-            def batch(windows, prev):
-                t = [torch.as_tensor(f, dtype=torch.float32) for f in windows + prev]
-                out, _ = self.model(*t, torch.full((len(windows[0]),), scale, dtype=torch.float32), self.model.initial_state(len(windows[0])))
-                return {k: v.numpy() for k, v in out.items()}
-            return _as_torch(run_windowed(batch, frames, cfg.offline_window, cfg.offline_overlap))
+            return _as_torch(self.model.run_offline(frames, scale, cfg.offline_window, cfg.offline_overlap))
         steps = int(self.config.get("prime_steps", 0))
         t = [torch.as_tensor(f, dtype=torch.float32)[None] for f in _prime_inputs(frames, steps)]
         out, _ = self.model(*t, *[f[:, 0] for f in t], torch.tensor([scale], dtype=torch.float32), self.model.initial_state(1))

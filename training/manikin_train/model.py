@@ -32,11 +32,13 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
 
 from .body import JOINT_COUNT
+from .offline_windows import run_windowed
 from .torch_kinematics import quat_from_mat3
 
 TRACKERS = 3
@@ -346,6 +348,20 @@ class StreamingModel(nn.Module):
             y = F.dropout(y, self.config.dropout, self.training)
         raw = self.head(y)
         return self.decode(raw, h, origin, scale), state
+
+    @torch.no_grad()
+    def run_offline(self, frames: list, scale: float, window: int | None = None, overlap: int | None = None) -> dict:
+        """The offline kind over a whole sequence as it ships: `frames` ([positions, rotations]
+        or [points], each (T, ...), numpy) in blended windows (offline_windows.py; the config's
+        windows unless given); {output: (T, ...)} numpy."""
+
+        def batch(windows, prev):
+            t = [torch.as_tensor(np.asarray(f), dtype=torch.float32) for f in windows + prev]
+            out, _ = self(*t, torch.full((len(windows[0]),), scale, dtype=torch.float32), self.initial_state(len(windows[0])))
+            return {k: v.numpy() for k, v in out.items()}
+
+        cfg = self.config
+        return run_windowed(batch, frames, window or cfg.offline_window, cfg.offline_overlap if overlap is None else overlap)
 
     def decode(self, raw, h, origin, scale) -> dict:
         """World-frame outputs from the head's raw numbers; rotations as matrices (..., 3, 3)."""

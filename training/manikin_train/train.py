@@ -41,7 +41,6 @@ import torch
 
 from .body import Joint
 from .model import ModelConfig, StreamingModel, matrix_to_6d, parameter_count, quat_to_6d
-from .offline_windows import run_windowed
 from .pose_assembly import predict_pose
 from .torch_kinematics import BodySolver, TorchLimbSpec
 from .training_data import FrameSet, WindowSampler, eval_set, limb_specs, training_variants
@@ -302,15 +301,8 @@ def validate(model: StreamingModel, fs: FrameSet, specs: list, clips: int) -> di
 
 def _offline_outputs(model: StreamingModel, b: dict, scale: float) -> dict:
     """The offline kind over a whole clip as it runs when shipped: blended windows."""
-    cfg = model.config
-
-    def batch(windows, prev):
-        t = [torch.as_tensor(np.asarray(f), dtype=torch.float32) for f in windows + prev]
-        out, _ = model(*t, torch.full((len(windows[0]),), scale), model.initial_state(len(windows[0])))
-        return {k: v.numpy() for k, v in out.items()}
-
-    frames = [x[0].numpy() for x in network_inputs(cfg, b)[0]]
-    return {k: _tensor(v)[None] for k, v in run_windowed(batch, frames, cfg.offline_window, cfg.offline_overlap).items()}
+    frames = [x[0].numpy() for x in network_inputs(model.config, b)[0]]
+    return {k: _tensor(v)[None] for k, v in model.run_offline(frames, scale).items()}
 
 
 def clip_batch(ex: dict) -> dict:
