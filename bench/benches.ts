@@ -5,6 +5,8 @@
  */
 import { runIkBench, type BenchEnv } from './ik.js';
 import { runPipelineBench } from './pipeline.js';
+import { asset } from './assets.js';
+import { runSoakBench } from './soak.js';
 
 export type { BenchEnv } from './ik.js';
 
@@ -15,6 +17,8 @@ export interface BenchOptions {
   seed?: number | undefined;
   /** ik: CCDIKSolver `iteration` setting. */
   ccdikIterations?: number | undefined;
+  /** soak: simulated minutes (default 10). */
+  minutes?: number | undefined;
   log: (line: string) => void;
 }
 
@@ -86,7 +90,24 @@ export const BENCHES: Readonly<Record<string, Bench>> = Object.freeze({
       return { json: { ...f }, rows };
     },
   },
+  soak: {
+    description: 'a simulated 90 Hz session (10 minutes, --minutes N) streaming the sample tracks end to end, with faults on a seeded schedule: lost hands and head, device switches, teleports, NaN and absurd poses, bad timestamps, rate bursts (not in the default run: --only soak)',
+    async run(o: BenchOptions): Promise<BenchOutput> {
+      const f = await runSoakBench({ env: o.env, minutes: o.minutes, seed: o.seed, asset: (path) => asset(o.env, path), log: o.log });
+      const rows: [string, string][] = [
+        ['simulated session', `${f.minutes} min, ${f.frames} frames, ${f.faults} faults (${Object.entries(f.faults_by_kind).map(([k, n]) => `${k} ${n}`).join(', ')})`],
+        ['heap growth (after a collection, start to end)', `${f.heap_growth_bytes} bytes`],
+        ['invalid poses outside faults', String(f.invalid_outside_faults)],
+        ['longest recovery after a fault', `${f.max_recovery_s.toFixed(3)} s (${f.max_recovery_fault || 'none'})`],
+        [`update p99, first / last slice (${f.slice_minutes} min each)`, `${f.p99_ms_first_slice.toFixed(3)} / ${f.p99_ms_last_slice.toFixed(3)} ms`],
+      ];
+      return { json: { ...f }, rows };
+    },
+  },
 });
+
+/** Benchmarks a plain `npm run bench` runs (the soak is asked for by name: it takes minutes). */
+export const DEFAULT_BENCHES: readonly string[] = ['ik', 'pipeline'];
 
 export const BENCH_NAMES: readonly string[] = Object.keys(BENCHES);
 

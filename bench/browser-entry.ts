@@ -29,6 +29,7 @@ async function main(): Promise<void> {
     samples: numberParam(params, 'samples'),
     seed: numberParam(params, 'seed'),
     ccdikIterations: numberParam(params, 'ccdikIterations'),
+    minutes: numberParam(params, 'minutes'),
     log: (line) => console.log(line),
   };
   const status = document.getElementById('status');

@@ -103,8 +103,8 @@ export interface IkBenchResult {
 
 type Rng = () => number;
 
-/** mulberry32: small, fast, deterministic. */
-function rngFrom(seed: number): Rng {
+/** mulberry32: small, fast, deterministic (the soak's fault schedule uses it too). */
+export function rngFrom(seed: number): Rng {
   let a = seed >>> 0;
   return () => {
     a = (a + 0x6d2b79f5) >>> 0;

@@ -35,6 +35,7 @@ import { ManikinAvatar } from '../src/avatar/manikin-avatar.js';
 import { heuristicMotion } from '../src/baselines/heuristic.js';
 import { LimbSolver } from '../src/ik/limb-solver.js';
 import { createManikin, type TrackerFrame } from '../src/runtime/manikin.js';
+import { asset } from './assets.js';
 import { parseTrack, stringifyTrack, type Track } from '../src/tracks/track-format.js';
 import { trackBody, trackFrames } from '../src/tracks/track-frames.js';
 import { countDisplayAllocations, fivePointStream, pingPongFrame, streamFrames } from './display-allocations.js';
@@ -76,16 +77,6 @@ export interface PipelineFigures {
 function percentile(values: number[], p: number): number {
   const s = [...values].sort((a, b) => a - b);
   return s[Math.min(s.length - 1, Math.floor((p / 100) * s.length))]!;
-}
-
-async function asset(env: BenchEnv, path: string): Promise<Uint8Array> {
-  if (env === 'node') {
-    const { readFile } = await import('node:fs/promises');
-    return new Uint8Array(await readFile(new URL(`../public/${path}`, import.meta.url)));
-  }
-  const res = await fetch(`/${path}`);
-  if (!res.ok) throw new Error(`bench: /${path}: HTTP ${res.status}`);
-  return new Uint8Array(await res.arrayBuffer());
 }
 
 export async function runPipelineBench(o: { env: BenchEnv; samples?: number | undefined; log: (l: string) => void }): Promise<PipelineFigures> {

@@ -13,13 +13,15 @@ import { existsSync } from 'node:fs';
 import { join } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { Command, InvalidArgumentError, Option } from 'commander';
-import { BENCH_NAMES, runBenches, unknownBenches, type BenchEnv, type BenchOptions, type BenchOutput } from './benches.js';
+import { BENCH_NAMES, DEFAULT_BENCHES, runBenches, unknownBenches, type BenchEnv, type BenchOptions, type BenchOutput } from './benches.js';
 import { SAMPLING } from './display-allocations.js';
 
 const ROOT = fileURLToPath(new URL('..', import.meta.url));
 /** Debian's chromium package; BENCH_CHROMIUM overrides it. */
 const CHROMIUM = process.env.BENCH_CHROMIUM ?? '/usr/bin/chromium';
 const PAGE_TIMEOUT_MS = 120_000;
+/** The soak's simulated minutes run at about 10 s each in headless Chromium here: its page waits longer. */
+const SOAK_MS_PER_MINUTE = 30_000;
 
 const log = (line: string) => void process.stderr.write(`${line}\n`);
 
@@ -69,7 +71,9 @@ async function runInChromium(selected: readonly string[], options: RunOptions): 
     if (options.samples !== undefined) query.set('samples', String(options.samples));
     if (options.seed !== undefined) query.set('seed', String(options.seed));
     if (options.ccdikIterations !== undefined) query.set('ccdikIterations', String(options.ccdikIterations));
+    if (options.minutes !== undefined) query.set('minutes', String(options.minutes));
     const url = new URL(`index.html?${query}`, base).href;
+    const pageTimeout = PAGE_TIMEOUT_MS + (selected.includes('soak') ? (options.minutes ?? 10) * SOAK_MS_PER_MINUTE : 0);
     log(`bench: serving ${url}`);
 
     browser = await chromium.launch({
@@ -107,9 +111,14 @@ async function runInChromium(selected: readonly string[], options: RunOptions): 
       const { profile } = await cdp.send('HeapProfiler.stopSampling');
       return profile.head;
     });
+    // The soak bench's heap figure: the page's used heap after a full collection.
+    await page.exposeFunction('__benchHeapAfterGc', async () => {
+      await cdp.send('HeapProfiler.collectGarbage');
+      return (await cdp.send('Runtime.getHeapUsage')).usedSize;
+    });
     await Promise.race([page.goto(url, { waitUntil: 'load' }), failed]);
     const done = page.waitForFunction(() => window.__benchResult !== undefined || window.__benchError !== undefined, null, {
-      timeout: PAGE_TIMEOUT_MS,
+      timeout: pageTimeout,
       polling: 200,
     });
     try {
@@ -117,7 +126,7 @@ async function runInChromium(selected: readonly string[], options: RunOptions): 
     } catch (err) {
       if (err instanceof Error && err.name === 'TimeoutError') {
         const started = await page.evaluate(() => window.__benchStarted === true).catch(() => false);
-        throw new Error(`no benchmark result from Chromium within ${PAGE_TIMEOUT_MS / 1000} s (${started ? 'the page started the run' : 'bench/browser-entry.ts never started'})`);
+        throw new Error(`no benchmark result from Chromium within ${pageTimeout / 1000} s (${started ? 'the page started the run' : 'bench/browser-entry.ts never started'})`);
       }
       throw err;
     }
@@ -151,15 +160,16 @@ async function main(argv: string[]): Promise<void> {
     .option('--samples <n>', 'workload size (ik: arm solves, default 4096)', positiveInt('--samples'))
     .option('--seed <n>', 'workload seed', positiveInt('--seed'))
     .option('--ccdik-iterations <n>', 'ik: CCDIKSolver iteration setting (default: the documented 1)', positiveInt('--ccdik-iterations'))
+    .option('--minutes <n>', 'soak: simulated minutes (default 10)', positiveInt('--minutes'))
     .showHelpAfterError();
   program.parse(argv);
-  const opts = program.opts<{ only?: string[]; json: boolean; env: BenchEnv; samples?: number; seed?: number; ccdikIterations?: number }>();
+  const opts = program.opts<{ only?: string[]; json: boolean; env: BenchEnv; samples?: number; seed?: number; ccdikIterations?: number; minutes?: number }>();
 
-  const selected = opts.only && opts.only.length > 0 ? [...new Set(opts.only)] : [...BENCH_NAMES];
+  const selected = opts.only && opts.only.length > 0 ? [...new Set(opts.only)] : [...DEFAULT_BENCHES];
   const bad = unknownBenches(selected);
   if (bad.length > 0) throw new Error(`unknown benchmark${bad.length > 1 ? 's' : ''} ${bad.map((b) => `"${b}"`).join(', ')} (known: ${BENCH_NAMES.join(', ')})`);
 
-  const runOptions: RunOptions = { samples: opts.samples, seed: opts.seed, ccdikIterations: opts.ccdikIterations };
+  const runOptions: RunOptions = { samples: opts.samples, seed: opts.seed, ccdikIterations: opts.ccdikIterations, minutes: opts.minutes };
   const t0 = performance.now();
   const outputs = opts.env === 'chromium' ? await runInChromium(selected, runOptions) : await runInNode(selected, runOptions);
   log(`bench: done in ${((performance.now() - t0) / 1000).toFixed(1)} s`);

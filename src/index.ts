@@ -23,7 +23,7 @@ export { forwardKinematics, restHeadHeight } from './body/kinematics.js';
 export { trackBody, trackFrames, trackRate } from './tracks/track-frames.js';
 export { METRIC_NAMES, romViolations, sequenceMetrics, summarize } from './eval/metrics.js';
 export type { MetricName, Metrics, SequenceMetrics } from './eval/metrics.js';
-export { evaluateTracks, resampleTrack } from './eval/evaluate.js';
+export { EvalError, evaluateTracks, resampleTrack } from './eval/evaluate.js';
 export type { EvalResult } from './eval/evaluate.js';
 export { motionToBvh, quatToEulerZXY } from './io/bvh-writer.js';
 export type { BvhMotion } from './io/bvh-writer.js';

@@ -62,13 +62,19 @@ describe('bvhToTrack', () => {
   });
 
   it('refuses a file that is not BVH, a broken MOTION block, a bad number and a map that does not fit', () => {
-    expect(() => bvhToTrack('{"format": "manikin-track"}', { name: 'x.bvh' })).toThrow(/x\.bvh: not a BVH file/);
-    expect(() => bvhToTrack(BVH.replace(/Frame Time:.*\n/, ''), { name: 'x.bvh' })).toThrow(/no MOTION section/);
+    expect(() => bvhToTrack('{"format": "manikin-track"}', { name: 'x.bvh' })).toThrow(/x\.bvh: line 1: not a BVH file/);
+    expect(() => bvhToTrack(BVH.replace(/Frame Time:.*\n/, ''), { name: 'x.bvh' })).toThrow(/expected "Frame Time: <seconds>"/);
     expect(() => bvhToTrack(BVH.replace(/Frames:\s*60/, 'Frames: 1'), { name: 'x.bvh' })).toThrow(/at least 2/);
     const lines = BVH.split('\n');
     const motion = lines.findIndex((l) => l.startsWith('Frame Time'));
     lines[motion + 3] = lines[motion + 3]!.replace(/^\S+/, 'abc');
     expect(() => bvhToTrack(lines.join('\n'), { name: 'x.bvh' })).toThrow(BvhTrackError);
+    // What three's BVHLoader logs and reads on from (src/avatar/bvh-structure.ts).
+    expect(() => bvhToTrack(BVH.replace('Xrotation', 'Xrotatoin'), { name: 'x.bvh' })).toThrow(/x\.bvh: line \d+: unknown channel "Xrotatoin"/);
+    expect(() => bvhToTrack(BVH.replace('CHANNELS 6', 'CHANNELS 5'), { name: 'x.bvh' })).toThrow(/"CHANNELS 5" in .* lists 6 channels/);
+    expect(() => bvhToTrack(BVH.replace(/\{\n/, '\n'), { name: 'x.bvh' })).toThrow(/expected "\{" after ROOT/);
+    expect(() => bvhToTrack(`${BVH.trimEnd()} 0\n`, { name: 'x.bvh' })).toThrow(/a frame line has \d+ values, expected \d+/);
+    expect(() => bvhToTrack(`${BVH.trimEnd()}\n${lines[motion + 1]}\n`, { name: 'x.bvh' })).toThrow(/more frame lines than "Frames: 60"/);
     expect(() => bvhToTrack(BVH, { name: 'x.bvh', jointMap: 'mixamo' })).toThrow(/joint map "mixamo" needs joints this file lacks: .*mixamorig:LeftArm/);
     const renamed = BVH.replaceAll('Hand_L', 'Palm_L');
     expect(() => bvhToTrack(renamed, { name: 'x.bvh' })).toThrow(/no joint map fits this skeleton: bandai \(missing Hand_L\)/);

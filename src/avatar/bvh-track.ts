@@ -19,9 +19,10 @@
 import { mat3, quat, vec3 } from 'gl-matrix';
 import * as THREE from 'three';
 import { BVHLoader } from 'three/addons/loaders/BVHLoader.js';
-import { createBody, defaultBody, standingHeight } from '../body/body-model.js';
+import { BodyError, createBody, defaultBody, standingHeight, type Body } from '../body/body-model.js';
 import { Joint } from '../body/skeleton.js';
-import { TRACK_FORMAT, TRACK_VERSION, validateTrack, type Track } from '../tracks/track-format.js';
+import { checkBvhStructure } from './bvh-structure.js';
+import { TRACK_FORMAT, TRACK_VERSION, TrackFormatError, validateTrack, type Track } from '../tracks/track-format.js';
 
 /** Upright frames (hips-to-neck within this many degrees of vertical) for levelling the head, widest last. */
 const UPRIGHT_DEG = [25, 45, 60] as const;
@@ -189,23 +190,10 @@ function resolver(bones: THREE.Bone[]): (name: string) => THREE.Bone | null {
   };
 }
 
-/** Header checks BVHLoader does not make (it logs and goes on): a clear error instead. */
-function checkText(text: string, source: string): number {
-  const head = text.trimStart();
-  if (!/^HIERARCHY\b/.test(head)) throw new BvhTrackError(`${source}: not a BVH file (it must start with HIERARCHY)`);
-  const m = /\bMOTION\s+Frames:\s*(\S+)\s+Frame Time:\s*(\S+)/.exec(text);
-  if (!m) throw new BvhTrackError(`${source}: no MOTION section with "Frames:" and "Frame Time:"`);
-  const frames = Number(m[1]);
-  const dt = Number(m[2]);
-  if (!Number.isInteger(frames) || frames < 2) throw new BvhTrackError(`${source}: "Frames: ${m[1]}" must be a whole number of at least 2`);
-  if (!(dt > 0 && dt < 10)) throw new BvhTrackError(`${source}: "Frame Time: ${m[2]}" must be a positive number of seconds`);
-  return dt;
-}
-
 /** Convert BVH text to a track (no ground truth). Throws BvhTrackError with the reason. */
 export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
   const source = options.name ?? 'BVH';
-  const dt = checkText(text, source);
+  const dt = checkBvhStructure(text, (message) => new BvhTrackError(`${source}: ${message}`)).frameTime;
   // The rate as the Python reader snaps it (0.0333333 s -> 30 fps); times from it, not from
   // BVHLoader's float32 key times.
   const rate = 1 / dt;
@@ -356,7 +344,13 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
   const headAboveFloor = headUp / frames;
   const height = (headAboveFloor * standingHeight(def)) / (standingHeight(def) - def.headTop);
   boneLengths.torso = meanLength(map.hips, map.neck);
-  const body = createBody({ height, ...boneLengths });
+  let body: Body;
+  try {
+    body = createBody({ height, ...boneLengths });
+  } catch (e) {
+    if (e instanceof BodyError) throw new BvhTrackError(`${source}: the skeleton gives no plausible body (${e.message}): wrong offsets or units?`);
+    throw e;
+  }
   const track = {
     format: TRACK_FORMAT,
     version: TRACK_VERSION,
@@ -371,5 +365,11 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
     source: { name: `${source} (BVH, joint map ${map.name})` },
     licence: options.licence ?? { id: 'unknown', attribution: `${source}: the file's own licence applies` },
   };
-  return validateTrack(track);
+  try {
+    return validateTrack(track);
+  } catch (e) {
+    // A body or pose no person has (a body 4 cm tall: wrong units or offsets in the file).
+    if (e instanceof TrackFormatError) throw new BvhTrackError(`${source}: the converted track is not a plausible body or motion: ${e.message}`);
+    throw e;
+  }
 }

@@ -172,6 +172,11 @@ export class HeuristicRig {
  * holds the previous pose with `missing: 'hold'` (not accepted, with its reason), or is an error.
  * The rig keeps no state between frames, so only the first frame starts a stream.
  */
+/** A frame lacks a tracker the heuristic needs (with `missing: 'throw'`). */
+export class MissingTrackerError extends Error {
+  override name = 'MissingTrackerError';
+}
+
 export function heuristicMotion(
   solver: LimbSolver,
   body: Body,
@@ -189,7 +194,7 @@ export function heuristicMotion(
   for (let i = 0; i < n; i++) {
     const posed = pose(frames[i]!);
     if (!posed) {
-      if (missing === 'throw') throw new Error(`${name}: frame ${i} ${lacks}`);
+      if (missing === 'throw') throw new MissingTrackerError(`${name}: frame ${i} ${lacks}`);
       out.reasons[i] = `${name}: the frame ${lacks}; the pose before held`;
     }
     out.store(i, frames[i]!.time, rig, posed);

@@ -1,5 +1,5 @@
 /**
- * The `manikin` command line's work (bin/manikin.js parses the arguments): `solve` turns a track
+ * The `manikin` command line's work (program.ts parses the arguments): `solve` turns a track
  * into solved motion (JSON, BVH), `eval` scores the shipped runtime on tracks with ground truth.
  * Runs in Node with the same runtime code as the browser.
  */
@@ -11,8 +11,13 @@ import { JOINT_NAMES } from '../body/skeleton.js';
 import { evaluateTracks, HEURISTICS, type EvalResult } from '../eval/evaluate.js';
 import { motionToBvh } from '../io/bvh-writer.js';
 import { createManikin, type ManikinMode, type ManikinOptions, type SolvedMotion } from '../runtime/manikin.js';
-import { parseTrack, type Track } from '../tracks/track-format.js';
+import { parseTrack, TrackFormatError, type Track } from '../tracks/track-format.js';
 import { trackBody, trackFrames, trackRate } from '../tracks/track-frames.js';
+
+/** A command's input is wrong (a file, a flag's value): the message names it and says why. */
+export class CliError extends Error {
+  override name = 'CliError';
+}
 
 export const MOTION_FORMAT = 'manikin-motion';
 export const MOTION_VERSION = 1;
@@ -22,12 +27,13 @@ export async function readTrackFile(path: string): Promise<Track> {
   try {
     text = await readFile(path, 'utf8');
   } catch (e) {
-    throw new Error(`${path}: cannot be read (${(e as NodeJS.ErrnoException).code ?? (e as Error).message})`);
+    throw new CliError(`${path}: cannot be read (${(e as NodeJS.ErrnoException).code ?? (e as Error).message})`);
   }
   try {
     return parseTrack(text);
   } catch (e) {
-    throw new Error(`${path}: ${(e as Error).message}`);
+    if (!(e instanceof TrackFormatError)) throw e;
+    throw new CliError(`${path}: ${e.message}`);
   }
 }
 
@@ -70,10 +76,10 @@ export function motionJson(track: Track, solved: SolvedMotion, model: string) {
 
 export async function solveTrackFile(trackPath: string, outPath: string, options: SolveOptions = {}): Promise<{ frames: number; rejected: number; seconds: number; out: string }> {
   const ext = extname(outPath).toLowerCase();
-  if (!['.json', '.bvh', '.glb'].includes(ext)) throw new Error(`--out ${outPath}: unsupported output; use .json (motion), .bvh or .glb (the avatar with the motion)`);
+  if (!['.json', '.bvh', '.glb'].includes(ext)) throw new CliError(`--out ${outPath}: unsupported output; use .json (motion), .bvh or .glb (the avatar with the motion)`);
   // Checked before the solve, which can take a while on a long track.
   const folder = dirname(resolve(outPath));
-  if (!existsSync(folder) || !statSync(folder).isDirectory()) throw new Error(`--out ${outPath}: the folder ${folder} does not exist`);
+  if (!existsSync(folder) || !statSync(folder).isDirectory()) throw new CliError(`--out ${outPath}: the folder ${folder} does not exist`);
   const track = await readTrackFile(trackPath);
   const body = trackBody(track);
   const mopts: ManikinOptions = { body, outputTiming: 'latest' };
@@ -82,7 +88,7 @@ export async function solveTrackFile(trackPath: string, outPath: string, options
   const m = await createManikin(mopts);
   if (m.mode === 'five-point' && !track.feet) {
     await m.dispose();
-    throw new Error(`${trackPath}: has no feet entries; five-point mode solves from the head, wrist and feet positions`);
+    throw new CliError(`${trackPath}: has no feet entries; five-point mode solves from the head, wrist and feet positions`);
   }
   const start = performance.now();
   const solved = await m.solveFrames(trackFrames(track), options.onProgress);
@@ -111,7 +117,7 @@ const bundledUrl = (name: string) => new URL(`../models/${name}.onnx`, import.me
 /** A bundled model's name, or a path to an .onnx file (relative to the working folder), as a URL. */
 export function modelUrl(name: string, flag: string): URL {
   if (name.endsWith('.onnx')) return pathUrl(name);
-  if (!BUNDLED_MODELS.includes(name)) throw new Error(`${flag}: unknown model "${name}" (the bundled ${BUNDLED_MODELS.join(', ')}, or a path to an .onnx file)`);
+  if (!BUNDLED_MODELS.includes(name)) throw new CliError(`${flag}: unknown model "${name}" (the bundled ${BUNDLED_MODELS.join(', ')}, or a path to an .onnx file)`);
   return bundledUrl(name);
 }
 
@@ -119,13 +125,13 @@ export async function evalTrackFiles(paths: readonly string[], models: readonly 
   const sources: Record<string, URL | null> = {};
   const known = `the bundled ${BUNDLED_MODELS.join(', ')}, the baselines ${HEURISTICS.join(', ')}, or a path to an .onnx file`;
   for (const name of models) {
-    if (!name) throw new Error(`--models: an empty name in "${models.join(',')}" (names: ${known})`);
+    if (!name) throw new CliError(`--models: an empty name in "${models.join(',')}" (names: ${known})`);
     if (HEURISTICS.includes(name)) sources[name] = null;
     else if (name.endsWith('.onnx')) sources[name] = pathUrl(name);
     else {
       const url = modelDir ? new URL(`${name}.onnx`, `file://${resolve(modelDir)}/`) : bundledUrl(name);
       if (!existsSync(fileURLToPath(url))) {
-        throw new Error(modelDir ? `--models: no model "${name}" in ${modelDir} (no ${name}.onnx there)` : `--models: unknown model "${name}" (names: ${known})`);
+        throw new CliError(modelDir ? `--models: no model "${name}" in ${modelDir} (no ${name}.onnx there)` : `--models: unknown model "${name}" (names: ${known})`);
       }
       sources[name] = url;
     }

@@ -12,8 +12,13 @@ import { trackBody, trackFrames } from '../tracks/track-frames.js';
 import type { Track } from '../tracks/track-format.js';
 import type { TrackerFrame } from '../runtime/manikin.js';
 import { romViolations, sequenceMetrics, summarize, type Metrics, type SequenceMetrics } from './metrics.js';
-import { heuristicMotion } from '../baselines/heuristic.js';
+import { heuristicMotion, MissingTrackerError } from '../baselines/heuristic.js';
 import { LimbSolver } from '../ik/limb-solver.js';
+
+/** The tracks cannot be scored as asked (no ground truth, no feet for a five-point model, a lost tracker for the heuristic). */
+export class EvalError extends Error {
+  override name = 'EvalError';
+}
 
 export interface EvalResult {
   models: Record<string, Metrics>;
@@ -30,7 +35,7 @@ interface Resampled {
 /** The track at `fps`: decimated where its rate is a whole multiple, else interpolated. */
 export function resampleTrack(track: Track, fps: number): Resampled {
   const gt = track.groundTruth;
-  if (!gt) throw new Error(`eval: track "${track.source.name}" has no groundTruth (needed to score it)`);
+  if (!gt) throw new EvalError(`eval: track "${track.source.name}" has no groundTruth (needed to score it)`);
   const all = trackFrames(track);
   const src = track.fps ?? (track.frames > 1 ? (track.frames - 1) / (track.times[track.frames - 1]! - track.times[0]!) : fps);
   const k = src / fps;
@@ -105,10 +110,11 @@ export async function evaluateTracks(tracks: readonly Track[], models: Record<st
         const r = resampleTrack(track, 30);
         let motion;
         try {
-          if (five && !track.feet) throw new Error(`${name} needs the feet's positions, and the track has no feet entries`);
+          if (five && !track.feet) throw new EvalError(`${name} needs the feet's positions, and the track has no feet entries`);
           motion = heuristicMotion(solver, trackBody(track), r.frames, 'throw', five ? 'five-point' : 'three-point');
         } catch (e) {
-          throw new Error(`eval: ${(e as Error).message} ("${track.source.name}")`);
+          if (!(e instanceof MissingTrackerError || e instanceof EvalError)) throw e;
+          throw new EvalError(`eval: ${e.message} ("${track.source.name}")`);
         }
         solver.setBody(trackBody(track));
         seqs.push(scoreMotion(motion, r, 30, solver, track));
@@ -125,7 +131,7 @@ export async function evaluateTracks(tracks: readonly Track[], models: Record<st
     for (const track of tracks) {
       if (m.mode === 'five-point' && !track.feet) {
         await m.dispose();
-        throw new Error(`eval: ${name} needs the feet's positions, and track "${track.source.name}" has no feet entries`);
+        throw new EvalError(`eval: ${name} needs the feet's positions, and track "${track.source.name}" has no feet entries`);
       }
       m.setBody(trackBody(track));
       const r = resampleTrack(track, m.network.info.fps);

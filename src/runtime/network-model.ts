@@ -60,6 +60,20 @@ export interface ModelInfo {
 }
 
 /** A streaming step asked of the offline model. */
+/**
+ * onnxruntime-web's wasm module runs one inference at a time, all sessions together: a run
+ * started while another session's run is in flight can block the thread on a lock that the
+ * suspended first run never gets back to release (seen in Node: two pipelines, each with a step
+ * in flight, hang the process with the CPU idle). So every run here waits for the one before.
+ */
+let lastRun: Promise<unknown> = Promise.resolve();
+const ignore = () => {};
+function runInTurn<T>(run: () => Promise<T>): Promise<T> {
+  const next = lastRun.then(run, run);
+  lastRun = next.then(ignore, ignore);
+  return next;
+}
+
 export class OfflineModelError extends Error {
   override readonly name = 'OfflineModelError';
   constructor(readonly model: string) {
@@ -373,7 +387,7 @@ export class NetworkModel {
   private async _runStep(): Promise<OrtNamespace.InferenceSession.OnnxValueMapType> {
     if (this._disposed) throw new Error('NetworkModel: disposed');
     if (this.info.offline) throw new OfflineModelError(this.info.name);
-    return this._session.run(this._feeds);
+    return runInTurn(() => this._session.run(this._feeds));
   }
 
   /**
@@ -451,7 +465,7 @@ export class NetworkModel {
     pos.set(positions.subarray(0, np * frames), np * p);
     rot.set(rotations.subarray(0, 12 * frames), 12 * p);
     const feeds = makeFeeds(this._ort, this.info, n, pos, rot, positions.slice(0, np), rotations.slice(0, 12), new Float32Array([scale]), new Float32Array(this.info.layers * this.info.hidden));
-    const r = await this._session.run(feeds);
+    const r = await runInTurn(() => this._session.run(feeds));
     const out = emptySequence(frames, !this.info.solver);
     const step = new NetworkOutput();
     for (let t = 0; t < frames; t++) {
@@ -495,7 +509,8 @@ export class NetworkModel {
         prevPos.set(positions.subarray(np * p, np * (p + 1)), np * k);
         prevRot.set(rotations.subarray(12 * p, 12 * (p + 1)), 12 * k);
       }
-      const r = await this._session.run(makeFeeds(this._ort, this.info, length, pos, rot, prevPos, prevRot, new Float32Array(b).fill(scale), null, b));
+      const feeds = makeFeeds(this._ort, this.info, length, pos, rot, prevPos, prevRot, new Float32Array(b).fill(scale), null, b);
+      const r = await runInTurn(() => this._session.run(feeds));
       for (let k = 0; k < b; k++) {
         for (let i = 0; i < length; i++) {
           this._decode(r, k * length + i, step);

@@ -426,11 +426,30 @@ export function validateTrack(value: unknown): Track {
   return track;
 }
 
+/** Whether brackets outside strings open deeper than MAX_NESTING anywhere in `text` (one pass). */
+function nestedTooDeep(text: string): boolean {
+  let depth = 0;
+  let inString = false;
+  for (let i = 0; i < text.length; i++) {
+    const c = text.charCodeAt(i);
+    if (inString) {
+      if (c === 0x5c) i++; // an escape: skip the next character
+      else if (c === 0x22) inString = false;
+    } else if (c === 0x22) inString = true;
+    else if (c === 0x5b || c === 0x7b) {
+      if (++depth > MAX_NESTING) return true;
+    } else if (c === 0x5d || c === 0x7d) depth--;
+  }
+  return false;
+}
+
 /**
  * Parses and validates the text of a track file. Text that is not JSON throws a
  * `TrackFormatError` (path "") with the line, column and offset of the syntax error.
  */
 export function parseTrack(text: string): Track {
+  // Before JSON.parse, which takes seconds over a few megabytes nested tens of thousands deep.
+  if (nestedTooDeep(text)) throw new TrackFormatError('', `is nested too deeply to read (no part of a track is deeper than ${MAX_NESTING} levels)`);
   let value: unknown;
   try {
     value = JSON.parse(text);

@@ -150,7 +150,7 @@ describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium'
     expect(await page.evaluate(() => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.frames())).toBe(60);
     await page.setInputFiles('#open', { name: 'cut.bvh', mimeType: 'text/plain', buffer: Buffer.from(bvh.toString('utf8').replace(/MOTION[\s\S]*$/, '')) });
     await page.waitForFunction(() => /cut\.bvh: /.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 10_000 });
-    expect(await page.textContent('#status')).toMatch(/cut\.bvh: no MOTION section/);
+    expect(await page.textContent('#status')).toMatch(/cut\.bvh: the file ends where MOTION should be/);
     expect(await page.evaluate(() => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.frames())).toBe(60);
     expect(errors).toEqual([]);
   });

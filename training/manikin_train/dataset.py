@@ -24,6 +24,8 @@ from .correction import CorrectionReport, correct
 from .mocap.asf_amc import CMU_LICENCE, read_amc, read_asf
 from .mocap.bvh import read_bvh
 from .mocap.joint_maps import apply_joint_map, detect_joint_map, load_joint_map
+from .crate_solver import LimbSolverError
+from .mocap.motion import MocapFileError
 from .calibration import CorrectionError, calibrated_retarget, check_correction, level_head
 from .retarget import CanonicalMotion, forward_kinematics
 from .rotations import matrix_to_quat
@@ -52,6 +54,25 @@ def bandai_labels(bvh: Path) -> dict:
     return out
 
 
+# Farthest a mapped joint may be from the origin, metres (as the runtime's MAX_POSITION): beyond
+# it a frame is corrupt or the unit wrong, and the correction's solver gets numbers it refuses.
+MAX_POSITION = 1e4
+
+
+def _check_pose(source: str, positions: np.ndarray, rotations: np.ndarray, unit_to_metres: float) -> None:
+    """Every mapped joint finite and within MAX_POSITION metres, else a MocapFileError naming the frame."""
+    if not np.isfinite(rotations).all():
+        frame = int(np.flatnonzero(~np.isfinite(rotations).reshape(len(rotations), -1).all(axis=1))[0])
+        raise MocapFileError(source, None, f"frame {frame}: a joint's rotation is not finite (a corrupt frame)")
+    with np.errstate(over="ignore", invalid="ignore"):
+        far = np.abs(positions * unit_to_metres)
+    bad = ~(far <= MAX_POSITION)
+    if bad.any():
+        frame = int(np.flatnonzero(bad.any(axis=tuple(range(1, bad.ndim))))[0])
+        worst = float(np.nanmax(np.where(np.isfinite(far[frame]), far[frame], np.inf)))
+        raise MocapFileError(source, None, f"frame {frame}: a joint is {worst:.3g} m from the origin (beyond {MAX_POSITION:g} m: a corrupt frame or a wrong unit)")
+
+
 def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str | None = None, accept_correction: bool = False) -> tuple[CanonicalMotion, CorrectionReport]:
     """One mocap file as a corrected canonical clip, and the correction report (with the
     calibration used, `report.calibration`). A BVH without `joint_map` gets the preset whose
@@ -74,11 +95,15 @@ def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str
     else:
         raise ValueError(f"load_clip: {path.name}: unsupported file type {path.suffix!r} (expected .bvh or .amc)")
     if motion.positions.shape[0] == 0:
-        raise ValueError(f"{path.name}: has no frames (a header and no motion): nothing to convert")
+        raise MocapFileError(path.name, None, "has no frames (a header and no motion): nothing to convert")
     p, r = apply_joint_map(motion, jm)
+    _check_pose(path.name, p, r, motion.unit_to_metres)
     c, calibration = calibrated_retarget(p, r, fps=motion.fps, unit_to_metres=motion.unit_to_metres, up=motion.up, right_side_roll=jm.right_side_roll,
                                          torso_neutral=jm.torso_neutral, source=path.name, licence=licence[1], labels=labels)
-    fixed, report = correct(c)
+    try:
+        fixed, report = correct(c)
+    except LimbSolverError as e:
+        raise MocapFileError(path.name, None, f"the correction's limb solver refuses this motion ({e}): a degenerate skeleton (a bone of zero length, a joint on its parent) or a corrupt frame") from None
     fixed, level = level_head(fixed, jm.head_level)
     report.calibration = {"joint_map": jm.name, "unit_to_metres": motion.unit_to_metres, **calibration.as_dict(), **level}
     if not accept_correction:

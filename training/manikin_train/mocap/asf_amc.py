@@ -111,9 +111,12 @@ def _floats(tokens: list[str], count: int, what: str, source: str, line: int) ->
     if len(tokens) != count:
         raise AsfAmcError(source, line, f"{what} needs {count} numbers, got {len(tokens)}")
     try:
-        return np.array([float(t) for t in tokens], dtype=np.float64)
+        values = np.array([float(t) for t in tokens], dtype=np.float64)
     except ValueError:
         raise AsfAmcError(source, line, f"{what} needs numbers, got {' '.join(tokens)!r}") from None
+    if not np.isfinite(values).all():
+        raise AsfAmcError(source, line, f"{what} needs finite numbers, got {' '.join(tokens)!r}")
+    return values
 
 
 def _order(token: str, source: str, line: int, what: str) -> str:
