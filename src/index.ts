@@ -10,8 +10,8 @@ export { HAND_DEVICES, HEAD_DEVICES, QUATERNION_TOLERANCE, TRACK_FORMAT, TRACK_S
 export type { BoneLengths, GroundTruth, HandDevice, HeadDevice, PointTrack, StringifyOptions, Track, TrackBody, TrackLabels, TrackLicence, TrackSource, TrackerTrack } from './tracks/index.js';
 export { TrackPlayer, TrackSample } from './tracks/index.js';
 export type { TrackerName } from './tracks/index.js';
-export { TrackRecorder } from './tracks/index.js';
-export type { RecordedPose, RecorderDevices } from './tracks/index.js';
+export { TrackRecorder, RECORDING_DB, RecordingSaver, RecordingStore } from './tracks/index.js';
+export type { RecordedPose, RecorderDevices, RecordingChunk, RecordingInfo, UnfinishedRecording } from './tracks/index.js';
 export { Manikin, ManikinPose, SolvedMotion, createManikin, calibrateBody, MAX_POSITION, REACH_MAX_TURN } from './runtime/manikin.js';
 export type { FeetInput, FivePointFrame, HandInput, HandTracking, HeadInput, ManikinMode, ManikinOptions, PointInput, TrackerFrame, TrackerPoseInput } from './runtime/manikin.js';
 export { ModelLoadError, NetworkModel, NetworkOutput, OfflineModelError } from './runtime/network-model.js';

@@ -24,6 +24,7 @@ import { parseTrack, type Track } from '../tracks/track-format.js';
 import { bvhToTrack, type BvhJointMapName } from '../avatar/bvh-track.js';
 import { trackBody, trackFrames, trackRate } from '../tracks/track-frames.js';
 import { stringifyTrack } from '../tracks/track-format.js';
+import { RecordingStore } from '../tracks/recording-store.js';
 import { FivePointTargets } from './five-point.js';
 import { setupXR } from './xr.js';
 
@@ -440,6 +441,34 @@ $('record').onclick = () => {
 };
 $('calibrate').onclick = () => status(xrMode.calibrate());
 
+// A recording that never reached "Stop" (a crash, a closed tab, a headset taken off) was saved
+// as it went: offer it back.
+async function offerUnfinishedRecording(): Promise<void> {
+  let store: RecordingStore;
+  try {
+    store = await RecordingStore.open();
+  } catch {
+    return; // no IndexedDB: nothing was saved either
+  }
+  const [last] = (await store.unfinished()).slice(-1);
+  if (!last) return;
+  const row = $('recover-row');
+  row.hidden = false;
+  status(`an unfinished recording was saved (${last.frames} frames, ${last.seconds.toFixed(1)} s, ${new Date(last.started).toLocaleString()}): recover or discard it`);
+  $('recover').onclick = async () => {
+    row.hidden = true;
+    recordedTrack = await store.restore(last.id);
+    download('manikin-recording.track.json', stringifyTrack(recordedTrack), 'application/json');
+    await store.finish(last.id);
+    void useTrack(recordedTrack, 'your recovered recording', 'CC0-1.0: recorded with the manikin-web demo');
+  };
+  $('discard').onclick = async () => {
+    row.hidden = true;
+    await store.finish(last.id);
+    status('the unfinished recording was discarded');
+  };
+}
+
 let inXR = false;
 renderer.setAnimationLoop((xrTime: number, xrFrame?: XRFrame) => {
   const now = performance.now();
@@ -504,6 +533,7 @@ addEventListener('resize', () => {
 });
 
 await pick(index.tracks[0]!.file);
+await offerUnfinishedRecording();
 
 // The tests' debug hook.
 declare global {

@@ -11,6 +11,7 @@ import type { ManikinAvatar } from '../avatar/manikin-avatar.js';
 import type { Manikin } from '../runtime/manikin.js';
 import { XRFrameReader, XRTrackRecorder } from '../runtime/webxr.js';
 import type { Track } from '../tracks/track-format.js';
+import { RecordingSaver, RecordingStore, type RecordingInfo } from '../tracks/recording-store.js';
 import { standingHeight, torsoLength, type Body } from '../body/body-model.js';
 import { Joint } from '../body/skeleton.js';
 
@@ -63,6 +64,12 @@ export async function setupXR(renderer: THREE.WebGLRenderer, scene: THREE.Scene,
 
   const reader = new XRFrameReader();
   let recorder: XRTrackRecorder | null = null;
+  let saver: RecordingSaver | null = null;
+  const recordingInfo = (): RecordingInfo => ({
+    body: trackBodyOf(manikin.body),
+    source: { name: 'manikin-web demo recording' },
+    licence: { id: 'CC0-1.0', attribution: 'recorded with the manikin-web demo' },
+  });
   let lastFrame: ReturnType<XRFrameReader['read']> | null = null;
   let inXR = false;
   const wrist = new THREE.Vector3();
@@ -123,19 +130,28 @@ export async function setupXR(renderer: THREE.WebGLRenderer, scene: THREE.Scene,
     recordingFrames: () => (recorder ? recorder.frames : 0),
     startRecording() {
       recorder = new XRTrackRecorder();
+      const r = recorder;
       onStatus('recording...');
+      // Saved as it goes (IndexedDB), so that a crash or a closed tab keeps all but the last 0.25 s.
+      saver = null;
+      void RecordingStore.open()
+        .then((store) => {
+          if (recorder !== r) return;
+          saver = new RecordingSaver(store, () => r.recorder, recordingInfo, (e) => onStatus(`recording: not saved as it goes (${e.message}); it is kept in memory until Stop`, true));
+        })
+        .catch((e: Error) => onStatus(`recording... (${e.message})`, true));
     },
     stopRecording() {
+      const s = saver;
+      saver = null;
       if (!recorder || recorder.frames === 0) {
         recorder = null;
+        void s?.finish();
         return null;
       }
-      const track = recorder.toTrack({
-        body: trackBodyOf(manikin.body),
-        source: { name: 'manikin-web demo recording' },
-        licence: { id: 'CC0-1.0', attribution: 'recorded with the manikin-web demo' },
-      });
+      const track = recorder.toTrack(recordingInfo());
       recorder = null;
+      void s?.finish();
       return track;
     },
     last: () => {

@@ -94,6 +94,11 @@ export class XRTrackRecorder {
     return this._recorder?.frames ?? 0;
   }
 
+  /** The recorder (made on the first captured frame, when the devices are known). */
+  get recorder(): TrackRecorder | null {
+    return this._recorder;
+  }
+
   capture(frame: TrackerFrame): boolean {
     if (!frame.head) return false;
     if (!this._recorder) {

@@ -29,4 +29,6 @@ export type {
 export { TrackPlayer, TrackSample } from './track-player.js';
 export type { TrackerName } from './track-player.js';
 export { TrackRecorder } from './track-recorder.js';
-export type { RecordedPose, RecorderDevices } from './track-recorder.js';
+export type { RecordedPose, RecorderDevices, RecordingChunk } from './track-recorder.js';
+export { RECORDING_DB, RecordingSaver, RecordingStore } from './recording-store.js';
+export type { RecordingInfo, UnfinishedRecording } from './recording-store.js';

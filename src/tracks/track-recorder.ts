@@ -54,6 +54,18 @@ class Growing {
   }
 }
 
+/** Frames `from` to the recorder's end, as copies (what a RecordingStore saves). */
+export interface RecordingChunk {
+  from: number;
+  times: Float64Array;
+  /** head, left, right: 3 numbers a frame. */
+  positions: [Float64Array, Float64Array, Float64Array];
+  /** head, left, right: 4 numbers a frame. */
+  rotations: [Float64Array, Float64Array, Float64Array];
+  /** head, left, right: 1 when tracked. */
+  valid: [Uint8Array, Uint8Array, Uint8Array];
+}
+
 export class TrackRecorder {
   readonly devices: RecorderDevices;
   private readonly _times = new Growing(1024);
@@ -100,6 +112,34 @@ export class TrackRecorder {
     this._pos[i]!.pushFrom(p.position, 3);
     this._rot[i]!.pushFrom(p.rotation, 4);
     this._valid[i]!.push(p.valid !== false);
+  }
+
+  /** Frames `from` (inclusive) to the end, copied. */
+  chunk(from: number): RecordingChunk {
+    const n = this.frames;
+    if (!Number.isInteger(from) || from < 0 || from > n) throw new RangeError(`TrackRecorder.chunk: from must be a frame index 0..${n}, got ${from}`);
+    const three = <T>(f: (i: number) => T): [T, T, T] => [f(0), f(1), f(2)];
+    return {
+      from,
+      times: this._times.data.slice(from, n),
+      positions: three((i) => this._pos[i]!.data.slice(3 * from, 3 * n)),
+      rotations: three((i) => this._rot[i]!.data.slice(4 * from, 4 * n)),
+      valid: three((i) => Uint8Array.from(this._valid[i]!.slice(from, n), Number)),
+    };
+  }
+
+  /** Append a chunk's frames (a saved recording read back); its `from` must be this recorder's frame count. */
+  pushChunk(c: RecordingChunk): this {
+    if (c.from !== this.frames) throw new RangeError(`TrackRecorder.pushChunk: the chunk starts at frame ${c.from}, the recording has ${this.frames}`);
+    const p = new Float64Array(3);
+    const r = new Float64Array(4);
+    const pose = (i: number, k: number): RecordedPose => {
+      p.set(c.positions[i]!.subarray(3 * k, 3 * k + 3));
+      r.set(c.rotations[i]!.subarray(4 * k, 4 * k + 4));
+      return { position: p.slice(), rotation: r.slice(), valid: c.valid[i]![k] === 1 };
+    };
+    for (let k = 0; k < c.times.length; k++) this.push(c.times[k]!, pose(0, k), pose(1, k), pose(2, k));
+    return this;
   }
 
   /** The recording as a validated track. */

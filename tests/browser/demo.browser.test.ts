@@ -47,7 +47,8 @@ async function skinPixels(page: Page, path: string): Promise<number> {
 async function openDemo(query: string, viewport: { width: number; height: number }, errors: string[], headers?: Record<string, string>): Promise<{ server: PreviewServer; browser: Browser; page: Page }> {
   const server = await preview({ root, logLevel: 'error', preview: { port: 0, strictPort: false, ...(headers ? { headers } : {}) }, build: { outDir: 'dist-demo' } });
   const browser = await launchChromium();
-  const page = await browser.newPage({ viewport });
+  // (A context of its own, so that a test can open a second page on the same storage.)
+  const page = await (await browser.newContext({ viewport })).newPage();
   page.on('console', (m) => m.type() === 'error' && errors.push(m.text()));
   page.on('pageerror', (e) => errors.push(e.message));
   // Content Security Policy violations, reported by the page itself.
@@ -297,6 +298,53 @@ describe.skipIf(!haveChromium)('demo in WebXR, emulated Meta Quest 3 (IWER)', ()
     await page.screenshot({ path: fileURLToPath(new URL('demo-xr.png', OUTPUT_DIR)) });
     expect(errors).toEqual([]);
   });
+});
+
+describe.skipIf(!haveChromium)('a recording survives a crashed page (IndexedDB)', () => {
+  const demo = openedDemo('?emulate=quest3', { width: 900, height: 600 });
+
+  it('the page is killed mid-recording; on the next load the demo offers the recording back, less at most its last second', async () => {
+    const { page, errors } = demo;
+    type Xr = { xr: { recordingFrames(): number; last(): { frame: { time: number } | null } } };
+    const xr = () => page.evaluate(() => {
+      const x = (window as unknown as { __manikinDemo: Xr }).__manikinDemo.xr;
+      return { frames: x.recordingFrames(), time: x.last().frame?.time ?? null };
+    });
+    await page.waitForFunction(() => !(document.getElementById('enter-vr') as HTMLButtonElement).disabled, undefined, { timeout: 20_000 });
+    await page.evaluate(() => document.getElementById('enter-vr')!.click());
+    await page.waitForFunction(() => (window as unknown as { __manikinDemo: Xr }).__manikinDemo.xr.last().frame !== null, undefined, { timeout: 20_000 });
+    await page.evaluate(() => document.getElementById('record')!.click());
+    // Two seconds and more of recording, then the renderer process is killed (no "Stop", no unload).
+    await page.waitForFunction(() => (window as unknown as { __manikinDemo: Xr }).__manikinDemo.xr.recordingFrames() > 20, undefined, { timeout: 60_000 });
+    await page.waitForTimeout(1500);
+    const before = await xr();
+    const cdp = await page.context().newCDPSession(page);
+    const crashed = page.waitForEvent('crash', { timeout: 30_000 });
+    void cdp.send('Page.crash').catch(() => {}); // (no answer comes from a crashed page)
+    await crashed;
+    expect(errors.filter((e) => !/crash/i.test(e))).toEqual([]);
+
+    const again = await page.context().newPage();
+    await again.goto(page.url());
+    await again.waitForFunction(() => (window as unknown as { __manikinDemo?: { ready: boolean } }).__manikinDemo?.ready === true, undefined, { timeout: 90_000 });
+    expect(await again.textContent('#status')).toMatch(/an unfinished recording was saved \((\d+) frames/);
+    expect(await again.isVisible('#recover')).toBe(true);
+    const downloaded = again.waitForEvent('download');
+    await again.click('#recover');
+    await downloaded;
+    await again.waitForFunction(() => /your recovered recording: /.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 30_000 });
+    const track = parseTrack((await again.evaluate(() => (window as unknown as { __manikinDemo: { xr: { recorded(): string | null } } }).__manikinDemo.xr.recorded()))!);
+    const lastTime = track.times[track.frames - 1]!;
+    const rate = (track.frames - 1) / (lastTime - track.times[0]!);
+    // At most one second lost: in time, and in frames at the recording's own rate.
+    expect(before.time! - lastTime, `recorded ${before.frames} frames to ${before.time} s; recovered ${track.frames} frames from ${track.times[0]} to ${lastTime} s`).toBeLessThanOrEqual(1);
+    expect(track.frames).toBeGreaterThanOrEqual(before.frames - Math.ceil(rate));
+    expect(track.frames).toBeLessThanOrEqual(before.frames + Math.ceil(rate));
+    // Recovered once: the next load offers nothing.
+    await again.reload();
+    await again.waitForFunction(() => (window as unknown as { __manikinDemo?: { ready: boolean } }).__manikinDemo?.ready === true, undefined, { timeout: 90_000 });
+    expect(await again.isVisible('#recover')).toBe(false);
+  }, 240_000);
 });
 
 /** The CSP the library and the demo need (README): scripts from the page's origin and wasm compilation, no 'unsafe-eval'. */
