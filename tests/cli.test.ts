@@ -129,12 +129,12 @@ describe('manikin solve', () => {
     }
     const bad = spawnSync(process.execPath, [CLI, 'solve', TRACK, '--out', join(dir, 'x.json'), '--model', 'manikin-xl'], { encoding: 'utf8' });
     expect(bad.status).toBe(1);
-    expect(bad.stderr).toMatch(/--model: unknown model "manikin-xl" \(the bundled manikin-l, manikin-s, direct, manikin-5p, direct-5p, or a path to an \.onnx file\)/);
+    expect(bad.stderr).toMatch(/--model: unknown model "manikin-xl" \(the bundled manikin-l, manikin-s, direct, manikin-l5p, manikin-5p, direct-5p, or a path to an \.onnx file\)/);
   });
 
   it('refuses an unknown or empty model name in eval, naming the ones it knows', () => {
     for (const [models, message] of [
-      ['nope', /--models: unknown model "nope" \(names: the bundled manikin-l, manikin-s, direct, manikin-5p, direct-5p, the baselines heuristic, heuristic-5p, or a path to an \.onnx file\)/],
+      ['nope', /--models: unknown model "nope" \(names: the bundled manikin-l, manikin-s, direct, manikin-l5p, manikin-5p, direct-5p, the baselines heuristic, heuristic-5p, or a path to an \.onnx file\)/],
       ['manikin-s,', /--models: an empty name in "manikin-s,"/],
     ] as const) {
       const r = spawnSync(process.execPath, [CLI, 'eval', TRACK, '--models', models], { encoding: 'utf8' });
@@ -146,13 +146,13 @@ describe('manikin solve', () => {
     expect(r.stderr).toMatch(/--models: no model "manikin-s" in .* \(no manikin-s\.onnx there\)/);
   });
 
-  it('solves a five-point track (--mode five-point, manikin-5p) with the wrists and ankles on its points', () => {
+  it('solves a five-point track (--mode five-point: the offline manikin-l5p) with the wrists and ankles on its points', () => {
     const out = join(dir, 'walk-5p.json');
     const r = JSON.parse(manikin('solve', TRACK, '--mode', 'five-point', '--out', out, '--quiet'));
     expect(r.frames).toBe(146);
     expect(r.rejected).toBe(0);
     const motion = JSON.parse(readFileSync(out, 'utf8'));
-    expect(motion.model).toBe('manikin-5p');
+    expect(motion.model).toBe('manikin-l5p');
     const track = JSON.parse(readFileSync(TRACK, 'utf8'));
     let ankles = 0;
     for (let i = 0; i < 146; i++) {

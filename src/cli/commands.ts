@@ -39,12 +39,12 @@ export async function readTrackFile(path: string): Promise<Track> {
 
 export interface SolveOptions {
   /**
-   * A bundled model's name (manikin-l, manikin-s, direct, manikin-5p, direct-5p) or a path to an
-   * .onnx file. Default: manikin-l, the offline model (it sees the whole recording); manikin-5p
+   * A bundled model's name (manikin-l, manikin-s, direct, manikin-l5p, manikin-5p, direct-5p) or a
+   * path to an .onnx file. Default: manikin-l, the offline model (it sees the whole recording); manikin-l5p
    * with `mode: 'five-point'`.
    */
   model?: string;
-  /** 'five-point': solve from the track's head, wrist and feet positions (default model manikin-5p). */
+  /** 'five-point': solve from the track's head, wrist and feet positions (default model manikin-l5p, the offline five-point model). */
   mode?: ManikinMode;
   onProgress?: (done: number, total: number) => void;
 }
@@ -83,7 +83,7 @@ export async function solveTrackFile(trackPath: string, outPath: string, options
   const track = await readTrackFile(trackPath);
   const body = trackBody(track);
   const mopts: ManikinOptions = { body, outputTiming: 'latest' };
-  mopts.model = modelUrl(options.model ?? (options.mode === 'five-point' ? 'manikin-5p' : 'manikin-l'), '--model');
+  mopts.model = modelUrl(options.model ?? (options.mode === 'five-point' ? 'manikin-l5p' : 'manikin-l'), '--model');
   if (options.mode) mopts.mode = options.mode;
   const m = await createManikin(mopts);
   if (m.mode === 'five-point' && !track.feet) {
@@ -107,7 +107,7 @@ export async function solveTrackFile(trackPath: string, outPath: string, options
 }
 
 /** The networks bundled with the package (dist/models). */
-export const BUNDLED_MODELS: readonly string[] = Object.freeze(['manikin-l', 'manikin-s', 'direct', 'manikin-5p', 'direct-5p']);
+export const BUNDLED_MODELS: readonly string[] = Object.freeze(['manikin-l', 'manikin-s', 'direct', 'manikin-l5p', 'manikin-5p', 'direct-5p']);
 
 /** A path to a file, relative to the working folder, as a URL. */
 const pathUrl = (file: string) => new URL(file, `file://${process.cwd()}/`);

@@ -74,7 +74,7 @@ export function manikinProgram(io: ProgramIO = STDIO): Command {
     .description('solve a track (tracker poses) into full-body motion')
     .argument('<track>', 'a track file (docs/track-format.md)')
     .requiredOption('--out <file>', 'motion.json (joint rotations and positions per frame), motion.bvh, or motion.glb (the avatar with the motion as its animation)')
-    .option('--model <name|file.onnx>', 'the network: a bundled one (manikin-l, manikin-s, direct, manikin-5p, direct-5p) or an .onnx file (default: manikin-l, the offline model that sees the whole recording; manikin-5p with --mode five-point)')
+    .option('--model <name|file.onnx>', 'the network: a bundled one (manikin-l, manikin-s, direct, manikin-l5p, manikin-5p, direct-5p) or an .onnx file (default: manikin-l, the offline model that sees the whole recording; manikin-l5p, its five-point twin, with --mode five-point)')
     .addOption(new Option('--mode <mode>', "three-point: headset and hands (6-DoF); five-point: the head, wrist and feet positions only (the track's feet entries)").choices(['three-point', 'five-point']))
     .option('--quiet', 'no progress on stderr')
     .action(async (track: string, o: { out: string; model?: string; mode?: 'three-point' | 'five-point'; quiet?: boolean }) => {
@@ -101,7 +101,7 @@ export function manikinProgram(io: ProgramIO = STDIO): Command {
     .command('eval')
     .description('metrics of the shipped runtime on tracks with ground truth (defined in docs/model.md, Evaluation)')
     .argument('<tracks...>', 'track files with groundTruth')
-    .option('--models <names>', 'comma-separated: manikin-l, manikin-s, direct, manikin-5p, direct-5p, heuristic, heuristic-5p, or .onnx paths', 'manikin-s')
+    .option('--models <names>', 'comma-separated: manikin-l, manikin-s, direct, manikin-l5p, manikin-5p, direct-5p, heuristic, heuristic-5p, or .onnx paths', 'manikin-s')
     .option('--model-dir <dir>', 'where named models are (default: the bundled ones)')
     .option('--json', 'print JSON (the same shape as the Python eval)')
     .action(async (tracks: string[], o: { models: string; modelDir?: string; json?: boolean }) => {

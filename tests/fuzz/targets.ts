@@ -210,7 +210,7 @@ TRACKS.push(BAD_TRACK, join(WORK, 'missing.json'), WORK);
 const OUTS = ['out.json', 'out.bvh', 'out.glb', 'out.fbx', 'OUT.JSON', join('no-folder', 'out.json'), ''].map((n) => join(WORK, n));
 const MODEL_COPY = join(WORK, 'copy.onnx');
 writeFileSync(MODEL_COPY, readFileSync(new URL('public/models/manikin-s.onnx', ROOT)));
-const MODELS = ['manikin-l', 'manikin-s', 'manikin-5p', 'direct', 'direct-5p', 'heuristic', 'nope', '', 'x.onnx', BAD_TRACK, MODEL_COPY];
+const MODELS = ['manikin-l', 'manikin-s', 'manikin-l5p', 'manikin-5p', 'direct', 'direct-5p', 'heuristic', 'nope', '', 'x.onnx', BAD_TRACK, MODEL_COPY];
 const WORDS = ['solve', 'eval', 'body', 'help', '--out', '--model', '--mode', '--quiet', '--json', '--models', '--model-dir', '--height', '--upper-arm', '--thigh', '--help', '-h', '--version', '-V', '--', '-', '', 'three-point', 'five-point', 'nope', '1.7', '-1', 'NaN', '1e300', '0', '2.5', WORK, ...TRACKS, ...OUTS, ...MODELS];
 
 const pick = <T>(xs: readonly T[]) => fc.constantFrom(...xs);
@@ -254,7 +254,7 @@ export const cliTarget: FuzzTarget<string[]> = {
     // The first solve loads onnxruntime's wasm (over a second): not an input's time.
     const { manikinProgram } = await builtCli();
     const quiet = { print: () => {}, progress: () => {}, commanderOutput: () => {} };
-    for (const model of ['manikin-l', 'manikin-5p']) await manikinProgram(quiet).parseAsync(['solve', TRACKS[0]!, '--out', OUTS[0]!, '--model', model], { from: 'user' });
+    for (const model of ['manikin-l', 'manikin-l5p']) await manikinProgram(quiet).parseAsync(['solve', TRACKS[0]!, '--out', OUTS[0]!, '--model', model], { from: 'user' });
   },
   async run(args) {
     const { manikinProgram, CliError: BuiltCliError } = await builtCli();
