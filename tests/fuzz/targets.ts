@@ -9,7 +9,6 @@ import { CommanderError } from 'commander';
 import { mkdtempSync, readFileSync, readdirSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
-import { fileURLToPath } from 'node:url';
 import { BvhTrackError, bvhToTrack } from '../../src/avatar/bvh-track.js';
 import type { CliError } from '../../src/cli/commands.js';
 import { createManikin, type Manikin } from '../../src/runtime/manikin.js';
