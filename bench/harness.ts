@@ -33,6 +33,12 @@ export function median(values: readonly number[]): number {
   return s.length % 2 === 1 ? s[h]! : 0.5 * (s[h - 1]! + s[h]!);
 }
 
+/** The p-th percentile (nearest rank below: the value at floor(p/100 * n) of the sorted values); NaN for none. */
+export function percentile(values: ArrayLike<number>, p: number): number {
+  const s = Array.from(values).sort((a, b) => a - b);
+  return s.length ? s[Math.min(s.length - 1, Math.floor((p / 100) * s.length))]! : Number.NaN;
+}
+
 /** Call `body` until `ms` have passed; returns [calls, elapsed ms]. */
 function loopFor(body: () => void, ms: number): [number, number] {
   let calls = 0;

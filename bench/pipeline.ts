@@ -39,7 +39,7 @@ import { asset } from './assets.js';
 import { parseTrack, stringifyTrack, type Track } from '../src/tracks/track-format.js';
 import { trackBody, trackFrames } from '../src/tracks/track-frames.js';
 import { countDisplayAllocations, fivePointStream, pingPongFrame, streamFrames } from './display-allocations.js';
-import { median } from './harness.js';
+import { median, percentile } from './harness.js';
 import type { BenchEnv } from './ik.js';
 
 const NO_NETWORK = Object.freeze({ network: false });
@@ -72,11 +72,6 @@ export interface PipelineFigures {
   lost_hand_allocation_sites: string[];
   model: string;
   model_parameters_note: string;
-}
-
-function percentile(values: number[], p: number): number {
-  const s = [...values].sort((a, b) => a - b);
-  return s[Math.min(s.length - 1, Math.floor((p / 100) * s.length))]!;
 }
 
 export async function runPipelineBench(o: { env: BenchEnv; samples?: number | undefined; log: (l: string) => void }): Promise<PipelineFigures> {

@@ -22,11 +22,12 @@
  */
 import { quat, vec3 } from 'gl-matrix';
 import { handOffset } from '../src/runtime/devices.js';
-import { createManikin, type HandInput, type Manikin, type TrackerFrame } from '../src/runtime/manikin.js';
-import { Joint } from '../src/body/skeleton.js';
+import { createManikin, type HandInput, type Manikin, type ManikinPose, type TrackerFrame } from '../src/runtime/manikin.js';
+import { JOINT_COUNT, Joint } from '../src/body/skeleton.js';
 import { parseTrack, type Track } from '../src/tracks/track-format.js';
 import { TrackPlayer, TrackSample } from '../src/tracks/track-player.js';
 import { trackBody } from '../src/tracks/track-frames.js';
+import { percentile } from './harness.js';
 import { rngFrom, type BenchEnv } from './ik.js';
 
 export interface SoakFigures {
@@ -95,9 +96,19 @@ function schedule(seconds: number, seed: number): Fault[] {
   return out;
 }
 
-function percentile(values: Float64Array, count: number, p: number): number {
-  const s = Array.from(values.subarray(0, count)).sort((a, b) => a - b);
-  return s.length ? s[Math.min(s.length - 1, Math.floor((p / 100) * s.length))]! : Number.NaN;
+/**
+ * What is wrong with a valid pose no body could take, or null: a value that is not finite, or a
+ * joint over 3 m from the head (the soak's and the update fuzzer's check).
+ */
+export function absurdPose(p: ManikinPose): string | null {
+  for (const a of [p.worldPositions, p.localRotations, p.rootPosition, p.rootRotation]) for (const x of a) if (!Number.isFinite(x)) return `a pose value is ${x}`;
+  const h = 3 * Joint.head;
+  const w = p.worldPositions;
+  for (let j = 0; j < JOINT_COUNT; j++) {
+    const d = Math.hypot(w[3 * j]! - w[h]!, w[3 * j + 1]! - w[h + 1]!, w[3 * j + 2]! - w[h + 2]!);
+    if (d > 3) return `joint ${j} is ${d.toFixed(2)} m from the head`;
+  }
+  return null;
 }
 
 /** The used heap after a full collection (Node: the inspector; Chromium: bench/run.ts's DevTools session). */
@@ -252,15 +263,7 @@ export async function runSoakBench(o: { env: BenchEnv; minutes?: number | undefi
 
     // Checks.
     const inFault = active !== null;
-    let bad: string | null = null;
-    if (pose.valid) {
-      for (const a of [pose.worldPositions, pose.localRotations, pose.rootPosition]) for (const x of a) if (!Number.isFinite(x)) bad = 'a pose value is not finite';
-      const hi = 3 * Joint.head;
-      for (let j = 0; j < 22 && !bad; j++) {
-        const d = Math.hypot(pose.worldPositions[3 * j]! - pose.worldPositions[hi]!, pose.worldPositions[3 * j + 1]! - pose.worldPositions[hi + 1]!, pose.worldPositions[3 * j + 2]! - pose.worldPositions[hi + 2]!);
-        if (d > 3) bad = `joint ${j} is ${d.toFixed(2)} m from the head`;
-      }
-    } else if (frames > 1) bad = 'no valid pose';
+    let bad = pose.valid ? absurdPose(pose) : frames > 1 ? 'no valid pose' : null;
     if (!inFault && !pose.accepted && !bad) bad = `a good frame was refused: ${pose.reason}`;
     if (bad && !inFault) {
       invalid++;
@@ -296,8 +299,8 @@ export async function runSoakBench(o: { env: BenchEnv; minutes?: number | undefi
     invalid_outside_faults: invalid,
     max_recovery_s: Math.round(maxRecovery * 1000) / 1000,
     max_recovery_fault: maxRecoveryFault,
-    p99_ms_first_slice: percentile(steps[0]!, stepCounts[0]!, 99),
-    p99_ms_last_slice: percentile(steps[slices - 1]!, stepCounts[slices - 1]!, 99),
+    p99_ms_first_slice: percentile(steps[0]!.subarray(0, stepCounts[0]), 99),
+    p99_ms_last_slice: percentile(steps[slices - 1]!.subarray(0, stepCounts[slices - 1]), 99),
     slice_minutes: sliceSeconds / 60,
     seed,
     tracks: TRACKS,

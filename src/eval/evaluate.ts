@@ -108,12 +108,12 @@ export async function evaluateTracks(tracks: readonly Track[], models: Record<st
       let frames = 0;
       for (const track of tracks) {
         const r = resampleTrack(track, 30);
+        if (five && !track.feet) throw new EvalError(`eval: ${name} needs the feet's positions, and the track has no feet entries ("${track.source.name}")`);
         let motion;
         try {
-          if (five && !track.feet) throw new EvalError(`${name} needs the feet's positions, and the track has no feet entries`);
           motion = heuristicMotion(solver, trackBody(track), r.frames, 'throw', five ? 'five-point' : 'three-point');
         } catch (e) {
-          if (!(e instanceof MissingTrackerError || e instanceof EvalError)) throw e;
+          if (!(e instanceof MissingTrackerError)) throw e;
           throw new EvalError(`eval: ${e.message} ("${track.source.name}")`);
         }
         solver.setBody(trackBody(track));

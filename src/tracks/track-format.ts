@@ -448,13 +448,13 @@ function nestedTooDeep(text: string): boolean {
  * `TrackFormatError` (path "") with the line, column and offset of the syntax error.
  */
 export function parseTrack(text: string): Track {
-  // Before JSON.parse, which takes seconds over a few megabytes nested tens of thousands deep.
+  // Before JSON.parse, which takes seconds over a few megabytes nested tens of thousands deep
+  // (and with the depth bounded, neither it nor the syntax-error locator below can overflow).
   if (nestedTooDeep(text)) throw new TrackFormatError('', `is nested too deeply to read (no part of a track is deeper than ${MAX_NESTING} levels)`);
   let value: unknown;
   try {
     value = JSON.parse(text);
   } catch (e) {
-    if (e instanceof RangeError) throw new TrackFormatError('', `is nested too deeply to read (no part of a track is deeper than ${MAX_NESTING} levels)`);
     const found = locateJsonError(text);
     const native = e instanceof Error ? e.message : String(e);
     if (found === null) throw new TrackFormatError('', `not valid JSON: ${native}`);

@@ -131,13 +131,8 @@ export class TrackRecorder {
   /** Append a chunk's frames (a saved recording read back); its `from` must be this recorder's frame count. */
   pushChunk(c: RecordingChunk): this {
     if (c.from !== this.frames) throw new RangeError(`TrackRecorder.pushChunk: the chunk starts at frame ${c.from}, the recording has ${this.frames}`);
-    const p = new Float64Array(3);
-    const r = new Float64Array(4);
-    const pose = (i: number, k: number): RecordedPose => {
-      p.set(c.positions[i]!.subarray(3 * k, 3 * k + 3));
-      r.set(c.rotations[i]!.subarray(4 * k, 4 * k + 4));
-      return { position: p.slice(), rotation: r.slice(), valid: c.valid[i]![k] === 1 };
-    };
+    // (push copies the numbers: views of the chunk are enough.)
+    const pose = (i: number, k: number): RecordedPose => ({ position: c.positions[i]!.subarray(3 * k, 3 * k + 3), rotation: c.rotations[i]!.subarray(4 * k, 4 * k + 4), valid: c.valid[i]![k] === 1 });
     for (let k = 0; k < c.times.length; k++) this.push(c.times[k]!, pose(0, k), pose(1, k), pose(2, k));
     return this;
   }

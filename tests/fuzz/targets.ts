@@ -15,6 +15,7 @@ import { createManikin, type Manikin } from '../../src/runtime/manikin.js';
 import type { FivePointFrame, TrackerFrame } from '../../src/runtime/tracker-input.js';
 import { TrackFormatError, parseTrack } from '../../src/tracks/track-format.js';
 import { trackBody, trackFrames } from '../../src/tracks/track-frames.js';
+import { absurdPose } from '../../bench/soak.js';
 import { editFrame, editedJson, editedText, frameEdit, type FrameEdit } from './mutations.js';
 
 const ROOT = new URL('../../', import.meta.url);
@@ -144,14 +145,7 @@ function manikin(fivePoint: boolean): Promise<Manikin> {
 function poseProblem(m: Manikin): string | null {
   const p = m.pose;
   if (!p.accepted && !p.reason) return 'a refused frame without a reason';
-  if (!p.valid) return null;
-  const head = 3 * 15;
-  for (const a of [p.worldPositions, p.localRotations, p.rootPosition, p.rootRotation]) for (const x of a) if (!Number.isFinite(x)) return `a pose value is ${x}`;
-  for (let j = 0; j < 22; j++) {
-    const d = Math.hypot(p.worldPositions[3 * j]! - p.worldPositions[head]!, p.worldPositions[3 * j + 1]! - p.worldPositions[head + 1]!, p.worldPositions[3 * j + 2]! - p.worldPositions[head + 2]!);
-    if (d > 3) return `joint ${j} is ${d.toFixed(2)} m from the head`;
-  }
-  return null;
+  return p.valid ? absurdPose(p) : null;
 }
 
 export const updateTarget: FuzzTarget<UpdateInput> = {
