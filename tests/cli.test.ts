@@ -173,6 +173,21 @@ describe('manikin solve', () => {
   });
 });
 
+describe('arguments and inputs the fuzzer found', () => {
+  // (tests/fuzz/: both failed inside the code before, with no reason a user could act on.)
+  it('refuses a body length no person has (it failed in the solver)', () => {
+    const r = spawnSync(process.execPath, [CLI, 'body', '--height', '5e-324'], { encoding: 'utf8' });
+    expect(r.status).toBe(1);
+    expect(r.stderr).toMatch(/height must be a length in metres from 0\.5 to 2\.5 \(a person's\), got 5e-324/);
+  });
+
+  it('says which frame lacks a tracker when the heuristic scores a track with a lost hand (it threw an untyped error)', () => {
+    const r = spawnSync(process.execPath, [CLI, 'eval', join(ROOT, 'tests/fixtures/tracks/valid-full.json'), '--models', 'heuristic'], { encoding: 'utf8' });
+    expect(r.status).toBe(1);
+    expect(r.stderr).toMatch(/manikin: eval: heuristic: frame 1 lacks a tracker \(the heuristic needs all three\) \("hand-made test fixture"\)/);
+  });
+});
+
 describe('manikin eval', () => {
   // The second fixture: the five-point models, which read the tracks' feet entries.
   it.each(['python-eval.json', 'python-eval-5p.json'])('prints the Python eval JSON shape and agrees with the Python eval within 0.1 cm (%s)', (fixture) => {
