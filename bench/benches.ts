@@ -5,7 +5,8 @@
  */
 import { runIkBench, type BenchEnv } from './ik.js';
 import { runPipelineBench } from './pipeline.js';
-import { asset } from './assets.js';
+import { asset, fixture } from './assets.js';
+import { runReachBench } from './reach.js';
 import { runSoakBench } from './soak.js';
 
 export type { BenchEnv } from './ik.js';
@@ -104,9 +105,24 @@ export const BENCHES: Readonly<Record<string, Bench>> = Object.freeze({
       return { json: { ...f }, rows };
     },
   },
+  reach: {
+    description: 'hands on the trackers wherever a body can reach: real poses of every dataset perturbed within the joint ranges (10,000 cases, --samples N), streamed to the live manikin-s at 90 Hz; on target = wrist within 1 mm (not in the default run: --only reach)',
+    async run(o: BenchOptions): Promise<BenchOutput> {
+      const f = await runReachBench({ env: o.env, samples: o.samples, seed: o.seed, fixture: (path) => fixture(o.env, path), asset: (path) => asset(o.env, path), log: o.log });
+      const rows: [string, string][] = [
+        ['cases (poses)', `${f.cases} (${f.poses})`],
+        ['wrists within 1 mm of their trackers', `${f.on_target_pct.toFixed(2)} % (collars only: ${f.collars_only_on_target_pct.toFixed(2)} %)`],
+        ['worst miss', `${metres(f.worst_miss_m)} (collars only: ${metres(f.collars_only_worst_miss_m)})`],
+        ['ROM violations', `${f.rom_violation_pct.toFixed(3)} % of cases`],
+        ['display update median / p99', `${f.median_ms.toFixed(4)} / ${f.p99_ms.toFixed(4)} ms`],
+        ...Object.entries(f.by_dataset).map(([k, d]): [string, string] => [`  ${k}`, `${d.cases} cases, ${d.on_target_pct.toFixed(2)} % on target, worst ${metres(d.worst_miss_m)}`]),
+      ];
+      return { json: { ...f }, rows };
+    },
+  },
 });
 
-/** Benchmarks a plain `npm run bench` runs (the soak is asked for by name: it takes minutes). */
+/** Benchmarks a plain `npm run bench` runs (the soak and the reach bench are asked for by name: they take minutes). */
 export const DEFAULT_BENCHES: readonly string[] = ['ik', 'pipeline'];
 
 export const BENCH_NAMES: readonly string[] = Object.keys(BENCHES);

@@ -101,7 +101,7 @@ export interface IkBenchResult {
   details: IkDetails;
 }
 
-type Rng = () => number;
+export type Rng = () => number;
 
 /** mulberry32: small, fast, deterministic (the soak's fault schedule uses it too). */
 export function rngFrom(seed: number): Rng {
@@ -463,7 +463,7 @@ export async function runIkBench(options: IkBenchOptions): Promise<IkBenchResult
   const bodyOut = new BodyResult();
   const states = [new LimbState(), new LimbState(), new LimbState(), new LimbState()] as const;
   bodyIn.rootFromHead = true;
-  bodyIn.reachAssist = true;
+  bodyIn.reachAssist = 'torso';
   bodyIn.kneeSoftness = 0.01;
   log('ik: timing solveBody (the runtime path: a whole body a frame, assembly on, states carried)');
   const bodyTime = measure(() => {

@@ -22,6 +22,8 @@ const CHROMIUM = process.env.BENCH_CHROMIUM ?? '/usr/bin/chromium';
 const PAGE_TIMEOUT_MS = 120_000;
 /** The soak's simulated minutes run at about 10 s each in headless Chromium here: its page waits longer. */
 const SOAK_MS_PER_MINUTE = 30_000;
+/** The reach bench's 10,000 cases (two passes) take about 3 minutes in headless Chromium here. */
+const REACH_MS_PER_CASE = 60;
 
 const log = (line: string) => void process.stderr.write(`${line}\n`);
 
@@ -73,7 +75,7 @@ async function runInChromium(selected: readonly string[], options: RunOptions): 
     if (options.ccdikIterations !== undefined) query.set('ccdikIterations', String(options.ccdikIterations));
     if (options.minutes !== undefined) query.set('minutes', String(options.minutes));
     const url = new URL(`index.html?${query}`, base).href;
-    const pageTimeout = PAGE_TIMEOUT_MS + (selected.includes('soak') ? (options.minutes ?? 10) * SOAK_MS_PER_MINUTE : 0);
+    const pageTimeout = PAGE_TIMEOUT_MS + (selected.includes('soak') ? (options.minutes ?? 10) * SOAK_MS_PER_MINUTE : 0) + (selected.includes('reach') ? (options.samples ?? 10_000) * REACH_MS_PER_CASE : 0);
     log(`bench: serving ${url}`);
 
     browser = await chromium.launch({

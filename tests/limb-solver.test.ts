@@ -246,7 +246,11 @@ describe('LimbSolver API', () => {
     expect(() => solver.solveBody(inp, new BodyResult())).toThrow('LimbSolver.solveBody: right_leg: input.targetPosition is not finite or beyond 1e6 m');
     inp.limbs[3]!.targetPosition[0] = 0;
     inp.kneeSoftness = 0.5;
-    expect(() => solver.solveBody(inp, new BodyResult())).toThrow('LimbSolver.solveBody: kneeSoftness: body input: rootFromHead or reachAssist is not 0 or 1');
+    expect(() => solver.solveBody(inp, new BodyResult())).toThrow('LimbSolver.solveBody: kneeSoftness: body input: rootFromHead is not 0 or 1, reachAssist is not 0, 1 or 2');
+    inp.kneeSoftness = 0;
+    inp.reachAssist = 'torso';
+    inp.rootFromHead = false;
+    expect(() => solver.solveBody(inp, new BodyResult())).toThrow('LimbSolver.solveBody: reachAssist: body input: rootFromHead is not 0 or 1, reachAssist is not 0, 1 or 2 (2 needs rootFromHead)');
     expect(() => solver.jointAngles(0, [0, 0, 0, 1], [0, 0, 0, 2], [0, 0, 0, 1])).toThrow('LimbSolver.jointAngles: mid rotation: a local rotation is not');
     expect(() => solver.jointAngles(0, [0, 0, 0, 1], [0, 0, 1], [0, 0, 0, 1])).toThrow(RangeError);
   });

@@ -1,6 +1,8 @@
 /** manikin-web/three: the three.js binding (the avatar and retargeting onto any humanoid rig). */
 export { ManikinAvatar, AvatarLoadError } from './manikin-avatar.js';
 export type { AvatarSource } from './manikin-avatar.js';
+export { HumanoidAvatar, loadAvatar } from './humanoid-avatar.js';
+export type { AvatarKind } from './humanoid-avatar.js';
 export { MANIKIN_BONES, MIXAMO_BONES, VRM_BONES, Retargeter, retarget } from './retarget.js';
 export type { BoneMap, PoseLike, RetargetOptions } from './retarget.js';
 export { BVH_JOINT_MAPS, BvhTrackError, bvhToTrack } from './bvh-track.js';

@@ -27,6 +27,16 @@ export class AvatarLoadError extends Error {
 }
 
 
+/** An avatar file's bytes and what errors call it; AvatarLoadError where it cannot be read. */
+export async function readAvatar(source: AvatarSource): Promise<{ what: string; bytes: ArrayBuffer }> {
+  const what = source instanceof ArrayBuffer ? `<${source.byteLength} bytes>` : String(source);
+  try {
+    return { what, bytes: source instanceof ArrayBuffer ? source : await readUrl(source) };
+  } catch (e) {
+    throw new AvatarLoadError(what, `could not be read (${(e as Error).message})`);
+  }
+}
+
 export class ManikinAvatar extends Object3D {
   /** The 22 bones in joint order. */
   readonly bones: readonly Bone[];
@@ -58,13 +68,7 @@ export class ManikinAvatar extends Object3D {
 
   /** Load the avatar GLB (default: the one bundled with the library). */
   static async load(source: AvatarSource = new URL('./manikin-avatar.glb', import.meta.url)): Promise<ManikinAvatar> {
-    const what = source instanceof ArrayBuffer ? `<${source.byteLength} bytes>` : String(source);
-    let bytes: ArrayBuffer;
-    try {
-      bytes = source instanceof ArrayBuffer ? source : await readUrl(source);
-    } catch (e) {
-      throw new AvatarLoadError(what, `could not be read (${(e as Error).message})`);
-    }
+    const { what, bytes } = await readAvatar(source);
     let scene: Object3D;
     try {
       scene = (await new GLTFLoader().parseAsync(bytes, '')).scene;

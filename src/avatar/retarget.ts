@@ -15,7 +15,8 @@ import { Bone, Matrix4, Object3D, Quaternion, Vector3, type Skeleton } from 'thr
 import { DEFAULT_OFFSETS } from '../body/body-model.js';
 import { JOINT_COUNT, JOINT_NAMES, PARENTS, type JointName } from '../body/skeleton.js';
 
-export type BoneMap = Partial<Record<JointName, string>>;
+/** Bone per joint: a bone name (matched exactly, or after a "prefix:" or "prefix_"), or the bone itself. */
+export type BoneMap = Partial<Record<JointName, string | Object3D>>;
 
 /** Mixamo rigs ("mixamorig:" prefixes are matched too). */
 export const MIXAMO_BONES: BoneMap = Object.freeze({
@@ -58,10 +59,19 @@ const SEGMENT_CHILD: Partial<Record<JointName, JointName>> = {
   left_shoulder: 'left_elbow', right_shoulder: 'right_elbow', left_elbow: 'left_wrist', right_elbow: 'right_wrist',
 };
 
-function findBone(root: Object3D | Skeleton, name: string): Bone | null {
+function findBone(root: Object3D | Skeleton, name: string | Object3D): Bone | null {
+  if (typeof name !== 'string') return name as Bone;
   const bones: Bone[] = 'bones' in root ? root.bones : [];
   if (!('bones' in root)) root.traverse((o) => (o as Bone).isBone && bones.push(o as Bone));
-  return bones.find((b) => b.name === name) ?? bones.find((b) => b.name.endsWith(`:${name}`) || b.name.endsWith(`_${name}`)) ?? null;
+  return bones.find((b) => b.name === name) ?? bones.find((b) => boneNameMatches(b.name, name)) ?? null;
+}
+
+/**
+ * Whether a rig's bone name is `name` after a prefix: "prefix:" or "prefix_", or Mixamo's
+ * "mixamorig" as three.js's glTF loader leaves it (it drops the ':' from node names).
+ */
+export function boneNameMatches(boneName: string, name: string): boolean {
+  return boneName === name || boneName.endsWith(`:${name}`) || boneName.endsWith(`_${name}`) || boneName.replace(/^mixamorig\d*/, '') === name;
 }
 
 /** The runtime body's rest (T-pose) joint positions relative to the pelvis. */
@@ -80,7 +90,10 @@ export class Retargeter {
   private readonly _world: Quaternion[] = [];
   private readonly _jointWorld: Quaternion[] = Array.from({ length: JOINT_COUNT }, () => new Quaternion());
   private readonly _hips: Bone;
-  private readonly _rootScale: number;
+  private readonly _hipsHeight: number;
+  private _rootScale: number;
+  /** The rig's T-pose joint offsets in the runtime's frame (its own units of `root`), 22 x 3. */
+  private readonly _restOffsets = new Float64Array(3 * JOINT_COUNT);
   private readonly _parentInverse = new Matrix4();
   private readonly _q = new Quaternion();
   private readonly _q2 = new Quaternion();
@@ -96,7 +109,7 @@ export class Retargeter {
       const name = JOINT_NAMES[j]!;
       const boneName = options.map[name];
       const bone = boneName ? findBone(root, boneName) : null;
-      if (!bone && REQUIRED.includes(name)) missing.push(`${name} (${boneName ?? 'not in the map'})`);
+      if (!bone && REQUIRED.includes(name)) missing.push(`${name} (${typeof boneName === 'string' ? boneName : 'not in the map'})`);
       this._bones.push(bone);
     }
     if (missing.length) throw new Error(`retarget: the rig has no bone for ${missing.join(', ')}`);
@@ -135,19 +148,59 @@ export class Retargeter {
       }
       this._tpose.push(t);
     }
+    // The rig's own T-pose offsets: each joint's bind offset from its runtime parent turned as
+    // its parent's segment is (what the runtime's forward kinematics must use to land the joints
+    // where the rig's bones go); an unmapped joint gets the default body's offset scaled to the
+    // rig (spine3 missing: zero, its parent's bone carries the upper chest).
+    const size = wp(0).y - Math.min(wp(JOINT_NAMES.indexOf('left_ankle')).y, wp(JOINT_NAMES.indexOf('right_ankle')).y);
+    const defaultSize = -rest[3 * JOINT_NAMES.indexOf('left_ankle') + 1]!;
+    for (let j = 1; j < JOINT_COUNT; j++) {
+      const p = PARENTS[j]!;
+      let v: Vector3;
+      if (this._bones[j] && this._bones[p]) v = wp(j).sub(wp(p)).applyQuaternion(this._facingInv).applyQuaternion(turn[p]!);
+      else if (JOINT_NAMES[j] === 'spine3' && !this._bones[j]) v = new Vector3();
+      else v = new Vector3(DEFAULT_OFFSETS[j]![0], DEFAULT_OFFSETS[j]![1], DEFAULT_OFFSETS[j]![2]).multiplyScalar(size / defaultSize);
+      this._restOffsets.set([v.x, v.y, v.z], 3 * j);
+    }
     // Bones to visit, parents first: every bone under the hips' parent.
     const bones: Bone[] = [];
     this._hips.traverse((o) => (o as Bone).isBone && bones.push(o as Bone));
     const index = new Map<Bone, number>();
+    // A rig without an upper chest: its chest bone turns with the runtime's spine3 (whose offset
+    // is zero in restOffsets), so the neck and collars hang where the runtime puts them.
+    const spine2 = JOINT_NAMES.indexOf('spine2');
+    const spine3 = JOINT_NAMES.indexOf('spine3');
+    const chestCarries = !this._bones[spine3] && this._bones[spine2];
+    if (chestCarries) this._tpose[spine3]!.copy(this._tpose[spine2]!);
     bones.forEach((b, i) => {
       index.set(b, i);
       this._world.push(new Quaternion());
-      this._order.push({ bone: b, joint: this._bones.indexOf(b), parent: b === this._hips ? -1 : index.get(b.parent as Bone) ?? -1, bindLocal: b.quaternion.clone() });
+      const j = this._bones.indexOf(b);
+      this._order.push({ bone: b, joint: chestCarries && j === spine2 ? spine3 : j, parent: b === this._hips ? -1 : index.get(b.parent as Bone) ?? -1, bindLocal: b.quaternion.clone() });
     });
     // Root scale: the rig's hip height over the body's pelvis height.
-    const hipsY = wp(0).y - Math.min(wp(JOINT_NAMES.indexOf('left_ankle')).y, wp(JOINT_NAMES.indexOf('right_ankle')).y);
-    const bodyY = options.bodyPelvisHeight ?? -rest[3 * JOINT_NAMES.indexOf('left_ankle') + 1]!;
-    this._rootScale = hipsY / bodyY;
+    this._hipsHeight = size;
+    this._rootScale = size / (options.bodyPelvisHeight ?? defaultSize);
+  }
+
+  /** The rig's T-pose offsets (22 x 3, runtime frame, the units of `root`): a body with its proportions. */
+  get restOffsets(): Float64Array {
+    return this._restOffsets;
+  }
+
+  /** The bone `joint` drives, or null where the rig has none. */
+  boneOf(joint: JointName): Bone | null {
+    return this._bones[JOINT_NAMES.indexOf(joint)] ?? null;
+  }
+
+  /** Hip height over the ankles of the rig at rest, in the units of `root`. */
+  get hipsHeight(): number {
+    return this._hipsHeight;
+  }
+
+  /** The body's pelvis height over its ankles (m), as `bodyPelvisHeight`: sets the root scale. */
+  setBodyPelvisHeight(height: number): void {
+    this._rootScale = this._hipsHeight / height;
   }
 
   /** Pose the rig: world rotation of every mapped bone from the pose, the hips at the pelvis. */

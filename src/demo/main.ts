@@ -4,6 +4,9 @@
  * live WebXR uses the real-time manikin-s), with the `direct` and `heuristic`
  * baselines side by side, the ground-truth skeleton, tracker gizmos, a live error readout and a
  * HUD. Open your own track (drag and drop or pick); download the solved motion as BVH or glTF.
+ * Drop or pick your own avatar (.vrm, VRM 1.0 or 0.x, or a humanoid .glb): it replaces the CC0
+ * avatar in playback and in WebXR, fitted to the person's height with its own proportions
+ * (`avatar-slot.ts`).
  * Five-point mode solves the same tracks from the head, wrist and ankle positions alone
  * (manikin-5p, with direct-5p beside it), draws the five targets, and lets the mouse drag them to
  * pose the body live (`five-point.ts`).
@@ -14,7 +17,10 @@
 import * as THREE from 'three';
 import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
 import { ManikinAvatar } from '../avatar/manikin-avatar.js';
+import { loadAvatar } from '../avatar/humanoid-avatar.js';
+import { broughtAvatar, bundledAvatar, type DemoAvatar } from './avatar-slot.js';
 import { heuristicMotion } from '../baselines/heuristic.js';
+import { standingHeight } from '../body/body-model.js';
 import { JOINT_COUNT, PARENTS } from '../body/skeleton.js';
 import { frameErrors } from '../eval/metrics.js';
 import { LimbSolver } from '../ik/limb-solver.js';
@@ -127,6 +133,9 @@ for (const name of SLOTS) {
   avatars[name] = a;
   scene.add(a);
 }
+/** The main slot's avatar: the CC0 one, or one the user dropped (a VRM or humanoid glTF). */
+let mainAvatar: DemoAvatar = bundledAvatar(avatars.main);
+const brought = () => mainAvatar.object !== avatars.main;
 
 const gtGeometry = new THREE.BufferGeometry();
 gtGeometry.setAttribute('position', new THREE.BufferAttribute(new Float32Array(6 * (JOINT_COUNT - 1)), 3));
@@ -171,7 +180,8 @@ async function solveTrack(track: Track): Promise<Solved> {
   const out = {} as Solved['motions'];
   const pipelines = offline[mode];
   const t0 = performance.now();
-  pipelines.main.setBody(body);
+  // The main model solves the shown avatar's body (a brought avatar's proportions, the person's height).
+  pipelines.main.setBody(mainAvatar.fit(body));
   out.main = await pipelines.main.solveFrames(frames);
   const t1 = performance.now();
   pipelines.direct.setBody(body);
@@ -241,9 +251,11 @@ function showFrame(i: number): void {
     const m = current.motions[name];
     pose.rootPosition.set(m.rootPositions.subarray(3 * i, 3 * i + 3));
     pose.localRotations.set(m.localRotations.subarray(88 * i, 88 * i + 88));
-    avatars[name].applyPose(pose);
-    avatars[name].visible = name === 'main' || (show.baselines && !targets.posing);
+    if (name === 'main' && brought()) mainAvatar.applyPose(pose);
+    else avatars[name].applyPose(pose);
+    avatars[name].visible = name === 'main' ? !brought() || targets.posing : show.baselines && !targets.posing;
   }
+  mainAvatar.object.visible = !targets.posing || !brought();
   targets.group.visible = current.mode === 'five-point' && (show.trackers || targets.posing);
   if (current.mode === 'five-point' && !targets.posing) targets.showTrackFrame(current.track, i);
   const gt = current.track.groundTruth;
@@ -282,8 +294,8 @@ function showFrame(i: number): void {
 async function useTrack(track: Track, label: string, licence: string): Promise<void> {
   status(`solving ${label}...`);
   const solved = await solveTrack(track);
-  // The avatars take the track's body (bone lengths), as the solver did.
-  for (const name of SLOTS) avatars[name].setBody(trackBody(track));
+  // The avatars take the track's body (bone lengths), as the solver did (a brought avatar was fitted by solveTrack).
+  for (const name of SLOTS) if (name !== 'main' || !brought()) avatars[name].setBody(trackBody(track));
   liveFive.setBody(trackBody(track));
   if (targets.posing) setPosing(false);
   $('legend-main').textContent = MODEL_NAMES[mode].main;
@@ -327,9 +339,27 @@ for (const key of Object.keys(show) as (keyof typeof show)[]) {
   };
 }
 
-// Open your own track: drop it on the page or pick it.
+// Bring your own avatar: a dropped or picked .vrm (VRM 1.0 or 0.x) or humanoid .glb.
+async function openAvatar(file: File): Promise<void> {
+  status(`loading ${file.name}...`);
+  const a = await loadAvatar(await file.arrayBuffer());
+  a.traverse((o) => {
+    if ((o as THREE.Mesh).isMesh) {
+      o.castShadow = true;
+      o.receiveShadow = true;
+    }
+  });
+  if (brought()) scene.remove(mainAvatar.object);
+  mainAvatar = broughtAvatar(a, file.name);
+  scene.add(a);
+  if (current) await useTrack(current.track, current.track.source.name, $('licence').textContent ?? '');
+  status(`${mainAvatar.label}: ${standingHeight(a.body).toFixed(2)} m, driven by ${MODEL_NAMES[mode].main}`);
+}
+
+// Open your own track or avatar: drop it on the page or pick it.
 async function openFile(file: File): Promise<void> {
   try {
+    if (/\.(vrm|glb|gltf)$/i.test(file.name)) return await openAvatar(file);
     const text = await file.text();
     if (/\.bvh$/i.test(file.name)) {
       const jointMap = ($('bvh-map') as HTMLSelectElement).value as BvhJointMapName | 'auto';
@@ -420,7 +450,7 @@ let followInit = false;
 let lastT = performance.now();
 let fpsFrames = 0;
 let fpsT = lastT;
-const xrMode = await setupXR(renderer, scene, live, avatars.main, status);
+const xrMode = await setupXR(renderer, scene, live, () => mainAvatar, status);
 const xrFrameHook = (renderer.xr as unknown as { manikinOnFrame: (t: number, f: XRFrame | undefined) => boolean }).manikinOnFrame;
 const enterButton = $('enter-vr') as HTMLButtonElement;
 enterButton.disabled = !xrMode.supported;
@@ -492,6 +522,7 @@ renderer.setAnimationLoop((xrTime: number, xrFrame?: XRFrame) => {
   }
   const dt = (now - lastT) / 1000;
   lastT = now;
+  mainAvatar.update(dt);
   if (targets.posing) {
     const reason = targets.pose(dt);
     if (reason !== posingReason) {
@@ -553,11 +584,13 @@ window.__manikinDemo = {
   /** World joint positions of the shown avatar's bones (what is rendered). */
   rendered: (model: string, i: number) => {
     showFrame(i);
-    const a = avatars[slotOf(model)];
-    a.updateMatrixWorld(true);
-    const v = new THREE.Vector3();
-    return a.bones.flatMap((b) => b.getWorldPosition(v).sub(a.position).toArray());
+    const slot = slotOf(model);
+    const a = slot === 'main' ? mainAvatar : bundledAvatar(avatars[slot]);
+    const x = a.object.position.x;
+    return a.jointPositions().map((v, k) => (k % 3 === 0 ? v - x : v));
   },
+  /** The main avatar's label (the CC0 avatar, or the brought file's name and kind). */
+  avatar: () => mainAvatar.label,
   mode: () => mode,
   setMode: (m: ManikinMode) => setMode(m),
   fivePoint: {

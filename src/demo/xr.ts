@@ -7,7 +7,7 @@
  */
 import * as THREE from 'three';
 import { Reflector } from 'three/examples/jsm/objects/Reflector.js';
-import type { ManikinAvatar } from '../avatar/manikin-avatar.js';
+import type { DemoAvatar } from './avatar-slot.js';
 import type { Manikin } from '../runtime/manikin.js';
 import { XRFrameReader, XRTrackRecorder } from '../runtime/webxr.js';
 import type { Track } from '../tracks/track-format.js';
@@ -41,7 +41,7 @@ function trackBodyOf(b: Body) {
   };
 }
 
-export async function setupXR(renderer: THREE.WebGLRenderer, scene: THREE.Scene, manikin: Manikin, avatar: ManikinAvatar, onStatus: (s: string, error?: boolean) => void): Promise<XRMode> {
+export async function setupXR(renderer: THREE.WebGLRenderer, scene: THREE.Scene, manikin: Manikin, avatar: () => DemoAvatar, onStatus: (s: string, error?: boolean) => void): Promise<XRMode> {
   let device: unknown;
   if (new URLSearchParams(location.search).get('emulate') === 'quest3') {
     const iwer = await import('iwer');
@@ -80,8 +80,9 @@ export async function setupXR(renderer: THREE.WebGLRenderer, scene: THREE.Scene,
     // Chromium); the mirror is for real headsets. `?mirror=0` turns it off anywhere.
     const q = new URLSearchParams(location.search);
     mirror.visible = q.get('mirror') !== '0' && q.get('emulate') === null;
-    avatar.position.set(0, 0, 0);
-    avatar.setBody(manikin.body); // the live body (playback may have left a track's)
+    avatar().object.position.set(0, 0, 0);
+    // The live body (playback may have left a track's), as the shown avatar needs it.
+    manikin.setBody(avatar().fit(manikin.body));
     manikin.reset();
     onStatus('in VR: squeeze a controller standing straight with the arms out to calibrate');
     const session = renderer.xr.getSession()!;
@@ -96,8 +97,9 @@ export async function setupXR(renderer: THREE.WebGLRenderer, scene: THREE.Scene,
     const f = lastFrame;
     if (!f?.head || !f.left || !f.right) return 'calibration needs the headset and both hands tracked';
     try {
-      const body = manikin.calibrate({ head: f.head, left: f.left, right: f.right });
-      avatar.setBody(body);
+      // The person's measurements; a brought avatar keeps its proportions at the person's height.
+      const body = avatar().fit(manikin.calibrate({ head: f.head, left: f.left, right: f.right }));
+      manikin.setBody(body);
       return `calibrated: ${body.offsets.length / 3} joints, standing height from the head's height`;
     } catch (e) {
       return (e as Error).message;
@@ -111,7 +113,7 @@ export async function setupXR(renderer: THREE.WebGLRenderer, scene: THREE.Scene,
     if (!space) return false;
     lastFrame = reader.read(frame, space, time);
     const pose = manikin.update(lastFrame);
-    if (pose.valid) avatar.applyPose(pose);
+    if (pose.valid) avatar().applyPose(pose);
     recorder?.capture(lastFrame);
     return true;
   };
@@ -155,8 +157,8 @@ export async function setupXR(renderer: THREE.WebGLRenderer, scene: THREE.Scene,
       return track;
     },
     last: () => {
-      avatar.updateMatrixWorld(true);
-      avatar.bones[21]!.getWorldPosition(wrist);
+      const j = avatar().jointPositions();
+      wrist.fromArray(j, 3 * Joint.right_wrist);
       const p = manikin.pose;
       const internals = manikin as unknown as { _outputs: number; _queued: number; _busy: unknown; _nextTick: number; _lastTime: number };
       return { frame: lastFrame, wrist: lastFrame ? wrist.toArray() : null, solved: Array.from(p.worldPositions.subarray(63, 66)), accepted: p.accepted, reason: p.reason, valid: p.valid,

@@ -61,7 +61,7 @@ export const BODY_INPUT = {
   LIMB_LEN: 11,
   /** 1: ROOT_POSITION is the head joint's target (the root is placed under it); 0: the root's. */
   ROOT_FROM_HEAD: 135,
-  /** 1: the collars' reach assist; 0: none. */
+  /** Reach assist (REACH): 0 none; 1 the collars turn; 2 the torso bends about the head joint, then the collars turn (needs ROOT_FROM_HEAD). */
   REACH_ASSIST: 136,
   /** Soft knees: distance (m) from full reach where leg targets start being drawn in; 0: off. */
   KNEE_SOFTNESS: 137,
@@ -79,11 +79,15 @@ export const BODY_OUTPUT = {
 } as const;
 
 /**
- * Body assembly constants of the crate (wasm-ik/src/skeleton.rs): the reach assist turns a collar
- * at most REACH_MAX_TURN (rad, 35 degrees); KNEE_SOFTNESS is at most MAX_KNEE_SOFTNESS (m).
+ * Body assembly constants of the crate (wasm-ik/src/skeleton.rs, bend.rs): the reach assist turns a
+ * collar at most REACH_MAX_TURN (rad, 35 degrees) and bends the torso at most BEND_MAX (rad, 135
+ * degrees); KNEE_SOFTNESS is at most MAX_KNEE_SOFTNESS (m).
  */
 export const REACH_MAX_TURN = 0.6108652381980153;
+export const BEND_MAX = 2.356194490192345;
 export const MAX_KNEE_SOFTNESS = 0.2;
+/** REACH_ASSIST values. */
+export const REACH = { NONE: 0.0, COLLARS: 1.0, TORSO: 2.0 } as const;
 
 /** Input of swivelFromPose: parent rotation 4, base 3, mid 3, end 3, base rotation 4, has base rotation 1. */
 export const SWIVEL_INPUT_LEN = 18;
@@ -135,6 +139,6 @@ export const ERROR_MESSAGES: Readonly<Record<number, string>> = Object.freeze({
   [-18]: "input.rootPosition is not finite or beyond 1e6 m",
   [-19]: "a local rotation is not a finite unit quaternion",
   [-20]: "body offsets are not finite or give a degenerate limb",
-  [-21]: "body input: rootFromHead or reachAssist is not 0 or 1, or kneeSoftness is outside [0, 0.2] m",
+  [-21]: "body input: rootFromHead is not 0 or 1, reachAssist is not 0, 1 or 2 (2 needs rootFromHead), or kneeSoftness is outside [0, 0.2] m",
   [-30]: "bad arguments (unknown slot, no body set, a buffer outside the module memory, or output overlapping input)",
 });

@@ -4,7 +4,7 @@
  * re-reads the memory view (memory may have grown) and copies out. Nothing else touches raw
  * memory. Calls reuse buffers allocated once, so solving allocates nothing per frame.
  */
-import { BODY_INPUT, BODY_OUTPUT, INPUT, LAYOUT_CHECK, OUTPUT, SLOTS, SPEC, STATE, SWIVEL_INPUT_LEN } from './abi.js';
+import { BODY_INPUT, BODY_OUTPUT, INPUT, LAYOUT_CHECK, OUTPUT, REACH, SLOTS, SPEC, STATE, SWIVEL_INPUT_LEN } from './abi.js';
 import { SolverError, SolverLoadError } from './solver-error.js';
 import { readUrl } from '../io/read-url.js';
 import type { Body } from '../body/body-model.js';
@@ -50,6 +50,14 @@ function batchItem(x: Exports): string | undefined {
 }
 
 const ASSEMBLY_FIELDS = ['rootFromHead', 'reachAssist', 'kneeSoftness'] as const;
+
+/**
+ * The body assembly's help for wrist targets the torso leaves out of reach: 'none'; 'collars'
+ * (a collar turns, at most REACH_MAX_TURN); 'torso' (the torso bends about the head joint within
+ * the spine's ranges, at most BEND_MAX, then the collars turn; needs rootFromHead).
+ */
+export type ReachAssist = 'none' | 'collars' | 'torso';
+const REACH_VALUES: Readonly<Record<ReachAssist, number>> = { none: REACH.NONE, collars: REACH.COLLARS, torso: REACH.TORSO };
 
 /** One limb's input in the flat layout, with named views onto it. */
 export class LimbInput {
@@ -117,12 +125,13 @@ export class BodyInput {
   set rootFromHead(v: boolean) {
     this.data[BODY_INPUT.ROOT_FROM_HEAD] = v ? 1 : 0;
   }
-  /** The collars turn toward wrist targets the torso leaves out of reach (at most REACH_MAX_TURN). */
-  get reachAssist(): boolean {
-    return this.data[BODY_INPUT.REACH_ASSIST] === 1;
+  /** What helps a wrist target the torso leaves out of reach (ReachAssist). */
+  get reachAssist(): ReachAssist {
+    const v = this.data[BODY_INPUT.REACH_ASSIST];
+    return v === REACH.TORSO ? 'torso' : v === REACH.COLLARS ? 'collars' : 'none';
   }
-  set reachAssist(v: boolean) {
-    this.data[BODY_INPUT.REACH_ASSIST] = v ? 1 : 0;
+  set reachAssist(v: ReachAssist) {
+    this.data[BODY_INPUT.REACH_ASSIST] = REACH_VALUES[v];
   }
   /** Soft knees (m; 0 off): leg targets within this of full reach are drawn in smoothly. */
   get kneeSoftness(): number {

@@ -13,8 +13,9 @@
  *   offline use and tests).
  * - The limbs are solved on every display frame from the freshest tracker poses and the network
  *   outputs blended in time (`outputTiming`), so the hands are on the trackers on every frame
- *   whatever the display rate (where the predicted torso leaves a wrist beyond what the collar's
- *   reach assist recovers, the arm points at it fully extended).
+ *   whatever the display rate: where the predicted torso leaves a wrist out of reach, the torso
+ *   bends within the spine's ranges and a collar turns (the crate's reach assist); a wrist no
+ *   body could reach with the head where it is gets the arm pointing at it, fully extended.
  * - Bad input is refused with a reason and the last good pose kept; lost hands are held, then
  *   eased to a relaxed pose, and eased back when found; a teleport, recentre or long gap resets
  *   the network's state instead of making it flail.
@@ -29,7 +30,7 @@
 import { defaultBody, type Body } from '../body/body-model.js';
 import { restHeadHeight } from '../body/kinematics.js';
 import { JOINT_COUNT } from '../body/skeleton.js';
-import { LimbSolver, type SolverSource } from '../ik/limb-solver.js';
+import { LimbSolver, type ReachAssist, type SolverSource } from '../ik/limb-solver.js';
 import { calibrateBody } from './calibration.js';
 import { describeSource, ModelLoadError, NetworkModel, OfflineModelError, type ModelSource, type NetworkModelOptions } from './network-model.js';
 import { NetworkScheduler } from './network-scheduler.js';
@@ -96,6 +97,12 @@ export interface ManikinOptions extends ConditioningOptions {
    * 'latest' uses the newest output as it is (what the Python evaluation does).
    */
   outputTiming?: 'smooth' | 'latest';
+  /**
+   * What helps a wrist tracker the predicted torso leaves out of reach: 'torso' (default) bends
+   * the torso about the head joint within the spine's ranges, then turns a collar; 'collars' only
+   * turns a collar (at most REACH_MAX_TURN); 'none' leaves the arm pointing at it.
+   */
+  reachAssist?: ReachAssist;
 }
 
 export class Manikin {
@@ -118,7 +125,7 @@ export class Manikin {
     this._body = options.body ?? defaultBody();
     this.conditioner = new TrackerConditioner(network.info.fivePoint, this._body, options, this.pose.tracking);
     this.scheduler = new NetworkScheduler(network, options.outputTiming ?? 'smooth');
-    this.poseSolver = new PoseSolver(solver, network.info, this._body);
+    this.poseSolver = new PoseSolver(solver, network.info, this._body, options.reachAssist ?? 'torso');
     this.setBody(this._body);
     if (network.info.offline) {
       // The offline model solves recorded tracks only. (Set here, not checked in `update`: a

@@ -4,9 +4,9 @@
  *
  * - Solver models (manikin-s, manikin-5p): the root rotation and torso from the network, then one
  *   call into the crate's whole-body solve (`LimbSolver.solveBody`), which places the root so the
- *   head joint is on the head tracker, turns a collar toward a wrist the torso leaves out of
- *   reach, softens the legs' targets near full reach (the model's knee softness) and solves the
- *   four limbs: one forward kinematics, all in Rust. The arms go to the wrist trackers (five
+ *   head joint is on the head tracker, bends the torso (about the head joint, within the spine's
+ *   ranges) and turns a collar toward a wrist the torso leaves out of reach, softens the legs'
+ *   targets near full reach (the model's knee softness) and solves the four limbs: one forward kinematics, all in Rust. The arms go to the wrist trackers (five
  *   points: with the network's wrist rotations), the legs to the network's ankle targets aimed
  *   along its toe directions (five points: to the ankle points).
  * - Direct models (direct, direct-5p): every rotation from the network, one forward kinematics
@@ -16,7 +16,7 @@ import { quat } from 'gl-matrix';
 import type { Body } from '../body/body-model.js';
 import { forwardKinematics } from '../body/kinematics.js';
 import { JOINT_COUNT, Joint } from '../body/skeleton.js';
-import { BodyInput, BodyResult, LimbState, type LimbSolver } from '../ik/limb-solver.js';
+import { BodyInput, BodyResult, LimbState, type LimbSolver, type ReachAssist } from '../ik/limb-solver.js';
 import { TORSO_COUNT, TORSO_JOINTS, type ModelInfo, type NetworkOutput } from './network-model.js';
 import { slerpInto } from './quat64.js';
 
@@ -45,10 +45,11 @@ export class PoseSolver {
     readonly solver: LimbSolver,
     private readonly _info: Pick<ModelInfo, 'solver' | 'fivePoint' | 'kneeSoftness'>,
     body: Body,
+    reachAssist: ReachAssist = 'torso',
   ) {
     this._offsets = body.offsets;
     this._in.rootFromHead = true;
-    this._in.reachAssist = true;
+    this._in.reachAssist = reachAssist;
     this._in.kneeSoftness = _info.kneeSoftness;
   }
 
@@ -122,6 +123,8 @@ export class PoseSolver {
       pose.worldPositions.set(this._res.worldPositions);
       pose.limbFlags.set(this._res.flags);
       for (let k = 0; k < 2; k++) pose.contacts[k] = A.contacts[k]! + (B.contacts[k]! - A.contacts[k]!) * a;
+      // The torso's bend turns the pelvis too.
+      for (let k = 0; k < 4; k++) local[k] = this._res.localRotations[k]!;
     }
     for (let k = 0; k < 4; k++) pose.rootRotation[k] = local[k]!;
   }

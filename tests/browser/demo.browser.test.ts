@@ -10,6 +10,41 @@ import { createManikin } from '../../src/runtime/manikin.js';
 import { parseTrack } from '../../src/tracks/track-format.js';
 import { trackBody, trackFrames } from '../../src/tracks/track-frames.js';
 import { OUTPUT_DIR, haveChromium, launchChromium } from './chromium.js';
+// @ts-expect-error: a plain ES module script (no types)
+import { buildAvatarFixtures } from '../../scripts/build-avatar-fixtures.mjs';
+
+/** Drop a file on the page as a user's drag and drop does (a DataTransfer on a drop event). */
+async function dropFile(page: Page, name: string, bytes: Buffer): Promise<void> {
+  const dt = await page.evaluateHandle(({ name, b64 }) => {
+    const bin = atob(b64);
+    const a = new Uint8Array(bin.length);
+    for (let i = 0; i < bin.length; i++) a[i] = bin.charCodeAt(i);
+    const t = new DataTransfer();
+    t.items.add(new File([a], name));
+    return t;
+  }, { name, b64: bytes.toString('base64') });
+  await page.dispatchEvent('canvas', 'drop', { dataTransfer: dt });
+}
+
+/** The largest distance (m) between the shown avatar's hand bones and the solved wrists, and over every joint it has, on `frames`. */
+async function avatarOnSolved(page: Page, frames: number[]): Promise<{ wrists: number; joints: number }> {
+  const got = await page.evaluate((fs) => {
+    const d = (window as unknown as { __manikinDemo: Demo }).__manikinDemo;
+    d.pause();
+    return fs.map((i) => ({ solved: d.positions('manikin-l', i), rendered: d.rendered('manikin-l', i) }));
+  }, frames);
+  let wrists = 0;
+  let joints = 0;
+  for (const g of got) {
+    for (let j = 0; j < 22; j++) {
+      const e = Math.hypot(g.rendered[3 * j]! - g.solved[3 * j]!, g.rendered[3 * j + 1]! - g.solved[3 * j + 1]!, g.rendered[3 * j + 2]! - g.solved[3 * j + 2]!);
+      if (Number.isNaN(e)) continue;
+      joints = Math.max(joints, e);
+      if (j === 20 || j === 21) wrists = Math.max(wrists, e);
+    }
+  }
+  return { wrists, joints };
+}
 
 const root = fileURLToPath(new URL('../..', import.meta.url));
 
@@ -132,6 +167,28 @@ describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium'
     }
     expect(worst).toBeLessThan(1e-3);
     expect(worstRendered).toBeLessThan(1e-3);
+  });
+
+  it('drives a dropped VRM 1.0 avatar, then a picked VRM 0.x one, with their hand bones on the solved wrists (1 cm)', async () => {
+    const files = buildAvatarFixtures();
+    await dropFile(page, 'manikin-vrm1.vrm', readFileSync(files.vrm1));
+    await page.waitForFunction(() => /manikin-vrm1\.vrm \(VRM 1\.0\): \d\.\d\d m, driven by manikin-l/.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 60_000 });
+    const n = await page.evaluate(() => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.frames());
+    const frames = [0, 11, Math.floor(n / 2), n - 1];
+    const v1 = await avatarOnSolved(page, frames);
+    expect(v1.wrists).toBeLessThan(0.01);
+    expect(v1.joints).toBeLessThan(0.01);
+    expect(await page.evaluate(() => (window as unknown as { __manikinDemo: { avatar(): string } }).__manikinDemo.avatar())).toBe('manikin-vrm1.vrm (VRM 1.0)');
+    await page.screenshot({ path: fileURLToPath(new URL('demo-vrm.png', OUTPUT_DIR)) });
+    await page.setInputFiles('#open', files.vrm0);
+    await page.waitForFunction(() => /manikin-vrm0\.vrm \(VRM 0\.x\)/.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 60_000 });
+    const v0 = await avatarOnSolved(page, frames);
+    expect(v0.wrists).toBeLessThan(0.01);
+    // Not a humanoid: the reason in the page, the avatar kept.
+    await page.setInputFiles('#open', { name: 'broken.glb', mimeType: 'model/gltf-binary', buffer: Buffer.from('glTF not really') });
+    await page.waitForFunction(() => /broken\.glb: manikin avatar .*not a loadable glTF/.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 10_000 });
+    expect((await avatarOnSolved(page, frames)).wrists).toBeLessThan(0.01);
+    expect(errors).toEqual([]);
   });
 
   it('shows the baselines side by side', async () => {
@@ -296,6 +353,39 @@ describe.skipIf(!haveChromium)('demo in WebXR, emulated Meta Quest 3 (IWER)', ()
     }
     expect(replayWorst).toBeLessThan(1e-4);
     await page.screenshot({ path: fileURLToPath(new URL('demo-xr.png', OUTPUT_DIR)) });
+    expect(errors).toEqual([]);
+  });
+});
+
+describe.skipIf(!haveChromium)('a brought VRM avatar in WebXR (IWER Quest 3)', () => {
+  const demo = openedDemo('?emulate=quest3', { width: 900, height: 600 });
+
+  it("drives the dropped VRM's hand bone onto the emulated right controller's wrist (1 cm)", async () => {
+    const { page, errors } = demo;
+    const files = buildAvatarFixtures();
+    await dropFile(page, 'manikin-vrm1.vrm', readFileSync(files.vrm1));
+    await page.waitForFunction(() => /manikin-vrm1\.vrm \(VRM 1\.0\)/.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 60_000 });
+    await page.evaluate(() => document.getElementById('enter-vr')!.click());
+    type Last = { frame: { right: { position: ArrayLike<number>; orientation: ArrayLike<number>; profile: unknown } } | null; wrist: number[]; solved: number[] };
+    await page.waitForFunction(() => (window as unknown as { __manikinDemo: { xr: { last(): Last } } }).__manikinDemo.xr.last().frame !== null, undefined, { timeout: 20_000 });
+    const { applyOffset, handOffset } = await import('../../src/runtime/devices.js');
+    let worst = 0;
+    for (const [x, y, z] of [[0.16, 1.22, -0.22], [0.2, 1.3, -0.2]]) {
+      await page.evaluate(([px, py, pz]) => {
+        const dev = (window as unknown as { __manikinDemo: { xr: { device: { position: { set(x: number, y: number, z: number): void }; controllers: { right: { position: { set(x: number, y: number, z: number): void } } } } } } }).__manikinDemo.xr.device;
+        dev.position.set(0, 1.6, 0);
+        dev.controllers.right.position.set(px!, py!, pz!);
+      }, [x, y, z]);
+      await page.waitForTimeout(400);
+      const l = await page.evaluate(() => {
+        const v = (window as unknown as { __manikinDemo: { xr: { last(): Last } } }).__manikinDemo.xr.last();
+        return { position: Array.from(v.frame!.right.position), orientation: Array.from(v.frame!.right.orientation), profile: v.frame!.right.profile as string[], wrist: v.wrist };
+      });
+      const p = new Float64Array(3);
+      applyOffset(l.position, l.orientation, handOffset('controller', 'right', l.profile), p, new Float64Array(4));
+      worst = Math.max(worst, Math.hypot(l.wrist[0]! - p[0]!, l.wrist[1]! - p[1]!, l.wrist[2]! - p[2]!));
+    }
+    expect(worst).toBeLessThan(0.01);
     expect(errors).toEqual([]);
   });
 });

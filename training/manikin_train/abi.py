@@ -73,7 +73,14 @@ class BODY_OUTPUT:
     LEN = 165
 
 
+class REACH:
+    NONE = 0.0
+    COLLARS = 1.0
+    TORSO = 2.0
+
+
 REACH_MAX_TURN = 0.6108652381980153
+BEND_MAX = 2.356194490192345
 MAX_KNEE_SOFTNESS = 0.2
 SWIVEL_INPUT_LEN = 18
 SLOTS = 8
@@ -137,6 +144,6 @@ ERROR_MESSAGES = {
     -18: "input.rootPosition is not finite or beyond 1e6 m",
     -19: "a local rotation is not a finite unit quaternion",
     -20: "body offsets are not finite or give a degenerate limb",
-    -21: "body input: rootFromHead or reachAssist is not 0 or 1, or kneeSoftness is outside [0, 0.2] m",
+    -21: "body input: rootFromHead is not 0 or 1, reachAssist is not 0, 1 or 2 (2 needs rootFromHead), or kneeSoftness is outside [0, 0.2] m",
     -30: "bad arguments (unknown slot, no body set, a buffer outside the module memory, or output overlapping input)",
 }

@@ -33,7 +33,7 @@ from typing import Optional
 
 import numpy as np
 
-from .abi import ERROR_NAMES, INPUT, JOINTS, OUTPUT, SLOTS, SPEC, STATE, SWIVEL_INPUT_LEN, SolveFlags
+from .abi import BODY_INPUT, BODY_OUTPUT, ERROR_NAMES, INPUT, JOINTS, OUTPUT, SLOTS, SPEC, STATE, SWIVEL_INPUT_LEN, SolveFlags
 from .body import JOINT_COUNT, LIMB_JOINTS, PARENTS
 
 CRATE = Path(__file__).resolve().parents[2] / "wasm-ik"
@@ -46,8 +46,8 @@ INPUT_LEN = INPUT.LEN
 OUTPUT_LEN = OUTPUT.LEN
 STATE_LEN = STATE.LEN
 #: What `ik_layout(i)` must return for the layouts used here (0 spec, 1 input, 2 output, 3 state,
-#: 6 joints, 7 slots, 8 swivel input).
-LAYOUT = {0: SPEC_LEN, 1: INPUT_LEN, 2: OUTPUT_LEN, 3: STATE_LEN, 6: JOINTS, 7: SLOTS, 8: SWIVEL_INPUT_LEN}
+#: 4 body input, 5 body output, 6 joints, 7 slots, 8 swivel input).
+LAYOUT = {0: SPEC_LEN, 1: INPUT_LEN, 2: OUTPUT_LEN, 3: STATE_LEN, 4: BODY_INPUT.LEN, 5: BODY_OUTPUT.LEN, 6: JOINTS, 7: SLOTS, 8: SWIVEL_INPUT_LEN}
 _BODY_SLOTS = 4  # slots 0-3: the four limbs ik_solve_batch solves
 _LIMB_SLOT = 4  # the slot of per-limb calls
 
@@ -121,6 +121,7 @@ def _load() -> ctypes.CDLL:
         ("ik_layout", [u32], u32), ("ik_error_index", [], i32), ("ik_set_limb", [u32, ptr], i32), ("ik_get_limb", [u32, ptr], i32),
         ("ik_limb_reach", [u32, ptr], i32), ("ik_set_body", [ptr], i32), ("ik_solve_limb", [u32, ptr, ptr, ptr], i32),
         ("ik_swivel_from_pose", [u32, ptr, ptr], i32), ("ik_solve_batch", [u32, ptr, ptr, ptr], i32), ("ik_joint_angles", [u32, ptr, ptr], i32),
+        ("ik_solve_body", [ptr, ptr, ptr], i32),
     ):
         fn = getattr(lib, name)
         fn.argtypes, fn.restype = args, res
@@ -180,6 +181,16 @@ def check_spec(spec) -> np.ndarray:
     return _raw(spec).copy()
 
 
+def _set_body(off: np.ndarray) -> ctypes.CDLL:
+    """`ik_set_body` for checked offsets (22, 3), under the caller's lock (slots 0-3 become its limbs)."""
+    lib = library()
+    _in_slots[:_BODY_SLOTS] = [None] * _BODY_SLOTS
+    rc = lib.ik_set_body(_addr(off))
+    if rc < 0:
+        raise LimbSolverError(rc, "offsets", detail="the crate refuses this body")
+    return lib
+
+
 def body_specs(offsets) -> np.ndarray:
     """The four limb specs (4, 33) of a body of 22 x 3 rest offsets, as the crate builds them
     (`ik_set_body`, then `ik_get_limb`): left arm, right arm, left leg, right leg."""
@@ -191,11 +202,7 @@ def body_specs(offsets) -> np.ndarray:
         raise LimbSolverError(-20, "offsets", detail=f"must be ({JOINT_COUNT}, 3), got {off.shape}")
     out = np.zeros((_BODY_SLOTS, SPEC_LEN))
     with _lock:
-        lib = library()
-        _in_slots[:_BODY_SLOTS] = [None] * _BODY_SLOTS
-        rc = lib.ik_set_body(_addr(off))
-        if rc < 0:
-            raise LimbSolverError(rc, "offsets", detail="the crate refuses this body")
+        lib = _set_body(off)
         for slot in range(_BODY_SLOTS):
             rc = lib.ik_get_limb(slot, _addr(out[slot]))
             if rc < 0:
@@ -325,6 +332,31 @@ def solve_limbs(specs, parent_rot, base, target, target_rot, swivel, aim=None, s
             i = lib.ik_error_index()
             raise LimbSolverError(rc, _SOLVE_FIELDS.get(rc), index=i // 4 if i >= 0 else None, limb=i % 4 if i >= 0 else None)
     return pose(out.reshape(frames, 4, OUTPUT_LEN))
+
+
+def solve_body(offsets, inputs, state: Optional[np.ndarray] = None) -> np.ndarray:
+    """Frames of the whole-body solve (`ik_solve_body`, as the runtime calls it) for the body of
+    `offsets` (22, 3): `inputs` (T, BODY_INPUT.LEN) in the crate's body_input layout, solved in
+    order with `state` ((4, 4), `new_state(4)`, updated in place; None: stateless); returns the
+    outputs (T, BODY_OUTPUT.LEN) in the body_output layout. A bad row raises LimbSolverError with
+    its frame (and the joint or limb the crate names)."""
+    x = np.ascontiguousarray(inputs, dtype=np.float64)
+    if x.ndim != 2 or x.shape[1] != BODY_INPUT.LEN:
+        raise LimbSolverError(-30, "inputs", detail=f"must be (frames, {BODY_INPUT.LEN}), got {x.shape}")
+    off = np.ascontiguousarray(offsets, dtype=np.float64)
+    if off.shape != (JOINT_COUNT, 3):
+        raise LimbSolverError(-20, "offsets", detail=f"must be ({JOINT_COUNT}, 3), got {off.shape}")
+    out = np.zeros((len(x), BODY_OUTPUT.LEN))
+    st = None if state is None else _check_state(state, (4, STATE_LEN))
+    with _lock:
+        lib = _set_body(off)
+        fn = lib.ik_solve_body
+        xa, oa, sa = _addr(x), _addr(out), (0 if st is None else _addr(st))
+        for i in range(len(x)):
+            rc = fn(xa + 8 * BODY_INPUT.LEN * i, oa + 8 * BODY_OUTPUT.LEN * i, sa)
+            if rc < 0:
+                raise LimbSolverError(rc, "inputs", index=i, detail=f"the crate names item {lib.ik_error_index()}")
+    return out
 
 
 def swivel_from_pose(spec, parent_rot, base, mid, end, base_rot=None) -> tuple[np.ndarray, np.ndarray]:

@@ -26,16 +26,15 @@ import numpy as np
 import torch
 
 from .body import JOINT_COUNT
-from .crate_solver import LIMB_BASES, LIMB_PARENTS, body_specs, new_state, reach, set_limb_rotations, solve_limbs
+from .abi import BODY_INPUT, BODY_OUTPUT, REACH
+from .crate_solver import new_state, solve_body
 from .examples import TORSO_JOINTS
 from .heuristic import heuristic_pose, heuristic_pose_5p
-from .retarget import forward_kinematics as forward_kinematics_np
-from .rotations import matrix_to_quat as matrix_to_quat_np
 from .metrics import sequence_metrics, summarize
 from .model import ModelConfig, load_model, matrix_to_quat
 from .offline_windows import run_windowed
-from .pose_assembly import predict_pose, root_from_head, torso_local
-from .torch_kinematics import BodySolver, soften_reach
+from .pose_assembly import predict_pose
+from .torch_kinematics import BodySolver
 from .training_data import FrameSet, eval_set, frame_set, people_set, rest_head_height
 
 REPO = Path(__file__).resolve().parents[2]
@@ -128,9 +127,8 @@ def resolve_model(name: str):
 
 def predict_sequence(model, ex: dict, offsets: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
     """World positions (T, 22, 3) and local rotations (T, 22, 4) of one sequence, as the runtime
-    builds them: for `manikin` the torso, root and reach assist in float64 (torch_kinematics),
-    then the four limbs by the crate's stateful solver over the frames in order
-    (`crate_solver.solve_limbs` with a state: the continuity rule for near-straight limbs).
+    builds them: for the solver models the crate's whole-body solve frame by frame with the
+    limbs' state (`solved_body`), for the direct ones forward kinematics (float64).
     `manikin-5p` is given the ankles (`ex["ankle_targets"]`) and predicts the wrist rotations the
     arms are solved with."""
     pos = np.asarray(ex["tracker_positions"], dtype=np.float64)
@@ -155,43 +153,53 @@ def predict_sequence(model, ex: dict, offsets: np.ndarray, scale: float) -> tupl
             out["ankle_targets"] = torch.as_tensor(feet)[None]
     else:
         out = model.run([pos, rot], scale)
-    solver = BodySolver(offsets, dtype=torch.float64, knee_softness=cfg.knee_softness)
-    p = torch.as_tensor(pos)[None]
-    r = torch.as_tensor(rot)[None]
-    with torch.no_grad():
-        if not cfg.solver:
-            wp, local = predict_pose(cfg, out, solver, p, r)
-            return wp[0].numpy(), local[0].numpy()
-        root_q = matrix_to_quat(out["root_rotation"])
-        torso_q = matrix_to_quat(out["torso_rotations"])
-        tl = torso_local(root_q, torso_q)
-        root = root_from_head(solver.offsets, root_q, tl, p[..., 0, :])
-        # Torso (with the reach assist) from the torch solver; limbs solved again below.
-        cs = out["swivel_cos_sin"]
-        swivel = torch.atan2(cs[..., 1], cs[..., 0])
-        _, _, local_t = solver.pose(root, root_q, torso_q, TORSO_JOINTS, p[..., 1:, :], r[..., 1:, :], swivel, out["ankle_targets"], out["toe_directions"])
-    local = local_t[0].numpy().copy()
-    root = root[0].numpy()
-    swivel = swivel[0].numpy()
-    ankles = out["ankle_targets"][0].numpy()
-    toes = out["toe_directions"][0].numpy()
-    wp, wr = forward_kinematics_np(offsets, root, local)
-    wq = matrix_to_quat_np(wr)
-    specs = body_specs(offsets)
+    if not cfg.solver:
+        solver = BodySolver(offsets, dtype=torch.float64, knee_softness=cfg.knee_softness)
+        with torch.no_grad():
+            wp, local = predict_pose(cfg, out, solver, torch.as_tensor(pos)[None], torch.as_tensor(rot)[None])
+        return wp[0].numpy(), local[0].numpy()
+    return solved_body(offsets, out, pos, rot, cfg.knee_softness)
+
+
+def solved_body(offsets: np.ndarray, out: dict, pos: np.ndarray, rot: np.ndarray, knee_softness: float) -> tuple[np.ndarray, np.ndarray]:
+    """World positions (T, 22, 3) and local rotations (T, 22, 4) of a solver model's outputs (batch
+    of one), as the runtime's display update builds them (`PoseSolver`): one whole-body solve of
+    the crate a frame, in order with the limbs' state: the root under the head tracker, the
+    reach assist (the torso bends, the collars turn), the arms to the wrist trackers (`rot`: their
+    rotations), the legs to the softened ankle targets along the toe directions."""
+    bi, bo = BODY_INPUT, BODY_OUTPUT
     t = len(pos)
-    target = np.zeros((t, 4, 3))
-    target[:, :2] = pos[:, 1:]
-    target_rot = np.zeros((t, 4, 4))
-    target_rot[..., 3] = 1.0
-    target_rot[:, :2] = rot[:, 1:]
-    aim = np.zeros((t, 4, 3))
-    aim[:, 2:] = toes
-    for limb in (2, 3):
-        d_max = torch.tensor(reach(specs[limb])[1], dtype=torch.float64)
-        target[:, limb] = soften_reach(torch.as_tensor(wp[:, LIMB_BASES[limb]]), torch.as_tensor(ankles[:, limb - 2]), d_max, solver.knee_softness).numpy()
-    set_limb_rotations(local, solve_limbs(specs, wq[:, LIMB_PARENTS], wp[:, LIMB_BASES], target, target_rot, swivel, aim, state=new_state(4)))
-    wp, _ = forward_kinematics_np(offsets, root, local)
-    return wp, local
+    local = np.zeros((t, JOINT_COUNT, 4))
+    local[..., 3] = 1.0
+    local[:, 0] = matrix_to_quat(out["root_rotation"])[0].numpy()
+    local[:, [int(j) for j in TORSO_JOINTS]] = matrix_to_quat(out["torso_rotations"])[0].numpy()
+    cs = out["swivel_cos_sin"][0].numpy()
+    swivel = np.arctan2(cs[..., 1], cs[..., 0])
+    ankles = np.asarray(out["ankle_targets"][0], dtype=np.float64)
+    toes = np.asarray(out["toe_directions"][0], dtype=np.float64)
+    norm = np.linalg.norm(toes, axis=-1, keepdims=True)
+    toes = toes / np.where(norm > 0, norm, 1.0)
+    x = np.zeros((t, bi.LEN))
+    x[:, bi.ROOT_POSITION : bi.ROOT_POSITION + 3] = pos[:, 0]
+    x[:, bi.LOCAL_ROTATIONS : bi.LOCAL_ROTATIONS + 4 * JOINT_COUNT] = local.reshape(t, -1)
+    for limb in range(4):
+        at = bi.LIMBS + limb * bi.LIMB_LEN
+        tp, tr = at + bi.LIMB_TARGET_POSITION, at + bi.LIMB_TARGET_ROTATION
+        if limb < 2:
+            x[:, tp : tp + 3] = pos[:, 1 + limb]
+            x[:, tr : tr + 4] = rot[:, 1 + limb]
+        else:
+            x[:, tp : tp + 3] = ankles[:, limb - 2]
+            x[:, tr + 3] = 1.0
+            x[:, at + bi.LIMB_AIM : at + bi.LIMB_AIM + 3] = toes[:, limb - 2]
+        x[:, at + bi.LIMB_SWIVEL] = swivel[:, limb]
+    x[:, bi.ROOT_FROM_HEAD] = 1.0
+    x[:, bi.REACH_ASSIST] = REACH.TORSO
+    x[:, bi.KNEE_SOFTNESS] = knee_softness
+    y = solve_body(offsets, x, state=new_state(4))
+    wp = y[:, bo.WORLD_POSITIONS : bo.WORLD_POSITIONS + 3 * JOINT_COUNT].reshape(t, JOINT_COUNT, 3)
+    lr = y[:, bo.LOCAL_ROTATIONS : bo.LOCAL_ROTATIONS + 4 * JOINT_COUNT].reshape(t, JOINT_COUNT, 4)
+    return wp, lr
 
 
 def _nlerp(a, b, w):

@@ -7,7 +7,8 @@
 use crate::body::JOINT_COUNT;
 use crate::ffi::{SLOTS, SWIVEL_INPUT_LEN};
 use crate::limb::{flags, input, output, spec, state, SolveError};
-use crate::skeleton::{body_input, body_output, MAX_KNEE_SOFTNESS, REACH_MAX_TURN};
+use crate::bend::BEND_MAX;
+use crate::skeleton::{body_input, body_output, reach_assist, MAX_KNEE_SOFTNESS, REACH_MAX_TURN};
 use std::fmt::Write;
 
 /// (name, value, doc) of one field.
@@ -54,7 +55,7 @@ fn layouts() -> Vec<(&'static str, Vec<Field>)> {
         ("LIMB_TARGET_POSITION", bi::LIMB_TARGET_POSITION, ""), ("LIMB_TARGET_ROTATION", bi::LIMB_TARGET_ROTATION, ""),
         ("LIMB_SWIVEL", bi::LIMB_SWIVEL, ""), ("LIMB_AIM", bi::LIMB_AIM, ""), ("LIMB_LEN", bi::LIMB_LEN, ""),
         ("ROOT_FROM_HEAD", bi::ROOT_FROM_HEAD, "1: ROOT_POSITION is the head joint's target (the root is placed under it); 0: the root's."),
-        ("REACH_ASSIST", bi::REACH_ASSIST, "1: the collars' reach assist; 0: none."),
+        ("REACH_ASSIST", bi::REACH_ASSIST, "Reach assist (REACH): 0 none; 1 the collars turn; 2 the torso bends about the head joint, then the collars turn (needs ROOT_FROM_HEAD)."),
         ("KNEE_SOFTNESS", bi::KNEE_SOFTNESS, "Soft knees: distance (m) from full reach where leg targets start being drawn in; 0: off."),
         ("LEN", bi::LEN, ""),
     ]),
@@ -96,9 +97,12 @@ pub fn render_ts() -> String {
     }
     writeln!(
         o,
-        "/**\n * Body assembly constants of the crate (wasm-ik/src/skeleton.rs): the reach assist turns a collar\n \
-         * at most REACH_MAX_TURN (rad, 35 degrees); KNEE_SOFTNESS is at most MAX_KNEE_SOFTNESS (m).\n */\n\
-         export const REACH_MAX_TURN = {REACH_MAX_TURN:?};\nexport const MAX_KNEE_SOFTNESS = {MAX_KNEE_SOFTNESS:?};\n"
+        "/**\n * Body assembly constants of the crate (wasm-ik/src/skeleton.rs, bend.rs): the reach assist turns a\n \
+         * collar at most REACH_MAX_TURN (rad, 35 degrees) and bends the torso at most BEND_MAX (rad, 135\n \
+         * degrees); KNEE_SOFTNESS is at most MAX_KNEE_SOFTNESS (m).\n */\n\
+         export const REACH_MAX_TURN = {REACH_MAX_TURN:?};\nexport const BEND_MAX = {BEND_MAX:?};\nexport const MAX_KNEE_SOFTNESS = {MAX_KNEE_SOFTNESS:?};\n\
+         /** REACH_ASSIST values. */\nexport const REACH = {{ NONE: {:?}, COLLARS: {:?}, TORSO: {:?} }} as const;\n",
+        reach_assist::NONE, reach_assist::COLLARS, reach_assist::TORSO
     )
     .unwrap();
     writeln!(
@@ -139,7 +143,8 @@ pub fn render_python() -> String {
         }
         o.push('\n');
     }
-    writeln!(o, "\nREACH_MAX_TURN = {REACH_MAX_TURN:?}\nMAX_KNEE_SOFTNESS = {MAX_KNEE_SOFTNESS:?}\nSWIVEL_INPUT_LEN = {SWIVEL_INPUT_LEN}\nSLOTS = {SLOTS}\nJOINTS = {JOINT_COUNT}\n").unwrap();
+    writeln!(o, "\nclass REACH:\n    NONE = {:?}\n    COLLARS = {:?}\n    TORSO = {:?}\n", reach_assist::NONE, reach_assist::COLLARS, reach_assist::TORSO).unwrap();
+    writeln!(o, "\nREACH_MAX_TURN = {REACH_MAX_TURN:?}\nBEND_MAX = {BEND_MAX:?}\nMAX_KNEE_SOFTNESS = {MAX_KNEE_SOFTNESS:?}\nSWIVEL_INPUT_LEN = {SWIVEL_INPUT_LEN}\nSLOTS = {SLOTS}\nJOINTS = {JOINT_COUNT}\n").unwrap();
     o.push_str("\nclass SolveFlags:\n");
     for (name, bit, doc) in flag_bits() {
         writeln!(o, "    {name} = {bit}  # {doc}").unwrap();

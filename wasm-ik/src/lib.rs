@@ -1,10 +1,11 @@
 //! wasm-ik: the analytic limb solver of manikin-web.
 //!
 //! `body` holds the joint table and ranges of motion, `limb` the solver and its inverse,
-//! `skeleton` the whole-body solve, `ffi` the only code that touches raw memory: plain
+//! `skeleton` the whole-body solve (`bend` its torso bend for reach), `ffi` the only code that touches raw memory: plain
 //! `extern "C"` functions over linear memory for the TypeScript wrapper.
 
 pub mod abi_gen;
+pub mod bend;
 pub mod body;
 pub mod ffi;
 pub mod limb;

@@ -99,7 +99,7 @@ pub enum SolveError {
     RootPositionInvalid = 18,
     LocalRotationInvalid = 19,
     BodyInvalid = 20,
-    /// Whole-body input: ROOT_FROM_HEAD or REACH_ASSIST not 0 or 1, or KNEE_SOFTNESS outside [0, MAX_KNEE_SOFTNESS].
+    /// Whole-body input: ROOT_FROM_HEAD not 0 or 1, REACH_ASSIST not 0, 1 or 2 (2 without ROOT_FROM_HEAD), or KNEE_SOFTNESS outside [0, MAX_KNEE_SOFTNESS].
     AssemblyInvalid = 21,
     BadArguments = 30,
 }
@@ -153,7 +153,7 @@ impl SolveError {
             SolveError::RootPositionInvalid => "input.rootPosition is not finite or beyond 1e6 m",
             SolveError::LocalRotationInvalid => "a local rotation is not a finite unit quaternion",
             SolveError::BodyInvalid => "body offsets are not finite or give a degenerate limb",
-            SolveError::AssemblyInvalid => "body input: rootFromHead or reachAssist is not 0 or 1, or kneeSoftness is outside [0, 0.2] m",
+            SolveError::AssemblyInvalid => "body input: rootFromHead is not 0 or 1, reachAssist is not 0, 1 or 2 (2 needs rootFromHead), or kneeSoftness is outside [0, 0.2] m",
             SolveError::BadArguments => "bad arguments (unknown slot, no body set, a buffer outside the module memory, or output overlapping input)",
         }
     }

@@ -1,7 +1,9 @@
 //! A whole body for the solver: rest offsets, the four limbs built from the body model, and one
-//! call that assembles the body (the root under the head target, the collars' reach assist, soft
-//! knees) and solves all four limbs on one forward kinematics.
+//! call that assembles the body (the root under the head target, the reach assist: the torso's
+//! bend (`bend`) and the collars' turn, soft knees) and solves all four limbs on one forward
+//! kinematics.
 
+use crate::bend::{bend_torso, torso_kinematics, ArmTargets};
 use crate::body::{joint, JointKind, JOINT_COUNT, LIMB_JOINTS, PARENTS, ROM, SWIVEL_REFERENCES};
 use crate::limb::{is_position, is_swivel, is_unit_quat, spec, Limb, LimbInput, SolveError};
 use glam::{DQuat, DVec3};
@@ -19,7 +21,9 @@ pub mod body_input {
     /// 1: ROOT_POSITION is the head joint's target, and the root goes where the torso's forward
     /// kinematics puts the head on it; 0: ROOT_POSITION is the root's.
     pub const ROOT_FROM_HEAD: usize = 135;
-    /// 1: the collar reach assist (`reach_collar`) on each arm; 0: none.
+    /// The reach assist for wrist targets the torso leaves out of reach: 0 none; 1 the collars
+    /// turn (`reach_collar`); 2 the torso bends about the head joint (`bend`), then the collars
+    /// turn (needs ROOT_FROM_HEAD).
     pub const REACH_ASSIST: usize = 136;
     /// Soft knees (`soften_reach`): the distance s (m) from full reach where the legs' targets
     /// start being drawn in; 0 turns it off.
@@ -35,6 +39,13 @@ pub mod body_output {
     pub const FLAGS: usize = 158; // 4
     pub const ROOT_POSITION: usize = 162; // 3: the root used (ROOT_FROM_HEAD places it)
     pub const LEN: usize = 165;
+}
+
+/// REACH_ASSIST values.
+pub mod reach_assist {
+    pub const NONE: f64 = 0.0;
+    pub const COLLARS: f64 = 1.0;
+    pub const TORSO: f64 = 2.0;
 }
 
 /// Largest collar turn (rad) of the reach assist.
@@ -64,7 +75,7 @@ const IN_TORSO: [bool; JOINT_COUNT] = {
     mask
 };
 
-fn in_torso(j: usize) -> bool {
+pub(crate) fn in_torso(j: usize) -> bool {
     IN_TORSO[j]
 }
 
@@ -196,7 +207,9 @@ impl Rig {
         if !flag(input[ROOT_FROM_HEAD]) {
             return Err((SolveError::AssemblyInvalid, ROOT_FROM_HEAD));
         }
-        if !flag(input[REACH_ASSIST]) {
+        let reach = input[REACH_ASSIST];
+        let torso_needs_head = reach == reach_assist::TORSO && input[ROOT_FROM_HEAD] != 1.0;
+        if !(flag(reach) || reach == reach_assist::TORSO) || torso_needs_head {
             return Err((SolveError::AssemblyInvalid, REACH_ASSIST));
         }
         let s = input[KNEE_SOFTNESS];
@@ -206,8 +219,13 @@ impl Rig {
         Ok(())
     }
 
-    /// The whole body on one forward kinematics: the torso (root at the origin), the root placed
-    /// (ROOT_FROM_HEAD), the collars turned (REACH_ASSIST), then each limb solved from its base,
+    fn torso_kinematics(&self, local: &[DQuat; JOINT_COUNT], world_rot: &mut [DQuat; JOINT_COUNT], world_pos: &mut [DVec3; JOINT_COUNT]) {
+        torso_kinematics(&self.offsets, local, world_rot, world_pos);
+    }
+
+    /// The whole body on one forward kinematics: the torso (root at the origin), bent where an
+    /// arm cannot reach (REACH_ASSIST 2), the root placed (ROOT_FROM_HEAD), the collars turned
+    /// (REACH_ASSIST 1 or 2), then each limb solved from its base,
     /// a leg to its softened target (KNEE_SOFTNESS). `input` must have passed `validate`.
     pub fn solve(
         &self,
@@ -229,19 +247,23 @@ impl Rig {
         // The torso with the root at the origin.
         let mut world_rot = [DQuat::IDENTITY; JOINT_COUNT];
         let mut world_pos = [DVec3::ZERO; JOINT_COUNT];
-        world_rot[0] = local[0];
-        for j in (1..JOINT_COUNT).filter(|&j| in_torso(j)) {
-            let p = PARENTS[j] as usize;
-            world_pos[j] = world_pos[p] + world_rot[p] * self.offsets[j];
-            world_rot[j] = world_rot[p] * local[j];
-        }
+        self.torso_kinematics(&local, &mut world_rot, &mut world_pos);
         let given = DVec3::new(input[ROOT_POSITION], input[ROOT_POSITION + 1], input[ROOT_POSITION + 2]);
+        if input[REACH_ASSIST] == reach_assist::TORSO {
+            // Head-relative targets: the head joint stays on `given` (ROOT_FROM_HEAD, checked).
+            let arms = ArmTargets {
+                target: [target_of(0) - given, target_of(1) - given],
+                d_min: [self.limbs[0].reach().0, self.limbs[1].reach().0],
+                d_max: [self.limbs[0].reach().1, self.limbs[1].reach().1],
+            };
+            bend_torso(&self.offsets, &mut local, &mut world_rot, &mut world_pos, &arms);
+        }
         let root = if input[ROOT_FROM_HEAD] != 0.0 {
             given - world_pos[joint::HEAD]
         } else {
             given
         };
-        if input[REACH_ASSIST] != 0.0 {
+        if input[REACH_ASSIST] != reach_assist::NONE {
             for arm in 0..2 {
                 let c = joint::LEFT_COLLAR + arm;
                 let shoulder = world_pos[c] + world_rot[c] * self.offsets[LIMB_JOINTS[arm][0]];
