@@ -137,7 +137,8 @@ function mixamo(src, bin) {
   d.nodes[idx.left_shoulder].rotation = [0, 0, -Math.sin(h), Math.cos(h)];
   d.nodes[idx.right_shoulder].rotation = [0, 0, Math.sin(h), Math.cos(h)];
   // Centimetres: joint translations x 100 under an armature scaled 0.01.
-  for (const j of Object.keys(BONES)) d.nodes[idx[j]].translation = (d.nodes[idx[j]].translation ?? [0, 0, 0]).map((v) => 100 * v);
+  // (Every skin joint: the 22 and the corrective helpers at the elbows and knees.)
+  for (const k of d.skins[0].joints) d.nodes[k].translation = (d.nodes[k].translation ?? [0, 0, 0]).map((v) => 100 * v);
   const root = sceneRoot(d);
   const armature = d.nodes.length;
   d.nodes.push({ name: 'Armature', scale: [0.01, 0.01, 0.01], children: [idx.pelvis] });

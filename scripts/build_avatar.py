@@ -6,7 +6,8 @@ rig under `anny/data/mpfb2/` (CC0 1.0): `3dobjs/base.obj` (decimetres, y up, fac
 `rigs/standard/weights.game_engine.json` (skin weights per bone).
 
 What it writes: a glTF 2.0 binary with one skinned mesh (the `body` group of the OBJ, UVs kept)
-and a skeleton of exactly the 22 body joints, named as in JOINT_NAMES, re-posed from the mesh's
+and a skeleton of the 22 body joints, named as in JOINT_NAMES (plus a corrective helper bone at
+each elbow and knee, HINGES), re-posed from the mesh's
 A-pose to the runtime's T-pose by linear blend skinning, so that the bind pose is the T-pose with
 identity joint rotations and the joint offsets are the default body's (DEFAULT_OFFSETS). A
 runtime local rotation can then be put on its bone as it is (src/avatar/manikin-avatar.ts).
@@ -39,6 +40,62 @@ RIG_BONE = {
     "right_shoulder": "upperarm_r", "left_elbow": "lowerarm_l", "right_elbow": "lowerarm_r", "left_wrist": "hand_l", "right_wrist": "hand_r",
 }
 SKIN_COLOUR = (0.78, 0.58, 0.47, 1.0)
+#: Hinge joints whose skin weights are smoothed (joint, its parent bone's joint) and how: the
+#: mesh vertices within HINGE_RADIUS of the joint, HINGE_ITERATIONS of Laplacian smoothing of the
+#: child's share of the two bones' weight. The rig's weights switch from the upper to the lower
+#: bone over a few millimetres, so at full flexion (150 deg) linear blend skinning folds the
+#: surface there and its triangles turn inside out: holes at the elbows and knees.
+HINGES = (("left_knee", "left_hip"), ("right_knee", "right_hip"), ("left_elbow", "left_shoulder"), ("right_elbow", "right_shoulder"))
+HINGE_RADIUS = {"knee": 0.09, "elbow": 0.07}
+HINGE_ITERATIONS = 40
+#: Corrective helper bones, one per hinge: "<joint>_half", a child of the hinge's parent bone at
+#: the hinge, turned by half the hinge's local rotation each frame (ManikinAvatar.applyPose, and
+#: the retargeter for rigs built from this avatar). The hinge region's weights are split over
+#: parent, helper and child so that each vertex blends two rotations at most half the flexion
+#: apart: linear blend skinning pulls a vertex blended between rotations theta apart toward the
+#: joint by cos(theta / 2), 0.26 at the 150 deg the ranges allow, 0.79 with the helper.
+HELPER_SUFFIX = "_half"
+
+
+def split_hinge_weights(w: np.ndarray) -> np.ndarray:
+    """Skin weights (N, 22) -> (N, 26): per hinge (HINGES, in order), the child's share s of the two
+    bones' weight spread over parent, helper and child: s <= 1/2 -> parent 1 - 2s, helper 2s;
+    s > 1/2 -> helper 2 (1 - s), child 2s - 1 (of the two bones' total)."""
+    out = np.concatenate([w, np.zeros((len(w), len(HINGES)))], axis=1)
+    for k, (child_name, parent_name) in enumerate(HINGES):
+        c, p, h = JOINT_NAMES.index(child_name), JOINT_NAMES.index(parent_name), len(JOINT_NAMES) + k
+        total = w[:, c] + w[:, p]
+        s = np.where(total > 0, w[:, c] / np.maximum(total, 1e-12), 0.0)
+        low = s <= 0.5
+        out[:, p] = np.where(low, (1 - 2 * s) * total, 0.0)
+        out[:, h] = np.where(low, 2 * s, 2 * (1 - s)) * total
+        out[:, c] = np.where(low, 0.0, (2 * s - 1) * total)
+    return out
+
+
+def smooth_hinge_weights(w: np.ndarray, verts: np.ndarray, tris: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    """Skin weights (N, 22) with each hinge's transition between its two bones widened (see
+    HINGES): per vertex near the joint, the two bones' total weight kept, the lower bone's share
+    replaced by the mean of its neighbours' (Jacobi iterations over the mesh's edges)."""
+    w = w.copy()
+    edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    edges = np.unique(np.sort(edges, axis=1), axis=0)
+    deg = np.bincount(edges.ravel(), minlength=len(verts)).astype(np.float64)
+    for child_name, parent_name in HINGES:
+        c, p = JOINT_NAMES.index(child_name), JOINT_NAMES.index(parent_name)
+        radius = HINGE_RADIUS["knee" if "knee" in child_name else "elbow"]
+        total = w[:, c] + w[:, p]
+        near = (np.linalg.norm(verts - joints[c], axis=1) < radius) & (total > 0.5)
+        share = np.where(total > 0, w[:, c] / np.maximum(total, 1e-12), 0.0)
+        for _ in range(HINGE_ITERATIONS):
+            acc = np.zeros(len(verts))
+            np.add.at(acc, edges[:, 0], share[edges[:, 1]])
+            np.add.at(acc, edges[:, 1], share[edges[:, 0]])
+            mean = acc / np.maximum(deg, 1)
+            share = np.where(near, mean, share)
+        w[near, c] = share[near] * total[near]
+        w[near, p] = (1 - share[near]) * total[near]
+    return w
 
 
 def blender_to_gltf(p) -> np.ndarray:
@@ -132,10 +189,14 @@ def build(mpfb2: Path, out: Path) -> dict:
     if len(missing):
         raise SystemExit(f"build_avatar: {len(missing)} body vertices have no skin weight")
     w /= np.maximum(w.sum(1, keepdims=True), 1e-12)
+    w = smooth_hinge_weights(w, verts_a, tris[..., 0], pa)
     # Re-pose A -> T by linear blend skinning.
     verts_t = np.zeros_like(verts_a)
     for j in range(n):
         verts_t += w[:, j:j + 1] * ((verts_a - pa[j]) @ d[j].T + pt[j])
+    # The hinges' corrective helpers (at rest where their hinge is): 26 skin joints.
+    w = split_hinge_weights(w)
+    helper_of = [JOINT_NAMES.index(c) for c, _ in HINGES]
     # Floor: the soles at y = 0 (standing height of the default body).
     body = Body.default()
     sole = pt[JOINT_NAMES.index("left_ankle"), 1] - body.ankle_height
@@ -163,8 +224,10 @@ def build(mpfb2: Path, out: Path) -> dict:
     tw /= tw.sum(1, keepdims=True)
     joints = np.where(tw > 0, top, 0).astype(np.uint16)
     tw = tw.astype(np.float32)
-    inverse_bind = np.tile(np.eye(4, dtype=np.float32), (n, 1, 1))
-    inverse_bind[:, :3, 3] = -pt  # T-pose bind: identity rotations at the joint positions
+    skin_n = n + len(HINGES)
+    inverse_bind = np.tile(np.eye(4, dtype=np.float32), (skin_n, 1, 1))
+    inverse_bind[:n, :3, 3] = -pt  # T-pose bind: identity rotations at the joint positions
+    inverse_bind[n:, :3, 3] = -pt[helper_of]
     inverse_bind = np.ascontiguousarray(inverse_bind.transpose(0, 2, 1))  # glTF matrices are column-major
 
     blobs = [indices.tobytes(), positions.tobytes(), normals.tobytes(), texcoords.tobytes(), joints.tobytes(), tw.tobytes(), inverse_bind.tobytes()]
@@ -183,12 +246,17 @@ def build(mpfb2: Path, out: Path) -> dict:
         g.Accessor(bufferView=3, componentType=g.FLOAT, count=nv, type=g.VEC2),
         g.Accessor(bufferView=4, componentType=g.UNSIGNED_SHORT, count=nv, type=g.VEC4),
         g.Accessor(bufferView=5, componentType=g.FLOAT, count=nv, type=g.VEC4),
-        g.Accessor(bufferView=6, componentType=g.FLOAT, count=n, type=g.MAT4),
+        g.Accessor(bufferView=6, componentType=g.FLOAT, count=skin_n, type=g.MAT4),
     ]
     nodes = []
+    helpers_under = {}
+    for k, (child_name, parent_name) in enumerate(HINGES):
+        helpers_under.setdefault(JOINT_NAMES.index(parent_name), []).append(n + k)
     for j, name in enumerate(JOINT_NAMES):
         t = (pt[0] if j == 0 else off[j]).tolist()
-        nodes.append(g.Node(name=name, translation=t, children=[c for c in child.get(j, [])]))
+        nodes.append(g.Node(name=name, translation=t, children=[c for c in child.get(j, [])] + helpers_under.get(j, [])))
+    for k, (child_name, _) in enumerate(HINGES):
+        nodes.append(g.Node(name=child_name + HELPER_SUFFIX, translation=off[JOINT_NAMES.index(child_name)].tolist()))
     mesh_node = len(nodes)
     nodes.append(g.Node(name="manikin-body", mesh=0, skin=0))
     scene_root = len(nodes)
@@ -200,7 +268,7 @@ def build(mpfb2: Path, out: Path) -> dict:
         nodes=nodes,
         meshes=[g.Mesh(name="body", primitives=[g.Primitive(attributes=g.Attributes(POSITION=1, NORMAL=2, TEXCOORD_0=3, JOINTS_0=4, WEIGHTS_0=5), indices=0, material=0)])],
         materials=[g.Material(name="skin", pbrMetallicRoughness=g.PbrMetallicRoughness(baseColorFactor=list(SKIN_COLOUR), metallicFactor=0.0, roughnessFactor=0.62))],
-        skins=[g.Skin(name="body", joints=list(range(n)), inverseBindMatrices=6, skeleton=0)],
+        skins=[g.Skin(name="body", joints=list(range(skin_n)), inverseBindMatrices=6, skeleton=0)],
         accessors=accessors,
         bufferViews=views,
         buffers=[g.Buffer(byteLength=len(data))],

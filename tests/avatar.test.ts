@@ -55,6 +55,45 @@ describe('ManikinAvatar', () => {
     }
   });
 
+  it('is dressed as a mannequin by default (shirt, trousers, shoes from the skin weights) and can wear its skin', async () => {
+    const avatar = await ManikinAvatar.load(GLB, { colours: { shirt: 0xff0000, trousers: 0x0000ff, shoes: 0x00ff00, bare: 0xffffff } });
+    expect(avatar.look).toBe('mannequin');
+    const mat = avatar.mesh.material as { vertexColors?: boolean };
+    expect(mat.vertexColors).toBe(true);
+    const colour = avatar.mesh.geometry.attributes.color!;
+    const pos = avatar.mesh.geometry.attributes.position!;
+    // The vertex nearest a point of the rest pose takes that garment's colour.
+    const nearest = (x: number, y: number, z: number) => {
+      let best = 0;
+      let bd = Infinity;
+      for (let i = 0; i < pos.count; i++) {
+        const d = Math.hypot(pos.getX(i) - x, pos.getY(i) - y, pos.getZ(i) - z);
+        if (d < bd) [best, bd] = [i, d];
+      }
+      return [colour.getX(best), colour.getY(best), colour.getZ(best)];
+    };
+    // (Near the garment's edge a vertex blends two colours: within 0.1 of the garment's.)
+    const near = (got: number[], want: number[]) => got.forEach((c, k) => expect(Math.abs(c - want[k]!)).toBeLessThan(0.1));
+    avatar.updateMatrixWorld(true);
+    const at = (j: number) => avatar.bones[j]!.getWorldPosition(new Vector3());
+    const chest = at(Joint.spine3);
+    const shin = at(Joint.left_knee).lerp(at(Joint.left_ankle), 0.5);
+    const toe = at(Joint.left_foot);
+    const hand = at(Joint.left_wrist).add(new Vector3(0.06, 0, 0));
+    near(nearest(chest.x, chest.y, chest.z + 0.15), [1, 0, 0]);
+    near(nearest(shin.x, shin.y, shin.z + 0.05), [0, 0, 1]);
+    near(nearest(toe.x, toe.y, toe.z), [0, 1, 0]);
+    near(nearest(hand.x, hand.y, hand.z), [1, 1, 1]);
+    avatar.setLook('skin');
+    expect((avatar.mesh.material as { name: string }).name).toBe('skin');
+    // The corrective helpers turn by half their hinge's rotation.
+    const pose = poses[1]!;
+    avatar.applyPose(pose);
+    const knee = new Quaternion().fromArray(pose.localRotations, 4 * Joint.left_knee);
+    const helper = avatar.getObjectByName('left_knee_half')!.quaternion;
+    expect(helper.angleTo(new Quaternion()) * 2).toBeCloseTo(knee.angleTo(new Quaternion()), 6);
+  });
+
   it('says what is wrong with a bad file', async () => {
     await expect(ManikinAvatar.load(new URL('./nope.glb', import.meta.url))).rejects.toThrow(/could not be read/);
     await expect(ManikinAvatar.load(new TextEncoder().encode('glTF? no').buffer as ArrayBuffer)).rejects.toThrow(AvatarLoadError);

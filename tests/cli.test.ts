@@ -71,7 +71,9 @@ describe('manikin solve', () => {
     const gltf = await new GLTFLoader().parseAsync(bytes.buffer.slice(bytes.byteOffset, bytes.byteOffset + bytes.byteLength), '');
     expect(gltf.animations).toHaveLength(1);
     const clip = gltf.animations[0]!;
-    expect(clip.tracks).toHaveLength(23);
+    // The pelvis's position, the 22 joints' rotations, and the 4 corrective helpers' (half their hinge's).
+    expect(clip.tracks).toHaveLength(27);
+    expect(clip.tracks.filter((t) => t.name.endsWith('_half.quaternion')).map((t) => t.name.split('_half')[0]).sort()).toEqual(['left_elbow', 'left_knee', 'right_elbow', 'right_knee']);
     let mesh = false;
     gltf.scene.traverse((o) => void ((o as { isSkinnedMesh?: boolean }).isSkinnedMesh && (mesh = true)));
     expect(mesh).toBe(true);

@@ -1,6 +1,6 @@
 /** manikin-web/three: the three.js binding (the avatar and retargeting onto any humanoid rig). */
 export { ManikinAvatar, AvatarLoadError } from './manikin-avatar.js';
-export type { AvatarSource } from './manikin-avatar.js';
+export type { AvatarLook, AvatarSource, MannequinColours } from './manikin-avatar.js';
 export { HumanoidAvatar, loadAvatar } from './humanoid-avatar.js';
 export type { AvatarKind } from './humanoid-avatar.js';
 export { MANIKIN_BONES, MIXAMO_BONES, VRM_BONES, Retargeter, retarget } from './retarget.js';

@@ -15,6 +15,11 @@ import { Bone, Matrix4, Object3D, Quaternion, Vector3, type Skeleton } from 'thr
 import { DEFAULT_OFFSETS } from '../body/body-model.js';
 import { JOINT_COUNT, JOINT_NAMES, PARENTS, type JointName } from '../body/skeleton.js';
 
+/** Name suffix of this project's corrective helper bones (`left_knee_half`: half the knee's turn; scripts/build_avatar.py). */
+export const HELPER_SUFFIX = '_half';
+/** The joints that have a corrective helper in this project's avatar. */
+export const HINGE_JOINTS: readonly JointName[] = ['left_knee', 'right_knee', 'left_elbow', 'right_elbow'];
+
 /** Bone per joint: a bone name (matched exactly, or after a "prefix:" or "prefix_"), or the bone itself. */
 export type BoneMap = Partial<Record<JointName, string | Object3D>>;
 
@@ -87,6 +92,10 @@ export class Retargeter {
   private readonly _tpose: Quaternion[] = [];
   /** Bones to update, parents first, with their joint (or -1: keep the bind rotation). */
   private readonly _order: { bone: Bone; joint: number; parent: number; bindLocal: Quaternion }[] = [];
+  /** Corrective helpers (this project's avatar and rigs built from it: `<joint>_half`): half their joint's turn from its bind pose. */
+  private readonly _helpers: { bone: Bone; of: Bone; ofBindInverse: Quaternion; bindLocal: Quaternion }[] = [];
+  private readonly _q3 = new Quaternion();
+  private static readonly _identity = new Quaternion();
   private readonly _world: Quaternion[] = [];
   private readonly _jointWorld: Quaternion[] = Array.from({ length: JOINT_COUNT }, () => new Quaternion());
   private readonly _hips: Bone;
@@ -177,6 +186,9 @@ export class Retargeter {
       this._world.push(new Quaternion());
       const j = this._bones.indexOf(b);
       this._order.push({ bone: b, joint: chestCarries && j === spine2 ? spine3 : j, parent: b === this._hips ? -1 : index.get(b.parent as Bone) ?? -1, bindLocal: b.quaternion.clone() });
+      const helped = j < 0 && b.name.endsWith(HELPER_SUFFIX) ? JOINT_NAMES.indexOf(b.name.slice(0, -HELPER_SUFFIX.length) as JointName) : -1;
+      const of = helped >= 0 ? this._bones[helped] : null;
+      if (of && of.parent === b.parent) this._helpers.push({ bone: b, of, ofBindInverse: of.quaternion.clone().invert(), bindLocal: b.quaternion.clone() });
     });
     // Root scale: the rig's hip height over the body's pelvis height.
     this._hipsHeight = size;
@@ -229,6 +241,12 @@ export class Retargeter {
         o.bone.quaternion.copy(o.bindLocal);
         world.copy(parentWorld).multiply(o.bindLocal);
       }
+    }
+    // Helpers: half their joint's turn from its bind pose (both are children of the same bone).
+    for (let i = 0; i < this._helpers.length; i++) {
+      const h = this._helpers[i]!;
+      this._q3.copy(h.of.quaternion).multiply(h.ofBindInverse);
+      h.bone.quaternion.slerpQuaternions(Retargeter._identity, this._q3, 0.5).multiply(h.bindLocal);
     }
     // Hips: the pelvis position (in the root's frame), scaled to the rig, in the hips' parent frame.
     const rp = pose.rootPosition;

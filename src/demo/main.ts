@@ -16,7 +16,7 @@
  */
 import * as THREE from 'three';
 import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
-import { ManikinAvatar } from '../avatar/manikin-avatar.js';
+import { ManikinAvatar, type AvatarLook } from '../avatar/manikin-avatar.js';
 import { loadAvatar } from '../avatar/humanoid-avatar.js';
 import { broughtAvatar, bundledAvatar, type DemoAvatar } from './avatar-slot.js';
 import { heuristicMotion } from '../baselines/heuristic.js';
@@ -100,6 +100,8 @@ sun.shadow.camera.right = 3;
 sun.shadow.camera.top = 3;
 sun.shadow.camera.bottom = -3;
 sun.shadow.bias = -0.0004;
+// Along the surface normal too: no self-shadow acne on the curved face and limbs.
+sun.shadow.normalBias = 0.02;
 scene.add(sun, sun.target);
 const fill = new THREE.DirectionalLight(0xdde8ff, 0.6);
 fill.position.set(-3, 2, -2);
@@ -117,17 +119,25 @@ scene.add(floor, grid);
 
 const avatarUrl = new URL('/avatar/manikin-avatar.glb', location.href);
 const avatars = {} as Record<Slot, ManikinAvatar>;
-const tints: Record<Slot, number> = { main: 0xc8957a, direct: 0x8fa6c8, heuristic: 0xb7b58a };
+/** Each slot's colour: the mannequin's shirt (the legend's swatch), or the skin look's tint of a baseline. */
+const tints: Record<Slot, number> = { main: 0xc0653f, direct: 0x8fa6c8, heuristic: 0xb7b58a };
+const skinTints = {} as Record<Slot, THREE.Material>;
+/** The bundled avatars' look: the clothed mannequin (default) or the CC0 mesh's skin (baselines tinted). */
+function setLook(look: AvatarLook): void {
+  for (const name of SLOTS) {
+    const a = avatars[name];
+    a.setLook(look, { shirt: tints[name] });
+    if (look === 'skin' && name !== 'main') a.mesh.material = skinTints[name] ??= new THREE.MeshStandardMaterial({ color: tints[name], roughness: 0.55, metalness: 0.0 });
+  }
+}
 for (const name of SLOTS) {
-  const a = await ManikinAvatar.load(avatarUrl);
+  const a = await ManikinAvatar.load(avatarUrl, { look: 'mannequin', colours: { shirt: tints[name] } });
   a.traverse((o) => {
     if ((o as THREE.Mesh).isMesh) {
       o.castShadow = true;
       o.receiveShadow = true;
     }
   });
-  const skin = new THREE.MeshStandardMaterial({ color: tints[name], roughness: 0.55, metalness: 0.0 });
-  a.mesh.material = skin;
   a.position.x = OFFSET_X[name];
   a.visible = name === 'main';
   avatars[name] = a;
@@ -243,8 +253,12 @@ function frameAt(t: number): number {
 }
 
 const pose = { rootPosition: new Float64Array(3), localRotations: new Float64Array(88) };
+/** A pose the tests hold on the main avatar (`__manikinDemo.posed`), or null. */
+let heldPose: { rootPosition: Float64Array; localRotations: Float64Array } | null = null;
+/** The view before the held pose, restored after it. */
+let heldView: { camera: THREE.Vector3; target: THREE.Vector3 } | null = null;
 function showFrame(i: number): void {
-  if (!current) return;
+  if (!current || heldPose) return;
   frameIndex = i;
   for (const name of SLOTS) {
     if (name === 'main' && targets.posing) continue; // the live pose is on it
@@ -339,6 +353,11 @@ for (const key of Object.keys(show) as (keyof typeof show)[]) {
   };
 }
 
+/** What the status line calls the current track (as setMode does). */
+function trackLabel(): string {
+  return index.tracks.find((t) => t.file === picker.value)?.title ?? current?.track.source.name ?? '';
+}
+
 // Bring your own avatar: a dropped or picked .vrm (VRM 1.0 or 0.x) or humanoid .glb.
 async function openAvatar(file: File): Promise<void> {
   status(`loading ${file.name}...`);
@@ -352,9 +371,28 @@ async function openAvatar(file: File): Promise<void> {
   if (brought()) scene.remove(mainAvatar.object);
   mainAvatar = broughtAvatar(a, file.name);
   scene.add(a);
-  if (current) await useTrack(current.track, current.track.source.name, $('licence').textContent ?? '');
+  let option = lookSelect.querySelector<HTMLOptionElement>('option[value="brought"]');
+  if (!option) lookSelect.append((option = new Option('', 'brought')));
+  option.textContent = file.name;
+  lookSelect.value = 'brought';
+  if (current) await useTrack(current.track, trackLabel(), $('licence').textContent ?? '');
   status(`${mainAvatar.label}: ${standingHeight(a.body).toFixed(2)} m, driven by ${MODEL_NAMES[mode].main}`);
 }
+
+// The Look menu: the bundled avatar as a mannequin or in its skin, or the brought avatar (its
+// option appears when one is opened); choosing a look brings the bundled avatar back.
+const lookSelect = $('look') as HTMLSelectElement;
+lookSelect.onchange = async () => {
+  const v = lookSelect.value;
+  if (v === 'brought') return;
+  setLook(v as AvatarLook);
+  if (brought()) {
+    scene.remove(mainAvatar.object);
+    mainAvatar = bundledAvatar(avatars.main);
+    lookSelect.querySelector('option[value="brought"]')?.remove();
+    if (current) await useTrack(current.track, trackLabel(), $('licence').textContent ?? '');
+  }
+};
 
 // Open your own track or avatar: drop it on the page or pick it.
 async function openFile(file: File): Promise<void> {
@@ -534,7 +572,7 @@ renderer.setAnimationLoop((xrTime: number, xrFrame?: XRFrame) => {
     showFrame(frameAt(time));
   }
   // The camera follows the body (the target glides to the pelvis; the view keeps its angle).
-  if (current && !targets.posing) {
+  if (current && !targets.posing && !heldPose) {
     const p = current.motions.main.rootPositions;
     follow.set(p[3 * frameIndex]!, 0.95, p[3 * frameIndex + 2]!);
     if (!followInit) {
@@ -588,6 +626,47 @@ window.__manikinDemo = {
     const a = slot === 'main' ? mainAvatar : bundledAvatar(avatars[slot]);
     const x = a.object.position.x;
     return a.jointPositions().map((v, k) => (k % 3 === 0 ? v - x : v));
+  },
+  /**
+   * Hold the bundled avatar in a pose (22 x 4 local rotations, the root position, the camera's
+   * offset from it; playback paused) and return its skinned vertex positions and its joints
+   * (world, x y z each), as drawn: the crouch test's measurement. `null` pose: back to playback.
+   */
+  posed: (local: number[] | null, root: number[] = [0, 0.95, 0], view: number[] = [1.2, 0.4, 1.6]) => {
+    playing = false;
+    if (!local) {
+      if (heldView) {
+        camera.position.copy(heldView.camera);
+        controls.target.copy(heldView.target);
+        controls.update();
+      }
+      heldPose = heldView = null;
+      showFrame(frameIndex);
+      return { vertices: [], joints: [] };
+    }
+    heldView ??= { camera: camera.position.clone(), target: controls.target.clone() };
+    heldPose = { rootPosition: Float64Array.from(root), localRotations: Float64Array.from(local) };
+    for (const g of gizmos) g.visible = false;
+    gtLines.visible = false;
+    // The camera looks at the root (or at height view[3]) from the root plus the offset view[0..2].
+    const ty = view[3] ?? root[1]!;
+    controls.target.set(root[0]!, ty, root[2]!);
+    camera.position.set(root[0]! + view[0]!, ty + view[1]!, root[2]! + view[2]!);
+    controls.update();
+    avatars.main.applyPose(heldPose);
+    avatars.main.visible = true;
+    mainAvatar.object.visible = mainAvatar.object === avatars.main;
+    avatars.main.updateMatrixWorld(true);
+    const mesh = avatars.main.mesh;
+    const v = new THREE.Vector3();
+    const vertices = new Array<number>(3 * mesh.geometry.attributes.position!.count);
+    for (let i = 0; i < vertices.length / 3; i++) {
+      mesh.getVertexPosition(i, v).applyMatrix4(mesh.matrixWorld);
+      vertices[3 * i] = v.x;
+      vertices[3 * i + 1] = v.y;
+      vertices[3 * i + 2] = v.z;
+    }
+    return { vertices, joints: bundledAvatar(avatars.main).jointPositions() };
   },
   /** The main avatar's label (the CC0 avatar, or the brought file's name and kind). */
   avatar: () => mainAvatar.label,

@@ -4,11 +4,12 @@
  * frames (LINEAR interpolation). Written with three.js's GLTFExporter; in Node, where FileReader
  * does not exist, a minimal one over Blob.arrayBuffer() stands in for the exporter's use of it.
  */
-import { AnimationClip, QuaternionKeyframeTrack, VectorKeyframeTrack } from 'three';
+import { AnimationClip, Quaternion, QuaternionKeyframeTrack, VectorKeyframeTrack } from 'three';
 import { GLTFExporter } from 'three/examples/jsm/exporters/GLTFExporter.js';
 import { JOINT_COUNT, JOINT_NAMES } from '../body/skeleton.js';
 import type { Body } from '../body/body-model.js';
 import { ManikinAvatar, type AvatarSource } from '../avatar/manikin-avatar.js';
+import { HELPER_SUFFIX, HINGE_JOINTS } from '../avatar/retarget.js';
 
 export interface GltfMotion {
   frames: number;
@@ -42,6 +43,19 @@ export function motionClip(motion: GltfMotion, name = 'manikin'): AnimationClip 
     const values = new Float32Array(4 * motion.frames);
     for (let i = 0; i < motion.frames; i++) for (let k = 0; k < 4; k++) values[4 * i + k] = motion.localRotations[4 * (JOINT_COUNT * i + j) + k]!;
     tracks.push(new QuaternionKeyframeTrack(`${JOINT_NAMES[j]}.quaternion`, times, values));
+  }
+  // The avatar's corrective helpers (half of each elbow's and knee's rotation, as ManikinAvatar.applyPose turns them).
+  const half = new Quaternion();
+  const identity = new Quaternion();
+  const q = new Quaternion();
+  for (const joint of HINGE_JOINTS) {
+    const j = JOINT_NAMES.indexOf(joint);
+    const values = new Float32Array(4 * motion.frames);
+    for (let i = 0; i < motion.frames; i++) {
+      q.fromArray(motion.localRotations, 4 * (JOINT_COUNT * i + j));
+      half.slerpQuaternions(identity, q, 0.5).toArray(values, 4 * i);
+    }
+    tracks.push(new QuaternionKeyframeTrack(`${joint}${HELPER_SUFFIX}.quaternion`, times, values));
   }
   return new AnimationClip(name, times[motion.frames - 1] ?? 0, tracks);
 }

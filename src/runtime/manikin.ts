@@ -98,9 +98,11 @@ export interface ManikinOptions extends ConditioningOptions {
    */
   outputTiming?: 'smooth' | 'latest';
   /**
-   * What helps a wrist tracker the predicted torso leaves out of reach: 'torso' (default) bends
-   * the torso about the head joint within the spine's ranges, then turns a collar; 'collars' only
-   * turns a collar (at most REACH_MAX_TURN); 'none' leaves the arm pointing at it.
+   * What helps a wrist tracker the predicted torso leaves out of reach: 'torso' bends the torso
+   * about the head joint within the spine's ranges, then turns a collar; 'collars' only turns a
+   * collar (at most REACH_MAX_TURN); 'none' leaves the arm pointing at it. Default: 'torso' in
+   * three-point mode; 'collars' in five-point mode, where the feet are trackers too and a bend,
+   * which moves the hips, could take an ankle off its tracker.
    */
   reachAssist?: ReachAssist;
 }
@@ -125,7 +127,7 @@ export class Manikin {
     this._body = options.body ?? defaultBody();
     this.conditioner = new TrackerConditioner(network.info.fivePoint, this._body, options, this.pose.tracking);
     this.scheduler = new NetworkScheduler(network, options.outputTiming ?? 'smooth');
-    this.poseSolver = new PoseSolver(solver, network.info, this._body, options.reachAssist ?? 'torso');
+    this.poseSolver = new PoseSolver(solver, network.info, this._body, options.reachAssist ?? (network.info.fivePoint ? 'collars' : 'torso'));
     this.setBody(this._body);
     if (network.info.offline) {
       // The offline model solves recorded tracks only. (Set here, not checked in `update`: a

@@ -169,6 +169,47 @@ describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium'
     expect(worstRendered).toBeLessThan(1e-3);
   });
 
+  it('crouches without tearing: at the full knee and elbow flexion the ranges allow (150 deg), no skin near the joint folds in toward it', async () => {
+    const { Quaternion, Vector3 } = await import('three');
+    const local = (turns: [number, [number, number, number], number][]) => {
+      const l = new Array<number>(88).fill(0);
+      for (let j = 0; j < 22; j++) l[4 * j + 3] = 1;
+      for (const [j, axis, deg] of turns) {
+        const q = new Quaternion().setFromAxisAngle(new Vector3(...axis), (deg * Math.PI) / 180);
+        l.splice(4 * j, 4, q.x, q.y, q.z, q.w);
+      }
+      return l;
+    };
+    type Posed = { vertices: number[]; joints: number[] };
+    const posed = (l: number[], view: number[]) => page.evaluate(([p, v]) => (window as unknown as { __manikinDemo: { posed(l: number[], r: number[], v: number[]): Posed } }).__manikinDemo.posed(p, [0, 0.6, 0], v), [l, view] as const);
+    const rest = await posed(local([]), [1, 0.4, 1.5]);
+    // A deep crouch: hips flexed 110 deg, knees and elbows at their 150 deg limit (the ranges of
+    // src/body/range-of-motion.ts), upper arms down.
+    const crouch = await posed(local([[1, [1, 0, 0], -110], [2, [1, 0, 0], -110], [4, [1, 0, 0], 150], [5, [1, 0, 0], 150], [16, [0, 0, 1], -60], [17, [0, 0, 1], 60], [18, [0, -1, 0], 150], [19, [0, 1, 0], 150]]), [1.3, 0.35, 1.5]);
+    await page.screenshot({ path: fileURLToPath(new URL('demo-crouch.png', OUTPUT_DIR)) });
+    const at = (p: Posed, a: number[] | number, i: number) => (typeof a === 'number' ? [p.joints[3 * a]!, p.joints[3 * a + 1]!, p.joints[3 * a + 2]!] : [a[3 * i]!, a[3 * i + 1]!, a[3 * i + 2]!]);
+    const dist = (a: number[], b: number[]) => Math.hypot(a[0]! - b[0]!, a[1]! - b[1]!, a[2]! - b[2]!);
+    // Every vertex within 12 cm of a hinge at rest keeps at least 70 % of its distance to it: linear
+    // blend skinning without the avatar's corrective helpers pulls the skin over a fully bent
+    // joint in to 26-29 % (measured), folding it inside out (holes at the elbows and knees).
+    for (const joint of [4, 5, 18, 19]) {
+      const k0 = at(rest, joint, 0);
+      const k1 = at(crouch, joint, 0);
+      let least = Infinity;
+      let n = 0;
+      for (let i = 0; i < rest.vertices.length / 3; i++) {
+        const d0 = dist(at(rest, rest.vertices, i), k0);
+        if (d0 > 0.12) continue;
+        n++;
+        least = Math.min(least, dist(at(crouch, crouch.vertices, i), k1) / d0);
+      }
+      expect(n).toBeGreaterThan(100);
+      expect(least, `joint ${joint}`).toBeGreaterThan(0.7);
+    }
+    await page.evaluate(() => (window as unknown as { __manikinDemo: { posed(l: null): unknown } }).__manikinDemo.posed(null));
+    expect(errors).toEqual([]);
+  });
+
   it('drives a dropped VRM 1.0 avatar, then a picked VRM 0.x one, with their hand bones on the solved wrists (1 cm)', async () => {
     const files = buildAvatarFixtures();
     await dropFile(page, 'manikin-vrm1.vrm', readFileSync(files.vrm1));
@@ -188,6 +229,10 @@ describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium'
     await page.setInputFiles('#open', { name: 'broken.glb', mimeType: 'model/gltf-binary', buffer: Buffer.from('glTF not really') });
     await page.waitForFunction(() => /broken\.glb: manikin avatar .*not a loadable glTF/.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 10_000 });
     expect((await avatarOnSolved(page, frames)).wrists).toBeLessThan(0.01);
+    // The Look menu brings the bundled avatar back (and the track is solved for the track's body again).
+    await page.selectOption('#look', 'mannequin');
+    await page.waitForFunction(() => (window as unknown as { __manikinDemo: { avatar(): string } }).__manikinDemo.avatar() === 'the CC0 avatar' && !/solving/.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 30_000 });
+    expect((await avatarOnSolved(page, frames)).joints).toBeLessThan(1e-3);
     expect(errors).toEqual([]);
   });
 

@@ -158,10 +158,12 @@ def predict_sequence(model, ex: dict, offsets: np.ndarray, scale: float) -> tupl
         with torch.no_grad():
             wp, local = predict_pose(cfg, out, solver, torch.as_tensor(pos)[None], torch.as_tensor(rot)[None])
         return wp[0].numpy(), local[0].numpy()
-    return solved_body(offsets, out, pos, rot, cfg.knee_softness)
+    # The runtime's default reach assist: the torso bend in three-point mode, the collars only in
+    # five-point mode (its ankle trackers must stay reached; the bend moves the hips).
+    return solved_body(offsets, out, pos, rot, cfg.knee_softness, REACH.COLLARS if cfg.five_point else REACH.TORSO)
 
 
-def solved_body(offsets: np.ndarray, out: dict, pos: np.ndarray, rot: np.ndarray, knee_softness: float) -> tuple[np.ndarray, np.ndarray]:
+def solved_body(offsets: np.ndarray, out: dict, pos: np.ndarray, rot: np.ndarray, knee_softness: float, reach_assist: float = REACH.TORSO) -> tuple[np.ndarray, np.ndarray]:
     """World positions (T, 22, 3) and local rotations (T, 22, 4) of a solver model's outputs (batch
     of one), as the runtime's display update builds them (`PoseSolver`): one whole-body solve of
     the crate a frame, in order with the limbs' state: the root under the head tracker, the
@@ -194,7 +196,7 @@ def solved_body(offsets: np.ndarray, out: dict, pos: np.ndarray, rot: np.ndarray
             x[:, at + bi.LIMB_AIM : at + bi.LIMB_AIM + 3] = toes[:, limb - 2]
         x[:, at + bi.LIMB_SWIVEL] = swivel[:, limb]
     x[:, bi.ROOT_FROM_HEAD] = 1.0
-    x[:, bi.REACH_ASSIST] = REACH.TORSO
+    x[:, bi.REACH_ASSIST] = reach_assist
     x[:, bi.KNEE_SOFTNESS] = knee_softness
     y = solve_body(offsets, x, state=new_state(4))
     wp = y[:, bo.WORLD_POSITIONS : bo.WORLD_POSITIONS + 3 * JOINT_COUNT].reshape(t, JOINT_COUNT, 3)

@@ -93,7 +93,7 @@ fn within_range(old: DQuat, new: DQuat, j: usize) -> DQuat {
 
 /// What the bend needs of the frame: the wrist targets relative to the head target and each
 /// arm's reach (nearest, full).
-pub struct ArmTargets {
+pub struct ReachTargets {
     pub target: [DVec3; 2],
     pub d_min: [f64; 2],
     pub d_max: [f64; 2],
@@ -111,22 +111,46 @@ pub fn torso_kinematics(offsets: &[DVec3; JOINT_COUNT], local: &[DQuat; JOINT_CO
     }
 }
 
-/// Where each shoulder is relative to the head joint once the collar has turned, and how far its
+/// Each arm's shoulder relative to the head joint once its collar has turned, and how far its
 /// target is beyond the collar assist's aim (positive: too far) and nearer than the nearest
 /// reach (positive: too near).
-fn shoulders(offsets: &[DVec3; JOINT_COUNT], wr: &[DQuat; JOINT_COUNT], wp: &[DVec3; JOINT_COUNT], arms: &ArmTargets) -> [(DVec3, f64, f64); 2] {
+fn shoulders(offsets: &[DVec3; JOINT_COUNT], wr: &[DQuat; JOINT_COUNT], wp: &[DVec3; JOINT_COUNT], t: &ReachTargets) -> [(DVec3, f64, f64); 2] {
     let h = wp[joint::HEAD];
     std::array::from_fn(|arm| {
         let c = joint::LEFT_COLLAR + arm;
         let collar = wp[c] - h;
-        let s = wp[c] + wr[c] * offsets[shoulder_of(arm)] - h;
-        let s = match reach_collar(collar, s, arms.target[arm], arms.d_max[arm]) {
+        let s = wp[c] + wr[c] * offsets[LIMB_JOINTS[arm][0]] - h;
+        let s = match reach_collar(collar, s, t.target[arm], t.d_max[arm]) {
             Some(turn) => collar + turn * (s - collar),
             None => s,
         };
-        let dist = (arms.target[arm] - s).length();
-        (s, dist - arms.d_max[arm] * (1.0 - REACH_MARGIN), arms.d_min[arm] * (1.0 + REACH_MARGIN) - dist)
+        let dist = (t.target[arm] - s).length();
+        (s, dist - t.d_max[arm] * (1.0 - REACH_MARGIN), t.d_min[arm] * (1.0 + REACH_MARGIN) - dist)
     })
+}
+
+/// Solve the rows x rows system `a y = r` (rows <= 4, `a` symmetric positive definite) in place
+/// by Gaussian elimination with partial pivoting.
+fn solve_small(a: &mut [[f64; 4]; 4], r: &mut [f64; 4], rows: usize) {
+    for i in 0..rows {
+        let p = (i..rows).max_by(|&x, &y| a[x][i].abs().total_cmp(&a[y][i].abs())).unwrap_or(i);
+        a.swap(i, p);
+        r.swap(i, p);
+        for k in i + 1..rows {
+            let f = a[k][i] / a[i][i];
+            for c in i..rows {
+                a[k][c] -= f * a[i][c];
+            }
+            r[k] -= f * r[i];
+        }
+    }
+    for i in (0..rows).rev() {
+        let mut v = r[i];
+        for c in i + 1..rows {
+            v -= a[i][c] * r[c];
+        }
+        r[i] = v / a[i][i];
+    }
 }
 
 /// The torso `local0` (world rotations `wr0`) bent by `b` (a world turn of the upper body about
@@ -155,16 +179,20 @@ fn compose(local0: &[DQuat; JOINT_COUNT], wr0: &[DQuat; JOINT_COUNT], b: DQuat, 
 }
 
 /// Bend the torso (`local`, with its forward kinematics `wr`/`wp`, root at the origin) until both
-/// wrist targets are within reach, or as near as BEND_MAX and the ranges allow; `local`, `wr`
-/// and `wp` are updated. Returns whether it bent (false: the arms reach, nothing changed).
+/// wrist targets are within reach, or as near as BEND_MAX and the ranges allow; `local`, `wr` and
+/// `wp` are updated. Returns whether it bent (false: the arms reach, nothing changed). The bend
+/// moves the hips (the head stays): the legs are solved after it, to their targets where they
+/// reach them (three-point: the network's ankle targets). Tried and dropped: keeping each leg as
+/// near its target as the given torso left it, as further rows weighted below the arms' (0.1 and
+/// 0.3): about 1 case in 1,000 of wasm-ik/tests/torso_bend.rs then missed a wrist by 1-4 mm,
+/// since a turn about the head cannot change the head-to-hip distance the feet would need.
 ///
-/// Damped Gauss-Newton on the shoulders' excess distances over six unknowns: the upper body's
-/// turn about the head joint (3) and the neck's turn (3, weighted NECK_WEIGHT), each step from
-/// the forward kinematics of the torso it gives, the collars' turn included.
-pub fn bend_torso(offsets: &[DVec3; JOINT_COUNT], local: &mut [DQuat; JOINT_COUNT], wr: &mut [DQuat; JOINT_COUNT], wp: &mut [DVec3; JOINT_COUNT], arms: &ArmTargets) -> bool {
-    let out_of_reach = |sh: &[(DVec3, f64, f64); 2]| sh.iter().any(|&(_, far, near)| far > OUT_OF_REACH || near > OUT_OF_REACH);
-    let mut sh = shoulders(offsets, wr, wp, arms);
-    if !out_of_reach(&sh) {
+/// Damped Gauss-Newton on the shoulders' excess distances over six unknowns: the upper body's turn
+/// about the head joint (3) and the neck's turn (3, weighted NECK_WEIGHT), each step from the
+/// forward kinematics of the torso it gives, the collars' turn included.
+pub fn bend_torso(offsets: &[DVec3; JOINT_COUNT], local: &mut [DQuat; JOINT_COUNT], wr: &mut [DQuat; JOINT_COUNT], wp: &mut [DVec3; JOINT_COUNT], targets: &ReachTargets) -> bool {
+    let mut bases = shoulders(offsets, wr, wp, targets);
+    if !bases.iter().any(|&(_, far, near)| far > OUT_OF_REACH || near > OUT_OF_REACH) {
         return false;
     }
     let (local0, wr0) = (*local, *wr);
@@ -174,12 +202,12 @@ pub fn bend_torso(offsets: &[DVec3; JOINT_COUNT], local: &mut [DQuat; JOINT_COUN
     for _ in 0..BEND_STEPS {
         // Rows: the arms out of reach; columns: the turn about the head (3), the neck's (3).
         let mut rows = 0;
-        let mut jac = [[DVec3::ZERO; 2]; 2];
-        let mut res = [0.0; 2];
+        let mut jac = [[DVec3::ZERO; 2]; 4];
+        let mut res = [0.0; 4];
         let neck_to_head = wp[joint::HEAD] - wp[joint::NECK];
         for arm in 0..2 {
-            let (s, far, near) = sh[arm];
-            let e = arms.target[arm] - s;
+            let (s, far, near) = bases[arm];
+            let e = targets.target[arm] - s;
             let dist = e.length();
             if dist > 1e-9 && (far > OUT_OF_REACH || near > OUT_OF_REACH) {
                 let u = e / dist;
@@ -195,17 +223,19 @@ pub fn bend_torso(offsets: &[DVec3; JOINT_COUNT], local: &mut [DQuat; JOINT_COUN
         if rows == 0 {
             break;
         }
-        let dot = |a: &[DVec3; 2], c: &[DVec3; 2]| a[0].dot(c[0]) + a[1].dot(c[1]);
         // Minimum-norm damped step: -J^T (J J^T + damping^2 I)^-1 r.
-        let y = if rows == 1 {
-            [res[0] / (dot(&jac[0], &jac[0]) + l2), 0.0]
-        } else {
-            let (a11, a12, a22) = (dot(&jac[0], &jac[0]) + l2, dot(&jac[0], &jac[1]), dot(&jac[1], &jac[1]) + l2);
-            let det = a11 * a22 - a12 * a12;
-            [(a22 * res[0] - a12 * res[1]) / det, (a11 * res[1] - a12 * res[0]) / det]
-        };
-        let mut d_bend = -(jac[0][0] * y[0] + jac[1][0] * y[1]);
-        let mut d_neck = -(jac[0][1] * y[0] + jac[1][1] * y[1]) * NECK_WEIGHT;
+        let mut a = [[0.0; 4]; 4];
+        for i in 0..rows {
+            for k in 0..rows {
+                a[i][k] = jac[i][0].dot(jac[k][0]) + jac[i][1].dot(jac[k][1]) + if i == k { l2 } else { 0.0 };
+            }
+        }
+        solve_small(&mut a, &mut res, rows);
+        let (mut d_bend, mut d_neck) = (DVec3::ZERO, DVec3::ZERO);
+        for i in 0..rows {
+            d_bend -= jac[i][0] * res[i];
+            d_neck -= jac[i][1] * (res[i] * NECK_WEIGHT);
+        }
         let size = (d_bend.length_squared() + d_neck.length_squared()).sqrt();
         if !(size > 1e-12) {
             break;
@@ -223,12 +253,7 @@ pub fn bend_torso(offsets: &[DVec3; JOINT_COUNT], local: &mut [DQuat; JOINT_COUN
         nu += b.conjugate() * d_neck;
         compose(&local0, &wr0, b, nu, local);
         torso_kinematics(offsets, local, wr, wp);
-        sh = shoulders(offsets, wr, wp, arms);
+        bases = shoulders(offsets, wr, wp, targets);
     }
     true
-}
-
-/// The shoulder joint of `arm` (0 left, 1 right).
-pub fn shoulder_of(arm: usize) -> usize {
-    LIMB_JOINTS[arm][0]
 }

@@ -3,7 +3,7 @@
 //! bend (`bend`) and the collars' turn, soft knees) and solves all four limbs on one forward
 //! kinematics.
 
-use crate::bend::{bend_torso, torso_kinematics, ArmTargets};
+use crate::bend::{bend_torso, torso_kinematics, ReachTargets};
 use crate::body::{joint, JointKind, JOINT_COUNT, LIMB_JOINTS, PARENTS, ROM, SWIVEL_REFERENCES};
 use crate::limb::{is_position, is_swivel, is_unit_quat, spec, Limb, LimbInput, SolveError};
 use glam::{DQuat, DVec3};
@@ -251,12 +251,13 @@ impl Rig {
         let given = DVec3::new(input[ROOT_POSITION], input[ROOT_POSITION + 1], input[ROOT_POSITION + 2]);
         if input[REACH_ASSIST] == reach_assist::TORSO {
             // Head-relative targets: the head joint stays on `given` (ROOT_FROM_HEAD, checked).
-            let arms = ArmTargets {
-                target: [target_of(0) - given, target_of(1) - given],
-                d_min: [self.limbs[0].reach().0, self.limbs[1].reach().0],
-                d_max: [self.limbs[0].reach().1, self.limbs[1].reach().1],
+            let reach = |l: usize| self.limbs[l].reach();
+            let targets = ReachTargets {
+                target: std::array::from_fn(|l| target_of(l) - given),
+                d_min: std::array::from_fn(|l| reach(l).0),
+                d_max: std::array::from_fn(|l| reach(l).1),
             };
-            bend_torso(&self.offsets, &mut local, &mut world_rot, &mut world_pos, &arms);
+            bend_torso(&self.offsets, &mut local, &mut world_rot, &mut world_pos, &targets);
         }
         let root = if input[ROOT_FROM_HEAD] != 0.0 {
             given - world_pos[joint::HEAD]

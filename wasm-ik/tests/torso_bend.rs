@@ -41,6 +41,11 @@ fn fk(offsets: &[DVec3; JOINT_COUNT], root: DVec3, local: &[DQuat; JOINT_COUNT])
 }
 
 fn input(local: &[DQuat; JOINT_COUNT], head: DVec3, wrists: [DVec3; 2], reach: f64) -> [f64; body_input::LEN] {
+    let ankles = [head + DVec3::new(0.1, -1.4, 0.0), head + DVec3::new(-0.1, -1.4, 0.0)];
+    input_with_ankles(local, head, wrists, ankles, reach)
+}
+
+fn input_with_ankles(local: &[DQuat; JOINT_COUNT], head: DVec3, wrists: [DVec3; 2], ankles: [DVec3; 2], reach: f64) -> [f64; body_input::LEN] {
     let mut inp = [0.0; body_input::LEN];
     inp[..3].copy_from_slice(&head.to_array());
     for (j, q) in local.iter().enumerate() {
@@ -49,7 +54,7 @@ fn input(local: &[DQuat; JOINT_COUNT], head: DVec3, wrists: [DVec3; 2], reach: f
     for limb in 0..4 {
         let at = body_input::LIMBS + limb * body_input::LIMB_LEN;
         inp[at + body_input::LIMB_TARGET_ROTATION + 3] = 1.0;
-        let t = if limb < 2 { wrists[limb] } else { head + DVec3::new(if limb == 2 { 0.1 } else { -0.1 }, -1.4, 0.0) };
+        let t = if limb < 2 { wrists[limb] } else { ankles[limb - 2] };
         inp[at..at + 3].copy_from_slice(&t.to_array());
     }
     inp[body_input::ROOT_FROM_HEAD] = 1.0;
@@ -98,21 +103,29 @@ fn a_torso_that_leaves_the_wrists_out_of_reach_bends_until_they_are_on_target() 
     let rig = Rig::from_offsets(&body.offsets).unwrap();
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
     let mut out = [0.0; body_output::LEN];
-    let (mut cases, mut missed_before, mut missed, mut worst) = (0, 0, 0, 0.0f64);
+    let (mut cases, mut missed_before, mut missed, mut worst, mut worst_foot) = (0, 0, 0, 0.0f64, 0.0f64);
     for _ in 0..3000 {
         // The truth: a body the ranges allow. Given: an upright torso with the same heading.
         let truth = random_body(&mut rng, 0.5, 0.0);
         let (p, _) = fk(&body.offsets, DVec3::new(0.0, 1.0, 0.0), &truth);
         let wrists = [p[LIMB_JOINTS[0][2]], p[LIMB_JOINTS[1][2]]];
+        // The feet where the true body has them (five-point ankle trackers, planted feet).
+        let ankles = [p[LIMB_JOINTS[2][2]], p[LIMB_JOINTS[3][2]]];
         let mut given = [DQuat::IDENTITY; JOINT_COUNT];
         given[0] = DQuat::from_rotation_y(truth[0].to_euler(glam::EulerRot::YXZ).0);
-        let before = input(&given, p[joint::HEAD], wrists, reach_assist::COLLARS);
+        let before = input_with_ankles(&given, p[joint::HEAD], wrists, ankles, reach_assist::COLLARS);
         rig.solve(&before, &mut out, None);
         let miss_before = (0..2).map(|a| (at(&out, LIMB_JOINTS[a][2]) - wrists[a]).length()).fold(0.0, f64::max);
-        let inp = input(&given, p[joint::HEAD], wrists, reach_assist::TORSO);
+        let feet_before: [f64; 2] = std::array::from_fn(|k| (at(&out, LIMB_JOINTS[2 + k][2]) - ankles[k]).length());
+        let inp = input_with_ankles(&given, p[joint::HEAD], wrists, ankles, reach_assist::TORSO);
         Rig::validate(&inp).unwrap();
         rig.solve(&inp, &mut out, None);
         let miss = (0..2).map(|a| (at(&out, LIMB_JOINTS[a][2]) - wrists[a]).length()).fold(0.0, f64::max);
+        // The bend moves the hips (the head stays): how much farther a foot ends from its target.
+        for k in 0..2 {
+            let foot = (at(&out, LIMB_JOINTS[2 + k][2]) - ankles[k]).length();
+            worst_foot = worst_foot.max(foot - feet_before[k]);
+        }
         cases += 1;
         missed_before += (miss_before > 1e-3) as usize;
         missed += (miss > 1e-3) as usize;
@@ -123,7 +136,7 @@ fn a_torso_that_leaves_the_wrists_out_of_reach_bends_until_they_are_on_target() 
             assert!(ball_in_range(local_of(&out, j), &ROM[j]), "joint {j} out of its range");
         }
     }
-    eprintln!("torso bend: {missed_before} of {cases} missed without it, {missed} with it (worst {worst:.4} m)");
+    eprintln!("torso bend: {missed_before} of {cases} missed without it, {missed} with it (worst {worst:.4} m); a foot at most {worst_foot:.3} m farther");
     // An upright torso misses a third of them; the bend reaches at least 99.9 %.
     assert!(missed_before > cases / 5, "{missed_before} of {cases} missed without the bend");
     assert!(missed * 1000 <= cases, "{missed} of {cases} missed by more than 1 mm (worst {worst} m)");
