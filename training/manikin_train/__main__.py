@@ -133,7 +133,7 @@ def _eval(a: argparse.Namespace) -> int:
     from .evaluate import evaluate, evaluation_set
 
     fs = evaluation_set(a.target, a.cache)
-    result = evaluate(a.models.split(","), fs, progress=not a.json)
+    result = evaluate(a.models.split(","), fs, progress=not a.json, reach_assist=a.reach_assist)
     if not a.by_content:
         result.pop("by_content")
     if a.save:
@@ -237,6 +237,7 @@ def main(argv: list[str] | None = None) -> int:
     ev.add_argument("--by-content", action="store_true", help="add the per-content breakdown")
     ev.add_argument("--json", action="store_true")
     ev.add_argument("--save", type=Path, help="also write {tracks, models, result} to this file (tests/fixtures/eval/python-eval.json)")
+    ev.add_argument("--reach-assist", choices=["none", "collars", "torso"], help="the solver models' reach assist (default: the runtime's, torso in three-point mode, collars in five-point)")
     ev.set_defaults(run=_eval)
     pf = sub.add_parser("profile-step", help="where a training step's time goes (one thread), frames a second")
     pf.add_argument("--config", type=Path, default=Path("configs/manikin-s.json"))

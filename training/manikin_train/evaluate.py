@@ -125,7 +125,7 @@ def resolve_model(name: str):
     return OnnxModel(MODELS_DIR / f"{name}.onnx")
 
 
-def predict_sequence(model, ex: dict, offsets: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+def predict_sequence(model, ex: dict, offsets: np.ndarray, scale: float, reach_assist: str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """World positions (T, 22, 3) and local rotations (T, 22, 4) of one sequence, as the runtime
     builds them: for the solver models the crate's whole-body solve frame by frame with the
     limbs' state (`solved_body`), for the direct ones forward kinematics (float64).
@@ -160,7 +160,12 @@ def predict_sequence(model, ex: dict, offsets: np.ndarray, scale: float) -> tupl
         return wp[0].numpy(), local[0].numpy()
     # The runtime's default reach assist: the torso bend in three-point mode, the collars only in
     # five-point mode (its ankle trackers must stay reached; the bend moves the hips).
-    return solved_body(offsets, out, pos, rot, cfg.knee_softness, REACH.COLLARS if cfg.five_point else REACH.TORSO)
+    reach = REACH_ASSISTS[reach_assist] if reach_assist else REACH.COLLARS if cfg.five_point else REACH.TORSO
+    return solved_body(offsets, out, pos, rot, cfg.knee_softness, reach)
+
+
+#: `reachAssist` names (the runtime's) -> the crate's REACH_ASSIST values.
+REACH_ASSISTS = {"none": REACH.NONE, "collars": REACH.COLLARS, "torso": REACH.TORSO}
 
 
 def solved_body(offsets: np.ndarray, out: dict, pos: np.ndarray, rot: np.ndarray, knee_softness: float, reach_assist: float = REACH.TORSO) -> tuple[np.ndarray, np.ndarray]:
@@ -270,7 +275,7 @@ def tracks_frame_set(paths: list[Path], fps: float, reference_height: float) -> 
                     np.array([reference_height / rest_head_height(o) for o in offs]), names, content, fps)
 
 
-def evaluate(models: list[str], fs: FrameSet, *, progress: bool = False) -> dict:
+def evaluate(models: list[str], fs: FrameSet, *, progress: bool = False, reach_assist: str | None = None) -> dict:
     from tqdm import tqdm
 
     resolved = {name: resolve_model(name) for name in models}
@@ -284,7 +289,7 @@ def evaluate(models: list[str], fs: FrameSet, *, progress: bool = False) -> dict
         groups: dict[str, dict[str, list]] = {key: {} for key in breakdowns}
         for i in tqdm(range(fs.clips), desc=name, unit="seq", disable=not progress):
             ex = fs.clip(i)
-            wp, local = predict_sequence(model, ex, fs.offsets[i], float(fs.scale[i]))
+            wp, local = predict_sequence(model, ex, fs.offsets[i], float(fs.scale[i]), reach_assist)
             m = sequence_metrics(wp, ex["joint_positions"], fs.fps, contacts=ex["contacts"], offsets=fs.offsets[i], local_rotations=local)
             per_seq.append(m)
             by_content.setdefault(fs.content[i], []).append(m)

@@ -78,3 +78,19 @@ def test_bad_rows_are_refused_with_their_frame():
         solve_body(OFFSETS, np.stack([good, bad]))
     with pytest.raises(LimbSolverError, match="must be"):
         solve_body(OFFSETS, good)
+
+
+def test_eval_runs_the_runtime_reach_assist_and_the_one_asked_for():
+    """eval's default for a three-point solver model is the torso bend (as the runtime); with
+    reach_assist='collars' it is the runtime before it: the hands reach at least as well with the bend."""
+    from manikin_train.evaluate import evaluate, tracks_frame_set
+
+    repo = Path(__file__).resolve().parents[2]
+    fs = tracks_frame_set([repo / "public" / "tracks" / "02_06.track.json"], 30.0, 1.6715)
+    default = evaluate(["manikin-s"], fs)["models"]["manikin-s"]
+    torso = evaluate(["manikin-s"], fs, reach_assist="torso")["models"]["manikin-s"]
+    collars = evaluate(["manikin-s"], fs, reach_assist="collars")["models"]["manikin-s"]
+    assert default == torso
+    assert torso["H-PE"] <= collars["H-PE"] + 1e-9
+    with pytest.raises(KeyError):
+        evaluate(["manikin-s"], fs, reach_assist="elbows")
