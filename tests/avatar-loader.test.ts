@@ -84,6 +84,34 @@ describe('loadAvatar', () => {
     expect(() => avatar.fitTo(-1)).toThrow(RangeError);
   });
 
+  it('refuses a damaged VRM with an AvatarLoadError, whatever the damage (cut short, bytes flipped)', async () => {
+    const good = new Uint8Array(readFileSync(files.vrm1));
+    let seed = 7;
+    const next = () => (seed = (seed * 1103515245 + 12345) % 2147483648) / 2147483648;
+    const damaged: [Uint8Array, boolean][] = [];
+    // Cut short: always refused.
+    for (const cut of [12, 20, 100, 2000, good.length >> 1, good.length - 3]) damaged.push([good.slice(0, cut), true]);
+    // Bytes flipped in the JSON chunk (the document, the VRM extension): refused, unless a flip
+    // lands where it changes nothing the loader reads (then it loads).
+    for (let k = 0; k < 6; k++) {
+      const b = good.slice();
+      for (let i = 0; i < 8; i++) b[20 + Math.floor(next() * 3000)] = Math.floor(next() * 256);
+      damaged.push([b, false]);
+    }
+    let refused = 0;
+    for (const [b, mustFail] of damaged) {
+      const r = await loadAvatar(b.slice().buffer).then(() => 'loaded', (e: Error) => e);
+      if (r === 'loaded') {
+        expect(mustFail).toBe(false);
+        continue;
+      }
+      refused++;
+      expect(r).toBeInstanceOf(AvatarLoadError);
+      expect((r as Error).message).toMatch(/^manikin avatar <\d+ bytes>: (is not a loadable glTF|is not a humanoid avatar this can drive) \(.+\)$/s);
+    }
+    expect(refused).toBeGreaterThanOrEqual(6);
+  });
+
   it('refuses what it cannot drive, naming the file and the cause', async () => {
     await expect(loadAvatar(new ArrayBuffer(8))).rejects.toThrow(AvatarLoadError);
     await expect(loadAvatar(new ArrayBuffer(8))).rejects.toThrow(/not a loadable glTF/);
