@@ -74,6 +74,21 @@ describe('loadAvatar', () => {
     expect(r.wrist).toBeLessThan(1e-4);
   });
 
+  it('drives a rig without an upper chest: its chest bone carries spine3, the arms still on the solved joints', async () => {
+    const { GLTFLoader } = await import('three/examples/jsm/loaders/GLTFLoader.js');
+    const scene = (await new GLTFLoader().parseAsync(bytes(GLB), '')).scene;
+    const map: Record<string, string> = Object.fromEntries(JOINT_NAMES.map((n) => [n, n]));
+    delete map.spine3;
+    const avatar = HumanoidAvatar.fromScene(scene, map);
+    expect(avatar.kind).toBe('custom');
+    expect(avatar.bone('spine3')).toBeNull();
+    // The neck and collars hang from the chest in the measured body (spine3's offset is zero).
+    expect(Array.from(avatar.ownBody.offsets.subarray(27, 30))).toEqual([0, 0, 0]);
+    const r = await drive(avatar, 1.7);
+    expect(r.wrist).toBeLessThan(0.01);
+    expect(r.any).toBeLessThan(0.01);
+  });
+
   it('fits the avatar uniformly to a height and keeps its proportions', async () => {
     const avatar = await loadAvatar(bytes(files.vrm1));
     const own = standingHeight(avatar.ownBody);

@@ -163,11 +163,14 @@ export class Retargeter {
     // rig (spine3 missing: zero, its parent's bone carries the upper chest).
     const size = wp(0).y - Math.min(wp(JOINT_NAMES.indexOf('left_ankle')).y, wp(JOINT_NAMES.indexOf('right_ankle')).y);
     const defaultSize = -rest[3 * JOINT_NAMES.indexOf('left_ankle') + 1]!;
+    const spine3Index = JOINT_NAMES.indexOf('spine3');
     for (let j = 1; j < JOINT_COUNT; j++) {
-      const p = PARENTS[j]!;
+      // Measured from the parent's bone; from the chest's where the rig has no upper chest.
+      let p = PARENTS[j]!;
+      if (p === spine3Index && !this._bones[p]) p = PARENTS[p]!;
       let v: Vector3;
       if (this._bones[j] && this._bones[p]) v = wp(j).sub(wp(p)).applyQuaternion(this._facingInv).applyQuaternion(turn[p]!);
-      else if (JOINT_NAMES[j] === 'spine3' && !this._bones[j]) v = new Vector3();
+      else if (j === spine3Index && !this._bones[j]) v = new Vector3();
       else v = new Vector3(DEFAULT_OFFSETS[j]![0], DEFAULT_OFFSETS[j]![1], DEFAULT_OFFSETS[j]![2]).multiplyScalar(size / defaultSize);
       this._restOffsets.set([v.x, v.y, v.z], 3 * j);
     }
