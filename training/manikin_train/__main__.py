@@ -156,7 +156,7 @@ def _eval(a: argparse.Namespace) -> int:
 def _profile(a: argparse.Namespace) -> int:
     from .profile_step import profile_step
 
-    r = profile_step(a.config, a.cache, a.batch, a.window, operators=a.operators)
+    r = profile_step(a.config, a.cache, a.batch, a.window, operators=a.operators, compile=a.compile)
     table = r.pop("top_operators", None)
     print(json.dumps(r))
     if table:
@@ -245,6 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     pf.add_argument("--batch", type=int)
     pf.add_argument("--window", type=int)
     pf.add_argument("--operators", action="store_true", help="add torch.profiler's top operators")
+    pf.add_argument("--compile", action="store_true", help="network, solver and losses through torch.compile (inductor, CPU)")
     pf.set_defaults(run=_profile)
     sa = sub.add_parser("samples", help="the bundled sample tracks (public/tracks) from the cache")
     sa.add_argument("--cache", type=Path, default=DEFAULT_CACHE)

@@ -90,6 +90,10 @@ class TrainConfig:
     #: Start from an exported model's weights (an ONNX path, relative to the repository), e.g.
     #: the shipped model: its training minutes (`manikin.training_minutes`) count into this run's.
     init_from: str = ""
+    #: Run network, solver and losses as one `torch.compile`d function (inductor, CPU): 1.76x the
+    #: frames a second of the plain step at batch 64 x 60, after about 10 minutes of compiling
+    #: that count into the run's minutes (docs/RESULTS.md, profile-step --compile).
+    compile: bool = False
 
     @classmethod
     def load(cls, path: Path, **overrides) -> "TrainConfig":
@@ -400,6 +404,17 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                 "stage": stage, "stage_elapsed": stage_elapsed, "stage_step": stage_step,
                 "history": history, "numpy_rng": rng.bit_generator.state, "torch_rng": gen.get_state(), "config": cfg.as_dict()}
 
+    def forward_losses(sc: TrainConfig, batch: dict, solver) -> dict:
+        """One step's forward pass: the network over the windows, the body, the losses."""
+        pin = primed(*network_inputs(sc.model, batch), sc.model.prime_steps)
+        out, _ = model(*pin, batch["scale"], model.initial_state(sc.batch))
+        out = drop_primed(out, sc.model.prime_steps)
+        wp, _ = predict_pose(sc.model, out, solver, batch["tracker_positions"], batch["tracker_rotations"], batch["feet"])
+        return losses(sc, out, wp, batch)
+
+    # (A stage's config is a constant of the compiled function: a new stage compiles anew.)
+    step_losses = torch.compile(forward_losses) if cfg.compile else forward_losses
+
     lr = cfg.lr
     stage_stopped = "epochs" if epoch >= cfg.epochs else "time"
     while stage < len(stages):
@@ -425,11 +440,7 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                 if sc.device_offsets and not sc.model.five_point:
                     batch = add_device_offsets(batch, gen)
                 batch = add_noise(batch, gen, sc.noise_position_m, sc.noise_rotation_deg, five_point=sc.model.five_point)
-                pin = primed(*network_inputs(sc.model, batch), sc.model.prime_steps)
-                out, _ = model(*pin, batch["scale"], model.initial_state(sc.batch))
-                out = drop_primed(out, sc.model.prime_steps)
-                wp, _ = predict_pose(sc.model, out, make_solver(specs, c, train_set.offsets, sc.model.knee_softness), batch["tracker_positions"], batch["tracker_rotations"], batch["feet"])
-                ls = losses(sc, out, wp, batch)
+                ls = step_losses(sc, batch, make_solver(specs, c, train_set.offsets, sc.model.knee_softness))
                 opt.zero_grad(set_to_none=True)
                 ls["total"].backward()
                 torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
