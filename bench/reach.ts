@@ -33,7 +33,6 @@ const MOVE_FRAMES = 18;
 const HOLD_FRAMES = 27;
 const ON_TARGET_M = 0.001;
 const DEFAULT_CASES = 10_000;
-const DUMP = typeof process !== 'undefined' && process.env.REACH_DUMP === '1';
 /** Largest random turn (rad) per torso joint, per arm joint, and of the pelvis's tilt. */
 const TORSO_TURN = 0.45;
 const ARM_TURN = 0.6;
@@ -253,7 +252,6 @@ export async function runReachBench(o: { env: BenchEnv; samples?: number | undef
       if (miss > ON_TARGET_M && reachAssist === 'torso') {
         const f = m.pose.limbFlags;
         o.log(`reach: case ${c} (${to.dataset} ${to.content}) misses by ${miss.toFixed(4)} m; arm flags ${f[0]}, ${f[1]}; hands ${m.pose.tracking.left}/${m.pose.tracking.right}`);
-        if (DUMP) o.log(`reach: body input ${JSON.stringify(Array.from((m.poseSolver as unknown as { _in: { data: Float64Array } })._in.data))}`);
       }
       if (romViolations(m.solver, m.pose.localRotations, 1)[0] !== 0) rom++;
       if (c % 2000 === 1999) o.log(`reach (${reachAssist}): ${c + 1} of ${cases} cases`);

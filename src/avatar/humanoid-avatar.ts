@@ -19,7 +19,7 @@ import type { VRM } from '@pixiv/three-vrm';
 import { standingHeight, type Body } from '../body/body-model.js';
 import { JOINT_COUNT, JOINT_NAMES, Joint, type JointName } from '../body/skeleton.js';
 import { AvatarLoadError, readAvatar, type AvatarSource } from './manikin-avatar.js';
-import { MANIKIN_BONES, MIXAMO_BONES, Retargeter, VRM_BONES, boneNameMatches, type BoneMap, type PoseLike } from './retarget.js';
+import { MANIKIN_BONES, MIXAMO_BONES, Retargeter, VRM_BONES, findBone, type BoneMap, type PoseLike } from './retarget.js';
 
 export type AvatarKind = 'vrm-1' | 'vrm-0' | 'manikin' | 'mixamo' | 'vrm-names' | 'custom';
 
@@ -27,15 +27,6 @@ export type AvatarKind = 'vrm-1' | 'vrm-0' | 'manikin' | 'mixamo' | 'vrm-names' 
 const VRM_HUMAN_BONES = VRM_BONES as Readonly<Record<JointName, string>>;
 
 const NAME_MAPS: readonly [AvatarKind, BoneMap][] = [['manikin', MANIKIN_BONES], ['mixamo', MIXAMO_BONES], ['vrm-names', VRM_BONES]];
-
-/** Whether `root` has a bone of that name, as the retargeter matches names (boneNameMatches). */
-function hasBone(root: Object3D, name: string): boolean {
-  let found = false;
-  root.traverse((o) => {
-    if ((o as Bone).isBone && boneNameMatches(o.name, name)) found = true;
-  });
-  return found;
-}
 
 export class HumanoidAvatar extends Object3D {
   readonly retargeter: Retargeter;
@@ -84,7 +75,7 @@ export class HumanoidAvatar extends Object3D {
   static fromScene(scene: Object3D, map?: BoneMap): HumanoidAvatar {
     if (map) return new HumanoidAvatar('custom', scene, map);
     for (const [kind, m] of NAME_MAPS) {
-      if (Object.values(m).every((name) => typeof name !== 'string' || hasBone(scene, name) || name.includes('Toe') || name.includes('oes'))) {
+      if (Object.values(m).every((name) => typeof name !== 'string' || findBone(scene, name) !== null || name.includes('Toe') || name.includes('oes'))) {
         return new HumanoidAvatar(kind, scene, m);
       }
     }

@@ -64,7 +64,8 @@ const SEGMENT_CHILD: Partial<Record<JointName, JointName>> = {
   left_shoulder: 'left_elbow', right_shoulder: 'right_elbow', left_elbow: 'left_wrist', right_elbow: 'right_wrist',
 };
 
-function findBone(root: Object3D | Skeleton, name: string | Object3D): Bone | null {
+/** The bone `name` names in `root` (exactly, else by `boneNameMatches`), or the bone given. */
+export function findBone(root: Object3D | Skeleton, name: string | Object3D): Bone | null {
   if (typeof name !== 'string') return name as Bone;
   const bones: Bone[] = 'bones' in root ? root.bones : [];
   if (!('bones' in root)) root.traverse((o) => (o as Bone).isBone && bones.push(o as Bone));
@@ -75,7 +76,7 @@ function findBone(root: Object3D | Skeleton, name: string | Object3D): Bone | nu
  * Whether a rig's bone name is `name` after a prefix: "prefix:" or "prefix_", or Mixamo's
  * "mixamorig" as three.js's glTF loader leaves it (it drops the ':' from node names).
  */
-export function boneNameMatches(boneName: string, name: string): boolean {
+function boneNameMatches(boneName: string, name: string): boolean {
   return boneName === name || boneName.endsWith(`:${name}`) || boneName.endsWith(`_${name}`) || boneName.replace(/^mixamorig\d*/, '') === name;
 }
 
@@ -163,14 +164,15 @@ export class Retargeter {
     // rig (spine3 missing: zero, its parent's bone carries the upper chest).
     const size = wp(0).y - Math.min(wp(JOINT_NAMES.indexOf('left_ankle')).y, wp(JOINT_NAMES.indexOf('right_ankle')).y);
     const defaultSize = -rest[3 * JOINT_NAMES.indexOf('left_ankle') + 1]!;
-    const spine3Index = JOINT_NAMES.indexOf('spine3');
+    const spine2 = JOINT_NAMES.indexOf('spine2');
+    const spine3 = JOINT_NAMES.indexOf('spine3');
     for (let j = 1; j < JOINT_COUNT; j++) {
       // Measured from the parent's bone; from the chest's where the rig has no upper chest.
       let p = PARENTS[j]!;
-      if (p === spine3Index && !this._bones[p]) p = PARENTS[p]!;
+      if (p === spine3 && !this._bones[p]) p = PARENTS[p]!;
       let v: Vector3;
       if (this._bones[j] && this._bones[p]) v = wp(j).sub(wp(p)).applyQuaternion(this._facingInv).applyQuaternion(turn[p]!);
-      else if (j === spine3Index && !this._bones[j]) v = new Vector3();
+      else if (j === spine3 && !this._bones[j]) v = new Vector3();
       else v = new Vector3(DEFAULT_OFFSETS[j]![0], DEFAULT_OFFSETS[j]![1], DEFAULT_OFFSETS[j]![2]).multiplyScalar(size / defaultSize);
       this._restOffsets.set([v.x, v.y, v.z], 3 * j);
     }
@@ -180,8 +182,6 @@ export class Retargeter {
     const index = new Map<Bone, number>();
     // A rig without an upper chest: its chest bone turns with the runtime's spine3 (whose offset
     // is zero in restOffsets), so the neck and collars hang where the runtime puts them.
-    const spine2 = JOINT_NAMES.indexOf('spine2');
-    const spine3 = JOINT_NAMES.indexOf('spine3');
     const chestCarries = !this._bones[spine3] && this._bones[spine2];
     if (chestCarries) this._tpose[spine3]!.copy(this._tpose[spine2]!);
     bones.forEach((b, i) => {

@@ -455,8 +455,7 @@ async function setMode(m: ManikinMode): Promise<void> {
   $('five-point-row').hidden = m !== 'five-point';
   if (!current) return;
   try {
-    const entry = index.tracks.find((t) => t.file === picker.value);
-    await useTrack(current.track, entry?.title ?? current.track.source.name, $('licence').textContent ?? '');
+    await useTrack(current.track, trackLabel(), $('licence').textContent ?? '');
   } catch (e) {
     mode = before;
     modeSelect.value = before;

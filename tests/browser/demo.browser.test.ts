@@ -26,13 +26,18 @@ async function dropFile(page: Page, name: string, bytes: Buffer): Promise<void> 
   await page.dispatchEvent('canvas', 'drop', { dataTransfer: dt });
 }
 
-/** The largest distance (m) between the shown avatar's hand bones and the solved wrists, and over every joint it has, on `frames`. */
-async function avatarOnSolved(page: Page, frames: number[]): Promise<{ wrists: number; joints: number }> {
-  const got = await page.evaluate((fs) => {
+/** Playback paused, manikin-l's solved joints and the shown avatar's rendered ones (22 x 3 each) at `frames`. */
+function solvedAndRendered(page: Page, frames: number[]): Promise<{ solved: number[]; rendered: number[] }[]> {
+  return page.evaluate((fs) => {
     const d = (window as unknown as { __manikinDemo: Demo }).__manikinDemo;
     d.pause();
     return fs.map((i) => ({ solved: d.positions('manikin-l', i), rendered: d.rendered('manikin-l', i) }));
   }, frames);
+}
+
+/** The largest distance (m) between the shown avatar's hand bones and the solved wrists, and over every joint it has, on `frames`. */
+async function avatarOnSolved(page: Page, frames: number[]): Promise<{ wrists: number; joints: number }> {
+  const got = await solvedAndRendered(page, frames);
   let wrists = 0;
   let joints = 0;
   for (const g of got) {
@@ -148,11 +153,7 @@ describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium'
     const node = await m.solveFrames(trackFrames(track));
     await m.dispose();
     const frames = [0, 17, Math.floor(track.frames / 2), track.frames - 1];
-    const got = await page.evaluate((fs) => {
-      const d = (window as unknown as { __manikinDemo: Demo }).__manikinDemo;
-      d.pause();
-      return fs.map((i) => ({ solved: d.positions('manikin-l', i), rendered: d.rendered('manikin-l', i) }));
-    }, frames);
+    const got = await solvedAndRendered(page, frames);
     let worst = 0;
     let worstRendered = 0;
     frames.forEach((i, k) => {

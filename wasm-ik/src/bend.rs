@@ -129,30 +129,6 @@ fn shoulders(offsets: &[DVec3; JOINT_COUNT], wr: &[DQuat; JOINT_COUNT], wp: &[DV
     })
 }
 
-/// Solve the rows x rows system `a y = r` (rows <= 4, `a` symmetric positive definite) in place
-/// by Gaussian elimination with partial pivoting.
-fn solve_small(a: &mut [[f64; 4]; 4], r: &mut [f64; 4], rows: usize) {
-    for i in 0..rows {
-        let p = (i..rows).max_by(|&x, &y| a[x][i].abs().total_cmp(&a[y][i].abs())).unwrap_or(i);
-        a.swap(i, p);
-        r.swap(i, p);
-        for k in i + 1..rows {
-            let f = a[k][i] / a[i][i];
-            for c in i..rows {
-                a[k][c] -= f * a[i][c];
-            }
-            r[k] -= f * r[i];
-        }
-    }
-    for i in (0..rows).rev() {
-        let mut v = r[i];
-        for c in i + 1..rows {
-            v -= a[i][c] * r[c];
-        }
-        r[i] = v / a[i][i];
-    }
-}
-
 /// The torso `local0` (world rotations `wr0`) bent by `b` (a world turn of the upper body about
 /// the head joint) after its neck turned by `nu` (a world rotation vector at the neck joint, in
 /// the unbent torso's frame), into `local`: the spine joints take their shares of `b` within
@@ -202,8 +178,8 @@ pub fn bend_torso(offsets: &[DVec3; JOINT_COUNT], local: &mut [DQuat; JOINT_COUN
     for _ in 0..BEND_STEPS {
         // Rows: the arms out of reach; columns: the turn about the head (3), the neck's (3).
         let mut rows = 0;
-        let mut jac = [[DVec3::ZERO; 2]; 4];
-        let mut res = [0.0; 4];
+        let mut jac = [[DVec3::ZERO; 2]; 2];
+        let mut res = [0.0; 2];
         let neck_to_head = wp[joint::HEAD] - wp[joint::NECK];
         for arm in 0..2 {
             let (s, far, near) = bases[arm];
@@ -223,19 +199,17 @@ pub fn bend_torso(offsets: &[DVec3; JOINT_COUNT], local: &mut [DQuat; JOINT_COUN
         if rows == 0 {
             break;
         }
-        // Minimum-norm damped step: -J^T (J J^T + damping^2 I)^-1 r.
-        let mut a = [[0.0; 4]; 4];
-        for i in 0..rows {
-            for k in 0..rows {
-                a[i][k] = jac[i][0].dot(jac[k][0]) + jac[i][1].dot(jac[k][1]) + if i == k { l2 } else { 0.0 };
-            }
-        }
-        solve_small(&mut a, &mut res, rows);
-        let (mut d_bend, mut d_neck) = (DVec3::ZERO, DVec3::ZERO);
-        for i in 0..rows {
-            d_bend -= jac[i][0] * res[i];
-            d_neck -= jac[i][1] * (res[i] * NECK_WEIGHT);
-        }
+        // Minimum-norm damped step: -J^T (J J^T + damping^2 I)^-1 r (one or two rows).
+        let dot = |a: &[DVec3; 2], c: &[DVec3; 2]| a[0].dot(c[0]) + a[1].dot(c[1]);
+        let y = if rows == 1 {
+            [res[0] / (dot(&jac[0], &jac[0]) + l2), 0.0]
+        } else {
+            let (a11, a12, a22) = (dot(&jac[0], &jac[0]) + l2, dot(&jac[0], &jac[1]), dot(&jac[1], &jac[1]) + l2);
+            let det = a11 * a22 - a12 * a12;
+            [(a22 * res[0] - a12 * res[1]) / det, (a11 * res[1] - a12 * res[0]) / det]
+        };
+        let mut d_bend = -(jac[0][0] * y[0] + jac[1][0] * y[1]);
+        let mut d_neck = -(jac[0][1] * y[0] + jac[1][1] * y[1]) * NECK_WEIGHT;
         let size = (d_bend.length_squared() + d_neck.length_squared()).sqrt();
         if !(size > 1e-12) {
             break;

@@ -219,10 +219,6 @@ impl Rig {
         Ok(())
     }
 
-    fn torso_kinematics(&self, local: &[DQuat; JOINT_COUNT], world_rot: &mut [DQuat; JOINT_COUNT], world_pos: &mut [DVec3; JOINT_COUNT]) {
-        torso_kinematics(&self.offsets, local, world_rot, world_pos);
-    }
-
     /// The whole body on one forward kinematics: the torso (root at the origin), bent where an
     /// arm cannot reach (REACH_ASSIST 2), the root placed (ROOT_FROM_HEAD), the collars turned
     /// (REACH_ASSIST 1 or 2), then each limb solved from its base,
@@ -247,7 +243,7 @@ impl Rig {
         // The torso with the root at the origin.
         let mut world_rot = [DQuat::IDENTITY; JOINT_COUNT];
         let mut world_pos = [DVec3::ZERO; JOINT_COUNT];
-        self.torso_kinematics(&local, &mut world_rot, &mut world_pos);
+        torso_kinematics(&self.offsets, &local, &mut world_rot, &mut world_pos);
         let given = DVec3::new(input[ROOT_POSITION], input[ROOT_POSITION + 1], input[ROOT_POSITION + 2]);
         if input[REACH_ASSIST] == reach_assist::TORSO {
             // Head-relative targets: the head joint stays on `given` (ROOT_FROM_HEAD, checked).
