@@ -200,15 +200,28 @@ def rot_l1(m, q):
 
 
 def losses(cfg: TrainConfig, out: dict, wp: torch.Tensor, batch: dict) -> dict:
+    """The weighted total of the config's terms (`loss_terms`), and each term (detached)."""
+    return weighted_losses(cfg.weights, loss_terms(cfg.model, out, wp, batch, cfg.weights))
+
+
+def weighted_losses(weights: dict, terms: dict) -> dict:
+    total = sum(weights.get(k, 0.0) * v for k, v in terms.items())
+    return {"total": total, **{k: v.detach() for k, v in terms.items()}}
+
+
+def loss_terms(model_cfg: ModelConfig, out: dict, wp: torch.Tensor, batch: dict, weights: dict | None = None) -> dict:
+    """Every loss term (undetached). The optional terms (`hand_reach`, `pop`, `pop_start`) are
+    computed where `weights` gives them a weight, and always with `weights=None`: a compiled
+    training step then does not depend on the stage's weights (one compile for every stage)."""
     gt = batch["joint_positions"]
-    w = cfg.weights
+    w = weights
     cm = 100.0
     terms = {"position": (wp - gt).abs().mean() * cm}
     vel = 0.0
     for g in (1, 3, 5):
         vel = vel + ((wp[:, g:] - wp[:, :-g]) - (gt[:, g:] - gt[:, :-g])).abs().mean() * cm
     terms["velocity"] = vel / 3
-    if not cfg.model.solver:
+    if not model_cfg.solver:
         terms["rotation"] = rot_l1(out["local_rotations"][..., 1:, :, :], batch["joint_rotations"][..., 1:, :]) + rot_l1(out["root_rotation"], batch["root_rotation"])
     else:
         terms["rotation"] = rot_l1(out["root_rotation"], batch["root_rotation"]) + rot_l1(out["torso_rotations"], batch["torso_rotations"])
@@ -218,7 +231,7 @@ def losses(cfg: TrainConfig, out: dict, wp: torch.Tensor, batch: dict) -> dict:
         cs = out["swivel_cos_sin"]
         d = torch.atan2(cs[..., 1], cs[..., 0]) - batch["swivel"]
         terms["swivel_angle"] = torch.atan2(torch.sin(d), torch.cos(d)).abs().mean()
-        if cfg.model.five_point:
+        if model_cfg.five_point:
             terms["rotation"] = terms["rotation"] + rot_l1(out["wrist_rotations"], batch["tracker_rotations"][..., 1:, :])
         else:
             terms["ankle"] = (out["ankle_targets"] - batch["ankle_targets"]).abs().mean() * cm
@@ -230,15 +243,14 @@ def losses(cfg: TrainConfig, out: dict, wp: torch.Tensor, batch: dict) -> dict:
     feet_v = (wp[:, 1:, TOES] - wp[:, :-1, TOES])[..., [0, 2]].norm(dim=-1)
     terms["skate"] = (feet_v * planted).sum() / planted.sum().clamp_min(1.0) * cm
     terms["floor"] = torch.relu(-wp[..., FEET, 1]).mean() * cm
-    if w.get("hand_reach", 0.0):
+    if w is None or w.get("hand_reach", 0.0):
         terms["hand_reach"] = hand_miss(wp, batch["tracker_positions"]).mean()
-    if w.get("pop", 0.0) or w.get("pop_start", 0.0):
+    if w is None or w.get("pop", 0.0) or w.get("pop_start", 0.0):
         excess = pop_excess(wp, gt)
         terms["pop"] = excess.mean()
         # The first step of a window is the step out of its primed start.
         terms["pop_start"] = excess[:, 0].mean()
-    total = sum(w.get(k, 0.0) * v for k, v in terms.items())
-    return {"total": total, **{k: v.detach() for k, v in terms.items()}}
+    return terms
 
 
 def finetune_stages(finetune: dict | list | None) -> list[dict]:
@@ -404,16 +416,17 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                 "stage": stage, "stage_elapsed": stage_elapsed, "stage_step": stage_step,
                 "history": history, "numpy_rng": rng.bit_generator.state, "torch_rng": gen.get_state(), "config": cfg.as_dict()}
 
-    def forward_losses(sc: TrainConfig, batch: dict, solver) -> dict:
-        """One step's forward pass: the network over the windows, the body, the losses."""
-        pin = primed(*network_inputs(sc.model, batch), sc.model.prime_steps)
-        out, _ = model(*pin, batch["scale"], model.initial_state(sc.batch))
-        out = drop_primed(out, sc.model.prime_steps)
-        wp, _ = predict_pose(sc.model, out, solver, batch["tracker_positions"], batch["tracker_rotations"], batch["feet"])
-        return losses(sc, out, wp, batch)
+    def forward_terms(batch: dict, solver, weights: dict | None) -> dict:
+        """One step's forward pass: the network over the windows, the body, every loss term.
+        Nothing in it depends on the stage (the stages differ in learning rate and weights), so
+        a compiled step compiles once for the whole run."""
+        pin = primed(*network_inputs(cfg.model, batch), cfg.model.prime_steps)
+        out, _ = model(*pin, batch["scale"], model.initial_state(cfg.batch))
+        out = drop_primed(out, cfg.model.prime_steps)
+        wp, _ = predict_pose(cfg.model, out, solver, batch["tracker_positions"], batch["tracker_rotations"], batch["feet"])
+        return loss_terms(cfg.model, out, wp, batch, weights)
 
-    # (A stage's config is a constant of the compiled function: a new stage compiles anew.)
-    step_losses = torch.compile(forward_losses) if cfg.compile else forward_losses
+    step_terms = torch.compile(forward_terms) if cfg.compile else forward_terms
 
     lr = cfg.lr
     stage_stopped = "epochs" if epoch >= cfg.epochs else "time"
@@ -440,7 +453,8 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                 if sc.device_offsets and not sc.model.five_point:
                     batch = add_device_offsets(batch, gen)
                 batch = add_noise(batch, gen, sc.noise_position_m, sc.noise_rotation_deg, five_point=sc.model.five_point)
-                ls = step_losses(sc, batch, make_solver(specs, c, train_set.offsets, sc.model.knee_softness))
+                solver = make_solver(specs, c, train_set.offsets, sc.model.knee_softness)
+                ls = weighted_losses(sc.weights, step_terms(batch, solver, None if cfg.compile else sc.weights))
                 opt.zero_grad(set_to_none=True)
                 ls["total"].backward()
                 torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)

@@ -202,6 +202,33 @@ def test_the_hand_reach_term_is_the_solved_wrists_distance_from_their_trackers()
     assert torch.isfinite(wp.grad).all() and wp.grad[0, 1, WRISTS[1], 2] < 0  # pulls the wrist toward the tracker
 
 
+def test_the_stage_independent_loss_terms_weigh_to_the_same_total(clip):
+    """A compiled training step computes every term whatever the stage's weights (one compile for
+    every stage) and weighs them outside: the same total and gradients as the stage's own terms."""
+    from dataclasses import replace
+
+    import torch
+
+    from manikin_train.train import gather_windows, limb_specs, loss_terms, losses, make_solver, network_inputs, predict_pose, primed, weighted_losses
+
+    fs = frame_set([clip, clip], 1.6715)
+    cfg = TrainConfig(model=ModelConfig(kind="manikin", hidden=24, layers=1))
+    torch.manual_seed(0)
+    model = StreamingModel(cfg.model)
+    batch = gather_windows(fs, np.array([0, 1]), np.array([5, 9]), 12)
+    out, _ = model(*primed(*network_inputs(cfg.model, batch), 0), batch["scale"], model.initial_state(2))
+    solver = make_solver(limb_specs(fs.offsets), np.array([0, 1]), fs.offsets, cfg.model.knee_softness)
+    wp, _ = predict_pose(cfg.model, out, solver, batch["tracker_positions"], batch["tracker_rotations"], batch["feet"])
+    for weights in (cfg.weights, {**cfg.weights, "pop": 30.0, "pop_start": 5.0}, {**cfg.weights, "hand_reach": 20.0}):
+        own = losses(replace(cfg, weights=weights), out, wp, batch)
+        every = weighted_losses(weights, loss_terms(cfg.model, out, wp, batch, None))
+        assert set(own) <= set(every) and {"pop", "pop_start", "hand_reach"} <= set(every)
+        assert torch.allclose(own["total"], every["total"], rtol=1e-6, atol=1e-6)
+        g_own = torch.autograd.grad(own["total"], model.head[-1].bias, retain_graph=True)[0]
+        g_every = torch.autograd.grad(every["total"], model.head[-1].bias, retain_graph=True)[0]
+        assert torch.allclose(g_own, g_every, rtol=1e-5, atol=1e-7)
+
+
 def test_the_model_card_names_each_fine_tuning_stage(trained, tmp_path):
     from manikin_train.export import export_onnx, model_card
     from manikin_train.model import load_model
