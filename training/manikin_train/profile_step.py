@@ -14,7 +14,7 @@ import torch
 
 from .model import StreamingModel
 from .pose_assembly import predict_pose
-from .train import TrainConfig, add_noise, drop_primed, gather_windows, losses, make_solver, network_inputs, primed
+from .train import TrainConfig, add_noise, drop_primed, forward_terms, gather_windows, losses, make_solver, network_inputs, primed, weighted_losses
 from .training_data import WindowSampler, eval_set, limb_specs
 
 PARTS = ("batch", "network", "solver", "losses", "backward", "optimizer")
@@ -33,15 +33,9 @@ def profile_step(config: Path, cache: Path, batch: int | None = None, window: in
     opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
     spent = dict.fromkeys(PARTS, 0.0)
 
-    def forward(b: dict, solver) -> dict:
-        out, _ = model(*primed(*network_inputs(cfg.model, b), cfg.model.prime_steps), b["scale"], model.initial_state(batch))
-        out = drop_primed(out, cfg.model.prime_steps)
-        wp, _ = predict_pose(cfg.model, out, solver, b["tracker_positions"], b["tracker_rotations"], b["feet"])
-        return losses(cfg, out, wp, b)
-
-    # --compile: network, solver and losses as one torch.compile'd function (inductor, CPU); the
-    # parts are then timed together (reported under "network").
-    compiled = torch.compile(forward) if compile else None
+    # --compile: the training step's compiled function (network, solver and every loss term,
+    # `train.forward_terms`; inductor, CPU); the parts are then timed together (under "network").
+    compiled = torch.compile(forward_terms) if compile else None
 
     def step(record: bool = True) -> None:
         marks = [time.perf_counter()]
@@ -50,7 +44,7 @@ def profile_step(config: Path, cache: Path, batch: int | None = None, window: in
         marks.append(time.perf_counter())
         solver = make_solver(specs, c, fs.offsets, cfg.model.knee_softness)
         if compiled is not None:
-            ls = compiled(b, solver)
+            ls = weighted_losses(cfg.weights, compiled(model, b, solver, None))
             marks += [time.perf_counter()] * 3
         else:
             out, _ = model(*primed(*network_inputs(cfg.model, b), cfg.model.prime_steps), b["scale"], model.initial_state(batch))

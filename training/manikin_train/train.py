@@ -214,7 +214,6 @@ def loss_terms(model_cfg: ModelConfig, out: dict, wp: torch.Tensor, batch: dict,
     computed where `weights` gives them a weight, and always with `weights=None`: a compiled
     training step then does not depend on the stage's weights (one compile for every stage)."""
     gt = batch["joint_positions"]
-    w = weights
     cm = 100.0
     terms = {"position": (wp - gt).abs().mean() * cm}
     vel = 0.0
@@ -243,14 +242,26 @@ def loss_terms(model_cfg: ModelConfig, out: dict, wp: torch.Tensor, batch: dict,
     feet_v = (wp[:, 1:, TOES] - wp[:, :-1, TOES])[..., [0, 2]].norm(dim=-1)
     terms["skate"] = (feet_v * planted).sum() / planted.sum().clamp_min(1.0) * cm
     terms["floor"] = torch.relu(-wp[..., FEET, 1]).mean() * cm
-    if w is None or w.get("hand_reach", 0.0):
+    if weights is None or weights.get("hand_reach", 0.0):
         terms["hand_reach"] = hand_miss(wp, batch["tracker_positions"]).mean()
-    if w is None or w.get("pop", 0.0) or w.get("pop_start", 0.0):
+    if weights is None or weights.get("pop", 0.0) or weights.get("pop_start", 0.0):
         excess = pop_excess(wp, gt)
         terms["pop"] = excess.mean()
         # The first step of a window is the step out of its primed start.
         terms["pop_start"] = excess[:, 0].mean()
     return terms
+
+
+def forward_terms(model: StreamingModel, batch: dict, solver, weights: dict | None = None) -> dict:
+    """One training step's forward pass: the network over the windows (primed), the body, every
+    loss term (`loss_terms`). With `weights=None` nothing in it depends on the stage (the stages
+    differ in learning rate and weights), so a compiled step compiles once for the whole run;
+    `profile-step --compile` compiles the same function."""
+    mc = model.config
+    out, _ = model(*primed(*network_inputs(mc, batch), mc.prime_steps), batch["scale"], model.initial_state(batch["scale"].shape[0]))
+    out = drop_primed(out, mc.prime_steps)
+    wp, _ = predict_pose(mc, out, solver, batch["tracker_positions"], batch["tracker_rotations"], batch["feet"])
+    return loss_terms(mc, out, wp, batch, weights)
 
 
 def finetune_stages(finetune: dict | list | None) -> list[dict]:
@@ -416,16 +427,6 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                 "stage": stage, "stage_elapsed": stage_elapsed, "stage_step": stage_step,
                 "history": history, "numpy_rng": rng.bit_generator.state, "torch_rng": gen.get_state(), "config": cfg.as_dict()}
 
-    def forward_terms(batch: dict, solver, weights: dict | None) -> dict:
-        """One step's forward pass: the network over the windows, the body, every loss term.
-        Nothing in it depends on the stage (the stages differ in learning rate and weights), so
-        a compiled step compiles once for the whole run."""
-        pin = primed(*network_inputs(cfg.model, batch), cfg.model.prime_steps)
-        out, _ = model(*pin, batch["scale"], model.initial_state(cfg.batch))
-        out = drop_primed(out, cfg.model.prime_steps)
-        wp, _ = predict_pose(cfg.model, out, solver, batch["tracker_positions"], batch["tracker_rotations"], batch["feet"])
-        return loss_terms(cfg.model, out, wp, batch, weights)
-
     step_terms = torch.compile(forward_terms) if cfg.compile else forward_terms
 
     lr = cfg.lr
@@ -454,7 +455,7 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                     batch = add_device_offsets(batch, gen)
                 batch = add_noise(batch, gen, sc.noise_position_m, sc.noise_rotation_deg, five_point=sc.model.five_point)
                 solver = make_solver(specs, c, train_set.offsets, sc.model.knee_softness)
-                ls = weighted_losses(sc.weights, step_terms(batch, solver, None if cfg.compile else sc.weights))
+                ls = weighted_losses(sc.weights, step_terms(model, batch, solver, None if cfg.compile else sc.weights))
                 opt.zero_grad(set_to_none=True)
                 ls["total"].backward()
                 torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
