@@ -115,6 +115,7 @@ export async function setupXR(renderer: THREE.WebGLRenderer, scene: THREE.Scene,
     const pose = manikin.update(lastFrame);
     if (pose.valid) avatar().applyPose(pose);
     recorder?.capture(lastFrame);
+    saver?.frameAdded();
     return true;
   };
   (renderer.xr as unknown as { manikinOnFrame?: typeof onFrame }).manikinOnFrame = onFrame;
@@ -134,7 +135,8 @@ export async function setupXR(renderer: THREE.WebGLRenderer, scene: THREE.Scene,
       recorder = new XRTrackRecorder();
       const r = recorder;
       onStatus('recording...');
-      // Saved as it goes (IndexedDB), so that a crash or a closed tab keeps all but the last 0.25 s.
+      // Saved as it goes (IndexedDB), so that a crash or a closed tab keeps all but the frames of the
+      // write in flight (the last 0.25 s on an idle page; 0.4-0.7 s at 3 frames a second on a starved one).
       saver = null;
       void RecordingStore.open()
         .then((store) => {

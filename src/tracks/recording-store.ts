@@ -89,7 +89,9 @@ export class RecordingStore {
    */
   async append(id: string, chunk: RecordingChunk, totals: { frames: number; first: number; last: number }): Promise<void> {
     if (chunk.times.length === 0) return;
-    const tx = this._db.transaction(['recordings', 'chunks'], 'readwrite');
+    // Relaxed: committed once the OS has the data (no flush to disk per chunk, which costs most of
+    // a write on a busy disk); a crashed page or browser keeps it, a power cut may not.
+    const tx = this._db.transaction(['recordings', 'chunks'], 'readwrite', { durability: 'relaxed' });
     tx.objectStore('chunks').put({ id, ...chunk });
     const row = this._rows.get(id);
     if (!row) throw new Error(`RecordingStore.append: recording ${id} was not begun here`);
@@ -135,8 +137,12 @@ export class RecordingStore {
 }
 
 /**
- * Saves a recorder's new frames to a store every `intervalMs` (writes one after another; a
- * failed write is reported once through `onError` and the recording goes on in memory).
+ * Saves a recorder's new frames to a store at most every `intervalMs` (writes one after another;
+ * a failed write is reported once through `onError` and the recording goes on in memory). A
+ * timer flushes, and so does `frameAdded()` when the interval has passed: on a busy page the
+ * timer runs late (its turn comes between long frames), the frame loop does not. A write that
+ * ends after the interval is followed at once by the next, so a slow store costs one write's
+ * time, not a write and a wait for the timer.
  */
 export class RecordingSaver {
   private _id: Promise<string> | null = null;
@@ -146,15 +152,22 @@ export class RecordingSaver {
   private _failed = false;
   private _inFlight = false;
   private _first: number | undefined;
+  /** performance.now() when the last write began. */
+  private _lastStart = Number.NEGATIVE_INFINITY;
 
   constructor(
     private readonly _store: RecordingStore,
     private readonly _recorder: () => TrackRecorder | null,
     private readonly _info: () => RecordingInfo,
     private readonly _onError: (e: Error) => void = () => {},
-    intervalMs = 250,
+    private readonly _intervalMs = 250,
   ) {
-    this._timer = setInterval(() => void this.flush(), intervalMs);
+    this._timer = setInterval(() => void this.flush(), _intervalMs);
+  }
+
+  /** The recorder took a frame: flush if the interval has passed since the last write began. */
+  frameAdded(): void {
+    if (this._timer !== null && performance.now() - this._lastStart >= this._intervalMs) void this.flush();
   }
 
   /** Frames saved so far. */
@@ -176,6 +189,7 @@ export class RecordingSaver {
     this._id ??= this._store.begin(rec.devices, this._info());
     const id = this._id;
     this._inFlight = true;
+    this._lastStart = performance.now();
     this._writing = (async () => {
       try {
         await this._store.append(await id, chunk, totals);
@@ -187,7 +201,9 @@ export class RecordingSaver {
         this._inFlight = false;
       }
     })();
-    return this._writing;
+    const writing = this._writing;
+    // A write slower than the interval: the frames that came meanwhile go at once.
+    return writing.then(() => (this._writing === writing ? this.frameAdded() : undefined));
   }
 
   /** The recording was stopped and kept elsewhere: stop saving and forget it in the store. */
