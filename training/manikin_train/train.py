@@ -81,6 +81,9 @@ class TrainConfig:
     breadth: bool = False
     #: Share of the training windows per dataset ("bandai", "extra"); {} = by length.
     dataset_shares: dict = field(default_factory=dict)
+    #: Within each dataset share, the windows per person: "length" (by frames) or "sqrt" (by
+    #: the square root of a person's frames; `training_data.WindowSampler`).
+    person_weighting: str = "length"
     #: Validation sets, the best epoch chosen on their clips together: "bandai-validation",
     #: "people-validation".
     validation: list = field(default_factory=lambda: ["bandai-validation"])
@@ -372,7 +375,7 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
         val_set = validation_set(cfg)
     specs = limb_specs(train_set.offsets)
     val_specs = limb_specs(val_set.offsets)
-    sampler = WindowSampler(train_set, cfg.window, rng, cfg.dataset_shares or None)
+    sampler = WindowSampler(train_set, cfg.window, rng, cfg.dataset_shares or None, cfg.person_weighting)
     model = StreamingModel(cfg.model)
     prior_minutes = 0.0
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)

@@ -197,12 +197,21 @@ def limb_specs(offsets: np.ndarray) -> list:
     return [[limb_spec(o, k) for k in range(4)] for o in np.asarray(offsets)]
 
 
+#: How a group's windows are shared among its people (`WindowSampler`'s `person_weighting`).
+PERSON_WEIGHTINGS = ("length", "sqrt")
+
+
 class WindowSampler:
     """Random windows of `length` frames from the clips that long: chance by length, and with
     `dataset_shares` ({dataset or "extra": share}) each dataset's clips together get that share
-    of the windows (the extra datasets together under "extra"), chance by length within it."""
+    of the windows (the extra datasets together under "extra"), chance by length within it.
+    `person_weighting` "sqrt" shares each group's windows among its people (`fs.people`; clips
+    without one count as one person) by the square root of their frames, chance by length within
+    a person: a person with 100 times the frames gets 10 times the windows, not 100."""
 
-    def __init__(self, fs: FrameSet, length: int, rng: np.random.Generator, dataset_shares: dict | None = None) -> None:
+    def __init__(self, fs: FrameSet, length: int, rng: np.random.Generator, dataset_shares: dict | None = None, person_weighting: str = "length") -> None:
+        if person_weighting not in PERSON_WEIGHTINGS:
+            raise ValueError(f"WindowSampler: person_weighting {person_weighting!r} is not one of {PERSON_WEIGHTINGS}")
         self.fs = fs
         self.length = length
         self.rng = rng
@@ -211,8 +220,13 @@ class WindowSampler:
             raise ValueError(f"WindowSampler: no clip has {length + 1} frames")
         self.clips = ok
         w = (fs.lengths[ok] - length).astype(np.float64)
+        group = np.array(["extra" if fs.datasets[i] in EXTRA_SETS else fs.datasets[i] for i in ok]) if fs.datasets else np.full(len(ok), "")
+        if person_weighting == "sqrt":
+            person = np.array([f"{group[k]}/{fs.people[i] if fs.people else ''}" for k, i in enumerate(ok)])
+            for who in np.unique(person):
+                m = person == who
+                w[m] *= np.sqrt(w[m].sum()) / w[m].sum()
         if dataset_shares:
-            group = np.array(["extra" if fs.datasets[i] in EXTRA_SETS else fs.datasets[i] for i in ok])
             shares = {g: float(dataset_shares.get(g, 0.0)) for g in np.unique(group)}
             if sum(shares.values()) <= 0:
                 raise ValueError(f"WindowSampler: dataset_shares {dataset_shares} gives no weight to the training set's datasets {sorted(shares)}")

@@ -219,6 +219,24 @@ def test_dataset_shares_sampler():
         WindowSampler(fs, 60, np.random.default_rng(0), {"other": 1.0})
 
 
+def test_person_weighting_sqrt_shares_a_group_by_the_root_of_each_persons_frames():
+    from manikin_train.training_data import FrameSet, WindowSampler
+
+    lengths = np.array([4000, 4000, 900, 400, 2000])
+    fs = FrameSet({}, np.concatenate([[0], np.cumsum(lengths)[:-1]]), lengths, np.zeros((5, 22, 3)), np.ones(5), list("abcde"), [""] * 5, 30.0,
+                  ["cmu-daz", "cmu-daz", "hdm05", "hdm05", "bandai"], ["cmu:salsa", "cmu:salsa", "hdm05:mm", "hdm05:tr", ""])
+    ww = lengths[:4] - 60.0
+    by_length = WindowSampler(fs, 60, np.random.default_rng(0), {"bandai": 0.5, "extra": 0.5})
+    sqrt = WindowSampler(fs, 60, np.random.default_rng(0), {"bandai": 0.5, "extra": 0.5}, "sqrt")
+    np.testing.assert_allclose(by_length.p[:4], 0.5 * ww / ww.sum())
+    root = np.sqrt([ww[:2].sum(), ww[2], ww[3]])
+    np.testing.assert_allclose([sqrt.p[:2].sum(), sqrt.p[2], sqrt.p[3]], 0.5 * root / root.sum())
+    np.testing.assert_allclose(sqrt.p[0], sqrt.p[1])  # by length within a person
+    assert sqrt.p[4] == pytest.approx(0.5)  # the shares stay the datasets'
+    with pytest.raises(ValueError, match="person_weighting"):
+        WindowSampler(fs, 60, np.random.default_rng(0), None, "person")
+
+
 def test_time_warp_keeps_the_clip_valid_and_changes_its_speed():
     clip, _ = load_clip(BANDAI)
     same = time_warp(clip, 1.0)
