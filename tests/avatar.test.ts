@@ -86,6 +86,13 @@ describe('ManikinAvatar', () => {
     near(nearest(hand.x, hand.y, hand.z), [1, 1, 1]);
     avatar.setLook('skin');
     expect((avatar.mesh.material as { name: string }).name).toBe('skin');
+    // Dressed again in other colours: the same material and colour buffer, repainted.
+    avatar.setLook('mannequin', { shirt: 0x00ff00 });
+    expect(avatar.mesh.material).toBe(mat);
+    expect(avatar.mesh.geometry.attributes.color).toBe(colour);
+    expect((colour as { version: number }).version).toBeGreaterThan(0);
+    near(nearest(chest.x, chest.y, chest.z + 0.15), [0, 1, 0]);
+    avatar.setLook('skin');
     // The corrective helpers turn by half their hinge's rotation.
     const pose = poses[1]!;
     avatar.applyPose(pose);

@@ -78,6 +78,8 @@ export class ManikinAvatar extends Object3D {
   private static readonly _identity = new Quaternion();
   /** The mesh's own (skin) material, for the 'skin' look. */
   private readonly _skin: Material | Material[];
+  /** The mannequin's material, made on the first `setLook('mannequin')` and kept for the next. */
+  private _mannequin: MeshStandardMaterial | null = null;
   private _look: AvatarLook = 'skin';
 
   private constructor(scene: Object3D) {
@@ -117,7 +119,8 @@ export class ManikinAvatar extends Object3D {
 
   /**
    * Dress the avatar: 'mannequin' (shirt, trousers, shoes; `colours` to choose them) or 'skin'
-   * (the mesh's own material). `load` applies `options.look`, 'mannequin' unless asked.
+   * (the mesh's own material). `load` applies `options.look`, 'mannequin' unless asked. A later
+   * call repaints the same material and colour buffer (nothing made anew, nothing to dispose).
    */
   setLook(look: AvatarLook, colours: MannequinColours = {}): void {
     this._look = look;
@@ -132,7 +135,9 @@ export class ManikinAvatar extends Object3D {
     const si = g.attributes.skinIndex!;
     const sw = g.attributes.skinWeight!;
     const n = g.attributes.position!.count;
-    const colour = new Float32Array(3 * n);
+    // Repainted in place on a later call (the same buffer, uploaded again), not a new one.
+    const attr = g.attributes.color instanceof BufferAttribute && g.attributes.color.count === n && g.attributes.color.itemSize === 3 ? g.attributes.color : null;
+    const colour = attr ? (attr.array as Float32Array) : new Float32Array(3 * n);
     for (let i = 0; i < n; i++) {
       let r = 0;
       let gr = 0;
@@ -145,10 +150,14 @@ export class ManikinAvatar extends Object3D {
         gr += w * b.g;
         bl += w * b.b;
       }
-      colour.set([r, gr, bl], 3 * i);
+      colour[3 * i] = r;
+      colour[3 * i + 1] = gr;
+      colour[3 * i + 2] = bl;
     }
-    g.setAttribute('color', new BufferAttribute(colour, 3));
-    this.mesh.material = new MeshStandardMaterial({ vertexColors: true, roughness: 0.8, metalness: 0 });
+    if (attr) attr.needsUpdate = true;
+    else g.setAttribute('color', new BufferAttribute(colour, 3));
+    this._mannequin ??= new MeshStandardMaterial({ vertexColors: true, roughness: 0.8, metalness: 0 });
+    this.mesh.material = this._mannequin;
   }
 
   /** Load the avatar GLB (default: the one bundled with the library), dressed as `options.look` (default 'mannequin'). */
