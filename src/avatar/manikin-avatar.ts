@@ -80,6 +80,8 @@ export class ManikinAvatar extends Object3D {
   private readonly _skin: Material | Material[];
   /** The mannequin's material, made on the first `setLook('mannequin')` and kept for the next. */
   private _mannequin: MeshStandardMaterial | null = null;
+  /** Its vertex colours (the geometry's 'color' attribute while dressed), repainted by each later call. */
+  private _mannequinColours: BufferAttribute | null = null;
   private _look: AvatarLook = 'skin';
 
   private constructor(scene: Object3D) {
@@ -136,8 +138,8 @@ export class ManikinAvatar extends Object3D {
     const sw = g.attributes.skinWeight!;
     const n = g.attributes.position!.count;
     // Repainted in place on a later call (the same buffer, uploaded again), not a new one.
-    const attr = g.attributes.color instanceof BufferAttribute && g.attributes.color.count === n && g.attributes.color.itemSize === 3 ? g.attributes.color : null;
-    const colour = attr ? (attr.array as Float32Array) : new Float32Array(3 * n);
+    this._mannequinColours ??= new BufferAttribute(new Float32Array(3 * n), 3);
+    const colour = this._mannequinColours.array as Float32Array;
     for (let i = 0; i < n; i++) {
       let r = 0;
       let gr = 0;
@@ -154,8 +156,8 @@ export class ManikinAvatar extends Object3D {
       colour[3 * i + 1] = gr;
       colour[3 * i + 2] = bl;
     }
-    if (attr) attr.needsUpdate = true;
-    else g.setAttribute('color', new BufferAttribute(colour, 3));
+    this._mannequinColours.needsUpdate = true;
+    g.setAttribute('color', this._mannequinColours);
     this._mannequin ??= new MeshStandardMaterial({ vertexColors: true, roughness: 0.8, metalness: 0 });
     this.mesh.material = this._mannequin;
   }
