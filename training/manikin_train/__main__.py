@@ -132,7 +132,7 @@ def _export(a: argparse.Namespace) -> int:
 def _eval(a: argparse.Namespace) -> int:
     from .evaluate import evaluate, evaluation_set
 
-    fs = evaluation_set(a.target, a.cache)
+    fs = evaluation_set(a.target, a.cache, people=[x for x in a.people.split(",") if x] if a.people else None)
     result = evaluate(a.models.split(","), fs, progress=not a.json, reach_assist=a.reach_assist)
     if not a.by_content:
         result.pop("by_content")
@@ -232,9 +232,10 @@ def main(argv: list[str] | None = None) -> int:
     ex.set_defaults(run=_export)
     ev = sub.add_parser("eval", help="metrics of models on a split or on tracks with ground truth")
     ev.add_argument("--models", default="manikin-s,direct,heuristic")
-    ev.add_argument("target", nargs="+", help="bandai-test, bandai-validation, cmu-02, or track files")
+    ev.add_argument("target", nargs="+", help="bandai-test, bandai-validation, cmu-02, people-test, people-validation, people-train, or track files")
     ev.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
     ev.add_argument("--by-content", action="store_true", help="add the per-content breakdown")
+    ev.add_argument("--people", help="only these people's clips, comma-separated (cmu:08,hdm05:mm): e.g. a run's holdout_people in people-train")
     ev.add_argument("--json", action="store_true")
     ev.add_argument("--save", type=Path, help="also write {tracks, models, result} to this file (tests/fixtures/eval/python-eval.json)")
     ev.add_argument("--reach-assist", choices=["none", "collars", "torso"], help="the solver models' reach assist (default: the runtime's, torso in three-point mode, collars in five-point)")

@@ -35,12 +35,12 @@ from .model import ModelConfig, load_model, matrix_to_quat
 from .offline_windows import run_windowed
 from .pose_assembly import predict_pose
 from .torch_kinematics import BodySolver
-from .training_data import FrameSet, eval_set, frame_set, people_set, rest_head_height
+from .training_data import FrameSet, eval_set, frame_set, people_set, rest_head_height, select_people
 
 REPO = Path(__file__).resolve().parents[2]
 MODELS_DIR = REPO / "public" / "models"
 SPLITS = {"bandai-test": ("bandai", "test"), "bandai-validation": ("bandai", "validation"), "cmu-02": ("cmu-02", "test"),
-          "people-test": ("people", "test"), "people-validation": ("people", "validation")}
+          "people-test": ("people", "test"), "people-validation": ("people", "validation"), "people-train": ("people", "train")}
 
 
 class OnnxModel:
@@ -302,14 +302,16 @@ def evaluate(models: list[str], fs: FrameSet, *, progress: bool = False, reach_a
     return result
 
 
-def evaluation_set(target: list[str], cache: Path, fps: float = 30.0, reference_height: float = 1.6715) -> FrameSet:
-    """A split name (bandai-test, bandai-validation, cmu-02, people-test, people-validation) or track files."""
+def evaluation_set(target: list[str], cache: Path, fps: float = 30.0, reference_height: float = 1.6715, people: list[str] | None = None) -> FrameSet:
+    """A split name (bandai-test, bandai-validation, cmu-02, people-test, people-validation,
+    people-train: the shipped models' extra training people) or track files; `people` keeps
+    only those people's clips (e.g. a fold held out of a run by `holdout_people`)."""
     if len(target) == 1 and target[0] in SPLITS:
         dataset, split = SPLITS[target[0]]
-        if dataset == "people":
-            return people_set(cache, split, fps, reference_height)
-        return eval_set(cache, dataset, split, fps, reference_height)
-    return tracks_frame_set([Path(t) for t in target], fps, reference_height)
+        fs = people_set(cache, split, fps, reference_height) if dataset == "people" else eval_set(cache, dataset, split, fps, reference_height)
+    else:
+        fs = tracks_frame_set([Path(t) for t in target], fps, reference_height)
+    return select_people(fs, people) if people else fs
 
 
 __all__ = ["evaluate", "evaluation_set", "predict_sequence", "resolve_model", "tracks_frame_set", "frame_set"]

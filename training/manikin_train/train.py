@@ -43,7 +43,7 @@ from .body import Joint
 from .model import ModelConfig, StreamingModel, matrix_to_6d, parameter_count, quat_to_6d
 from .pose_assembly import predict_pose
 from .torch_kinematics import BodySolver, TorchLimbSpec
-from .training_data import FrameSet, WindowSampler, eval_set, limb_specs, training_variants
+from .training_data import FrameSet, WindowSampler, eval_set, limb_specs, select_people, training_variants
 
 FEET = [int(Joint.LEFT_ANKLE), int(Joint.RIGHT_ANKLE), int(Joint.LEFT_FOOT), int(Joint.RIGHT_FOOT)]
 TOES = [int(Joint.LEFT_FOOT), int(Joint.RIGHT_FOOT)]
@@ -87,6 +87,10 @@ class TrainConfig:
     #: Validation sets, the best epoch chosen on their clips together: "bandai-validation",
     #: "people-validation".
     validation: list = field(default_factory=lambda: ["bandai-validation"])
+    #: Training people ("cmu:08", "hdm05:mm", ...) left out of training and validated on with
+    #: the validation sets: a fold of the training people, so that recipes can be compared on
+    #: more unseen people than people-validation has (docs/experiments.md). [] for a shipped model.
+    holdout_people: list = field(default_factory=list)
     #: One fixed random offset per training window for each tracker, in its own frame (a
     #: headset worn differently, a controller gripped another way): `augment.DEVICE_OFFSET_SIGMAS`.
     device_offsets: bool = False
@@ -369,8 +373,7 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
-    if train_set is None:
-        train_set = training_variants(Path(cfg.cache), cfg.seed, cfg.model.reference_height, breadth=cfg.breadth, fps=cfg.model.fps, progress=progress)
+    train_set = training_set(cfg, train_set, progress=progress)
     if val_set is None:
         val_set = validation_set(cfg)
     specs = limb_specs(train_set.offsets)
@@ -506,8 +509,15 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
 REPO_ROOT = Path(__file__).resolve().parent.parent.parent
 
 
+def training_set(cfg: TrainConfig, given: FrameSet | None = None, *, progress: bool = False) -> FrameSet:
+    """The windows' source: `given` or the cached training variants, less `cfg.holdout_people`."""
+    fs = given if given is not None else training_variants(Path(cfg.cache), cfg.seed, cfg.model.reference_height, breadth=cfg.breadth, fps=cfg.model.fps, progress=progress)
+    return select_people(fs, cfg.holdout_people, keep=False) if cfg.holdout_people else fs
+
+
 def validation_set(cfg: TrainConfig) -> FrameSet:
-    """The config's validation sets' clips together (`cfg.validation`)."""
+    """The config's validation sets' clips together (`cfg.validation`), and the held-out training
+    people's clips as captured (`cfg.holdout_people`)."""
     from .training_data import people_set
 
     sets = []
@@ -518,6 +528,8 @@ def validation_set(cfg: TrainConfig) -> FrameSet:
             sets.append(eval_set(Path(cfg.cache), "bandai", "validation", cfg.model.fps, cfg.model.reference_height))
         else:
             raise ValueError(f"TrainConfig: unknown validation set {name!r} (expected bandai-validation, people-validation)")
+    if cfg.holdout_people:
+        sets.append(select_people(people_set(Path(cfg.cache), "train", cfg.model.fps, cfg.model.reference_height), cfg.holdout_people))
     return concat_frame_sets(sets)
 
 

@@ -184,12 +184,26 @@ def eval_set(cache: Path, dataset: str, split: str, fps: float, reference_height
 
 
 def people_set(cache: Path, split: str, fps: float, reference_height: float) -> FrameSet:
-    """The extra people of one split (`people-test`, `people-validation`): every clip of the
+    """The extra people of one split (`people-test`, `people-validation`, `people-train`): every clip of the
     extra datasets' `split` in the cache, at `fps` (a 30 fps clip as it is, 120 fps every 4th frame)."""
     clips = [resample(c, fps) for d in EXTRA_SETS if (Path(cache) / f"{d}-{split}.npz").exists() for c in clips_from_npz(Path(cache) / f"{d}-{split}.npz")]
     if not clips:
         raise FileNotFoundError(f"people_set: no {split} clips of {', '.join(EXTRA_SETS)} in {cache}: build the cache with --extra")
     return frame_set(clips, reference_height)
+
+
+def select_people(fs: FrameSet, people: list[str] | set[str], *, keep: bool = True) -> FrameSet:
+    """The clips of `fs` whose person (`fs.people`) is among `people` (`keep`), or not among them."""
+    wanted = set(people)
+    idx = [i for i in range(fs.clips) if (fs.people[i] in wanted) == keep] if fs.people else ([] if keep else list(range(fs.clips)))
+    if not idx:
+        raise ValueError(f"select_people: no clips {'of' if keep else 'outside'} {', '.join(sorted(wanted))} (people here: {', '.join(sorted(set(fs.people)))})")
+    clips = [fs.clip(i) for i in idx]
+    lengths = fs.lengths[idx]
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    pick = lambda xs: [xs[i] for i in idx] if xs else []  # noqa: E731
+    return FrameSet({k: np.concatenate([c[k] for c in clips]) for k in fs.arrays}, starts, lengths, fs.offsets[idx], fs.scale[idx], pick(fs.names),
+                    pick(fs.content), fs.fps, pick(fs.datasets), pick(fs.people))
 
 
 def limb_specs(offsets: np.ndarray) -> list:

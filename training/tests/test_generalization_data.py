@@ -237,6 +237,36 @@ def test_person_weighting_sqrt_shares_a_group_by_the_root_of_each_persons_frames
         WindowSampler(fs, 60, np.random.default_rng(0), None, "person")
 
 
+def test_holdout_people_leave_training_for_validation(monkeypatch):
+    import manikin_train.training_data as td
+    from manikin_train.train import TrainConfig, training_set, validation_set
+
+    lengths = np.array([5, 3, 4, 2])
+    people = ["", "cmu:13", "hdm05:mm", "cmu:13"]
+    fs = td.FrameSet({"x": np.arange(14.0)}, np.array([0, 5, 8, 12]), lengths, np.arange(4.0)[:, None, None] * np.ones((4, 22, 3)), np.arange(4.0),
+                     list("abcd"), ["walk"] * 4, 30.0, ["bandai", "cmu-daz", "hdm05", "cmu-daz"], people)
+    kept = td.select_people(fs, ["cmu:13"], keep=False)
+    assert kept.names == ["a", "c"] and kept.people == ["", "hdm05:mm"]
+    np.testing.assert_array_equal(kept.arrays["x"], [0, 1, 2, 3, 4, 8, 9, 10, 11])
+    np.testing.assert_array_equal(kept.starts, [0, 5])
+    np.testing.assert_array_equal(kept.scale, [0.0, 2.0])
+    np.testing.assert_array_equal(kept.offsets[:, 0, 0], [0.0, 2.0])
+    only = td.select_people(fs, ["cmu:13"])
+    assert only.names == ["b", "d"] and only.clip(1)["x"].tolist() == [12.0, 13.0]
+    with pytest.raises(ValueError, match="no clips of cmu:99"):
+        td.select_people(fs, ["cmu:99"])
+
+    cfg = TrainConfig(holdout_people=["cmu:13"], validation=["people-validation"])
+    assert training_set(cfg, fs).names == ["a", "c"]
+    assert training_set(TrainConfig(), fs) is fs
+    # Validation: the people-validation clips and the held-out people's training clips.
+    asked = []
+    monkeypatch.setattr(td, "people_set", lambda cache, split, fps, height: asked.append(split) or (fs if split == "train" else td.select_people(fs, ["hdm05:mm"])))
+    val = validation_set(cfg)
+    assert asked == ["validation", "train"]
+    assert sorted(val.people) == ["cmu:13", "cmu:13", "hdm05:mm"]
+
+
 def test_time_warp_keeps_the_clip_valid_and_changes_its_speed():
     clip, _ = load_clip(BANDAI)
     same = time_warp(clip, 1.0)
