@@ -9,6 +9,8 @@ On clips (`retarget.CanonicalMotion`), before `examples.make_example`:
 - `perturb_torso`: pose-space variation of a real clip: smooth, slow random bends and twists of
   the spine, neck and head (leaning, bending, looking around) within their ranges of motion,
   the limbs carried along; the trackers follow from the perturbed body.
+- `perturb_limbs`: the same for the limbs: shoulders turned and elbows bent (the hands
+  elsewhere) and crouching (knees bent, hips and ankles by half, the root lowered onto the feet);
 Each keeps the clip valid: its positions are forward kinematics of its rotations and offsets, so
 the example made from it has trackers equal to what its labels rebuild
 (tests/test_examples_augment.py checks it for each transform and random compositions).
@@ -132,6 +134,76 @@ def perturb_torso(clip: CanonicalMotion, rng: np.random.Generator, amount: float
         local[:, j], _ = clamp_ball_joint(canonical(quat_normalize(q)), rom)
     positions, _ = forward_kinematics(clip.offsets, clip.positions[:, 0], local)
     return replace(clip, positions=positions, local_rotations=local, offsets=np.array(clip.offsets, dtype=np.float64), labels=dict(clip.labels))
+
+
+#: `perturb_limbs`: the largest added shoulder turn (degrees) about its (twist, swing, swing2)
+#: axes, the largest added elbow bend, and the deepest added crouch (knee flexion; the hips and
+#: ankles take half of it each way, so thigh and shank lean and the foot stays flat).
+SHOULDER_PERTURBATION = (15.0, 20.0, 20.0)
+ELBOW_PERTURBATION = 30.0
+CROUCH_MAX_DEG = 50.0
+_FEET = [int(Joint.LEFT_ANKLE), int(Joint.RIGHT_ANKLE), int(Joint.LEFT_FOOT), int(Joint.RIGHT_FOOT)]
+
+
+def _add_hinge(q: np.ndarray, hinge: np.ndarray, rest_dir: np.ndarray, delta: np.ndarray, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
+    """Mid-joint rotations q (N, 4) = R(hinge, theta) * (a twist about `rest_dir`) bent by `delta`
+    (N,) radians more about `hinge`, theta + delta held within [lo, hi]; and the bend added."""
+    bent = quat_rotate(q, np.broadcast_to(rest_dir, q[:, :3].shape))
+    perp = np.cross(hinge, rest_dir)
+    theta = np.arctan2(bent @ perp, bent @ rest_dir)
+    d = np.clip(theta + delta, lo, hi) - np.clip(theta, lo, hi)
+    return canonical(quat_normalize(quat_multiply(quat_from_axis_angle(hinge, d), q))), d
+
+
+def perturb_limbs(clip: CanonicalMotion, rng: np.random.Generator, amount: float = 1.0) -> CanonicalMotion:
+    """The clip with smooth random changes of the limbs' poses within their ranges: each
+    shoulder turned (SHOULDER_PERTURBATION, clamped into its range) and each elbow bent more or
+    less (ELBOW_PERTURBATION, held in 0..150 deg), so the hands (and so the trackers) are
+    elsewhere; and crouching: both knees bent up to a random depth (at most CROUCH_MAX_DEG),
+    the hips flexed and the ankles dorsiflexed by half as much so thigh and shank lean and the
+    feet stay flat, and the root moved each frame so the lowest foot joint keeps its height and
+    the ankles, on average, their place on the floor (the hips sit back).
+    Bends and crouch vary slowly (`_smooth_noise`); `amount` scales them all. The head comes
+    down with the crouch: the trackers follow from the body."""
+    from .body import ROM
+    from .correction import clamp_ball_joint
+    from .limb_spec import limb_spec
+
+    local = np.array(clip.local_rotations, dtype=np.float64)
+    offsets = np.asarray(clip.offsets, dtype=np.float64)
+    n, fps = clip.frames, clip.fps
+    for shoulder in (Joint.LEFT_SHOULDER, Joint.RIGHT_SHOULDER):
+        rom = ROM[shoulder]
+        t = np.asarray(rom.twist_axis, float)
+        s1 = np.asarray(rom.swing_axis, float)
+        q = local[:, shoulder]
+        for axis, amp in zip((t, s1, np.cross(t, s1)), SHOULDER_PERTURBATION):
+            q = quat_multiply(quat_from_axis_angle(axis, np.radians(amp * amount) * _smooth_noise(rng, n, fps)), q)
+        local[:, shoulder], _ = clamp_ball_joint(canonical(quat_normalize(q)), rom)
+    specs = [limb_spec(offsets, limb) for limb in range(4)]
+    for limb, mid in ((0, Joint.LEFT_ELBOW), (1, Joint.RIGHT_ELBOW)):
+        sp = specs[limb]
+        delta = np.radians(ELBOW_PERTURBATION * amount) * _smooth_noise(rng, n, fps)
+        local[:, mid], _ = _add_hinge(local[:, mid], sp.hinge, sp.o2n, delta, 0.0, np.radians(150.0))
+    depth = np.radians(rng.uniform(0.0, CROUCH_MAX_DEG * amount)) * np.clip(_smooth_noise(rng, n, fps), 0.0, 1.0)
+    if depth.any():
+        for limb, (hip, knee, ankle) in ((2, _LEGS[0]), (3, _LEGS[1])):
+            sp = specs[limb]
+            # What the knee took (its range may stop it) the hip and the ankle share.
+            local[:, knee], took = _add_hinge(local[:, knee], sp.hinge, sp.o2n, depth, 0.0, np.radians(150.0))
+            for j in (hip, ankle):
+                q = quat_multiply(quat_from_axis_angle(np.array([1.0, 0.0, 0.0]), -0.5 * took), local[:, j])
+                local[:, j], _ = clamp_ball_joint(canonical(quat_normalize(q)), ROM[j])
+    root = np.array(clip.positions[:, 0], dtype=np.float64)
+    positions, _ = forward_kinematics(offsets, root, local)
+    before = np.asarray(clip.positions, dtype=np.float64)
+    shift = np.zeros((n, 3))
+    # Down until the lowest foot joint is as high as it was; back (the hips sit back) until the
+    # ankles are, on average, where they were horizontally.
+    shift[:, 1] = before[:, _FEET, 1].min(axis=1) - positions[:, _FEET, 1].min(axis=1)
+    shift[:, [0, 2]] = (before[:, _FEET[:2]][..., [0, 2]] - positions[:, _FEET[:2]][..., [0, 2]]).mean(axis=1)
+    positions += shift[:, None]
+    return replace(clip, positions=positions, local_rotations=local, offsets=offsets, labels=dict(clip.labels))
 
 
 def _yaw_quat(angle: float) -> np.ndarray:

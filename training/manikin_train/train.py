@@ -91,6 +91,8 @@ class TrainConfig:
     #: the validation sets: a fold of the training people, so that recipes can be compared on
     #: more unseen people than people-validation has (docs/experiments.md). [] for a shipped model.
     holdout_people: list = field(default_factory=list)
+    #: The new-people variants also get other arm poses and crouching (`augment.perturb_limbs`).
+    limb_perturbation: bool = False
     #: One fixed random offset per training window for each tracker, in its own frame (a
     #: headset worn differently, a controller gripped another way): `augment.DEVICE_OFFSET_SIGMAS`.
     device_offsets: bool = False
@@ -511,7 +513,8 @@ REPO_ROOT = Path(__file__).resolve().parent.parent.parent
 
 def training_set(cfg: TrainConfig, given: FrameSet | None = None, *, progress: bool = False) -> FrameSet:
     """The windows' source: `given` or the cached training variants, less `cfg.holdout_people`."""
-    fs = given if given is not None else training_variants(Path(cfg.cache), cfg.seed, cfg.model.reference_height, breadth=cfg.breadth, fps=cfg.model.fps, progress=progress)
+    fs = given if given is not None else training_variants(Path(cfg.cache), cfg.seed, cfg.model.reference_height, breadth=cfg.breadth, fps=cfg.model.fps, progress=progress,
+                                                                         limbs=cfg.limb_perturbation)
     return select_people(fs, cfg.holdout_people, keep=False) if cfg.holdout_people else fs
 
 

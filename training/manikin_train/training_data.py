@@ -6,7 +6,8 @@ body (overall factor and per-segment factors, `augment.random_clip_augment` with
 captured or mirrored clip; with `breadth` (the extra people's training split in the mix) each
 clip also gets one variant aimed at new people: another random body across the adult range
 (0.8-1.2 overall, segments exp(N(0, 0.08))), played 0.8-1.25x as fast (`augment.time_warp`) and
-with its torso smoothly bent and twisted (`augment.perturb_torso`); the extra clips (120 fps
+with its torso smoothly bent and twisted (`augment.perturb_torso`; with `limb_perturbation`, its
+arms posed otherwise and a crouch, `augment.perturb_limbs`); the extra clips (120 fps
 mostly) are brought to the model's rate by `time_warp` and get the same variants plus a second
 new-people one. Each variant is re-run through forward kinematics and `examples.make_example`,
 so trackers and labels stay consistent. Rotation about the vertical axis
@@ -24,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .augment import mirror, perturb_torso, random_clip_augment, time_warp
+from .augment import mirror, perturb_limbs, perturb_torso, random_clip_augment, time_warp
 from .body import PARENTS
 from .examples import make_example
 from .limb_spec import limb_spec
@@ -139,23 +140,28 @@ def load_frame_set(path: Path) -> tuple[FrameSet, dict]:
 EXTRA_SETS = tuple(dataset for dataset, _ in EXTRA_DATASETS.values())
 
 
-def new_people_variant(c: CanonicalMotion, rng: np.random.Generator, fps: float) -> CanonicalMotion:
+def new_people_variant(c: CanonicalMotion, rng: np.random.Generator, fps: float, limbs: bool = False) -> CanonicalMotion:
     """One variant aimed at people the data lacks: a random body across the adult range, a
-    mirror with probability 1/2, 0.8-1.25x speed (brought to `fps`) and a smoothly bent torso."""
+    mirror with probability 1/2, 0.8-1.25x speed (brought to `fps`) and a smoothly bent torso;
+    with `limbs` also other arm poses and crouching (`augment.perturb_limbs`)."""
     out = random_clip_augment(c, rng, yaw=False, mirror_p=0.5, scale_range=(0.8, 1.2), segment_sigma=0.08)
     out = time_warp(out, float(np.exp(rng.uniform(np.log(0.8), np.log(1.25)))), fps)
-    return perturb_torso(out, rng)
+    out = perturb_torso(out, rng)
+    return perturb_limbs(out, rng) if limbs else out
 
 
-def training_variants(cache: Path, seed: int, reference_height: float, *, breadth: bool = False, fps: float = 30.0, progress: bool = True) -> FrameSet:
+def training_variants(cache: Path, seed: int, reference_height: float, *, breadth: bool = False, fps: float = 30.0, progress: bool = True,
+                      limbs: bool = False) -> FrameSet:
     """The training split's variants (see the module docstring), built once and cached.
-    `breadth` adds the extra people's training split and the new-people variants."""
+    `breadth` adds the extra people's training split and the new-people variants; `limbs`
+    perturbs their limbs too (cached apart, so both kinds can be kept)."""
     from tqdm import tqdm
 
     cache = Path(cache)
     manifest = json.loads((cache / "manifest.json").read_text())
     key = hashlib.sha256(f"{manifest['fingerprint']}:{seed}:{reference_height}:{breadth}:{fps}:v2".encode()).hexdigest()[:16]
-    path = cache / f"train-variants-{key}.npz"
+    prefix = "train-variants-limbs-" if limbs else "train-variants-"
+    path = cache / f"{prefix}{key}.npz"
     if path.exists():
         return load_frame_set(path)[0]
     rng = np.random.default_rng(seed)
@@ -168,12 +174,13 @@ def training_variants(cache: Path, seed: int, reference_height: float, *, breadt
         out.append(mirror(own))
         out.append(random_clip_augment(own, rng, yaw=False, mirror_p=0.5, scale_range=(0.85, 1.15), segment_sigma=0.06))
         if breadth:
-            out.append(new_people_variant(c, rng, fps))
+            out.append(new_people_variant(c, rng, fps, limbs))
             if c.labels.get("dataset") in EXTRA_SETS:
-                out.append(new_people_variant(c, rng, fps))
+                out.append(new_people_variant(c, rng, fps, limbs))
     fs = frame_set([c for c in out if c.frames > 1], reference_height)
-    for stale in cache.glob("train-variants-*.npz"):
-        stale.unlink()
+    for stale in cache.glob(f"{prefix}*.npz"):
+        if limbs or not stale.name.startswith("train-variants-limbs-"):
+            stale.unlink()
     save_frame_set(fs, path, {"seed": seed, "clips": len(out), "breadth": breadth})
     return fs
 

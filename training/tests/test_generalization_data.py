@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from manikin_train.augment import fk_error, perturb_torso, time_warp
+from manikin_train.augment import fk_error, perturb_limbs, perturb_torso, time_warp
 from manikin_train.body import JOINT_NAMES, ROM
 from manikin_train.calibration import CorrectionError, check_correction, correction_problems
 from manikin_train.correction import ball_joint_out_of_range
@@ -317,6 +317,33 @@ def test_perturb_torso_bends_smoothly_within_ranges():
     # Legs keep their local rotations: the feet stay where they were.
     ankle = JOINT_NAMES.index("left_ankle")
     np.testing.assert_allclose(out.positions[:, ankle], clip.positions[:, ankle], atol=1e-9)
+
+
+def test_perturb_limbs_poses_arms_and_crouches_within_ranges_with_the_feet_on_the_floor():
+    from manikin_train.metrics import rom_violations
+
+    clip, _ = load_clip(BANDAI)
+    wrist, head = JOINT_NAMES.index("left_wrist"), JOINT_NAMES.index("head")
+    feet = [JOINT_NAMES.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]
+    crouched = 0
+    for seed in range(6):
+        out = perturb_limbs(clip, np.random.default_rng(seed))
+        assert fk_error(out) < 1e-9
+        assert not rom_violations(out.offsets, out.local_rotations).any()
+        for j in (JOINT_NAMES.index("left_shoulder"), JOINT_NAMES.index("right_shoulder")):
+            assert not ball_joint_out_of_range(out.local_rotations[:, j], ROM[j]).any()
+        # The hands go elsewhere, slowly (30 fps).
+        added = out.positions[:, wrist] - clip.positions[:, wrist]
+        assert 0.05 < np.linalg.norm(added, axis=-1).max() < 0.6
+        assert np.linalg.norm(np.diff(added, axis=0), axis=-1).max() < 0.05
+        # The lowest foot joint keeps its height on every frame; the torso is not bent.
+        np.testing.assert_allclose(out.positions[:, feet, 1].min(axis=1), clip.positions[:, feet, 1].min(axis=1), atol=1e-9)
+        np.testing.assert_allclose(out.local_rotations[:, JOINT_NAMES.index("spine1")], clip.local_rotations[:, JOINT_NAMES.index("spine1")])
+        drop = clip.positions[:, head, 1] - out.positions[:, head, 1]
+        assert drop.min() > -1e-6  # a crouch only ever lowers the head
+        crouched += drop.max() > 0.05
+    assert crouched >= 2
+    assert np.array_equal(perturb_limbs(clip, np.random.default_rng(1)).positions, perturb_limbs(clip, np.random.default_rng(1)).positions)
 
 
 def test_device_offsets_are_fixed_per_window_in_each_trackers_frame():
