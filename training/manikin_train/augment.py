@@ -163,8 +163,10 @@ def perturb_limbs(clip: CanonicalMotion, rng: np.random.Generator, amount: float
     the hips flexed and the ankles dorsiflexed by half as much so thigh and shank lean and the
     feet stay flat, and the root moved each frame so the lowest foot joint keeps its height and
     the ankles, on average, their place on the floor (the hips sit back).
-    Bends and crouch vary slowly (`_smooth_noise`); `amount` scales them all. The head comes
-    down with the crouch: the trackers follow from the body."""
+    Bends and crouch vary slowly (`_smooth_noise`); `amount` scales them all. The limbs are then
+    re-solved onto their new hands and feet (`correction.correct`, as every clip of the data
+    is), so each joint is in the solver's ranges. The head comes down with the crouch: the
+    trackers follow from the body."""
     from .body import ROM
     from .correction import clamp_ball_joint
     from .limb_spec import limb_spec
@@ -195,6 +197,13 @@ def perturb_limbs(clip: CanonicalMotion, rng: np.random.Generator, amount: float
                 q = quat_multiply(quat_from_axis_angle(np.array([1.0, 0.0, 0.0]), -0.5 * took), local[:, j])
                 local[:, j], _ = clamp_ball_joint(canonical(quat_normalize(q)), ROM[j])
     root = np.array(clip.positions[:, 0], dtype=np.float64)
+    positions, _ = forward_kinematics(offsets, root, local)
+    # The limbs re-solved by the solver onto the new hands and feet, as the data pipeline solves
+    # every clip: the hinges, twists and swings in the solver's own ranges exactly (the bends
+    # above are in the joints' rest axes, which the hips' and ankles' clamps only approximate).
+    from .correction import correct
+
+    local = correct(replace(clip, positions=positions, local_rotations=local, offsets=offsets))[0].local_rotations
     positions, _ = forward_kinematics(offsets, root, local)
     before = np.asarray(clip.positions, dtype=np.float64)
     shift = np.zeros((n, 3))

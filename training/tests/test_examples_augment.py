@@ -188,6 +188,8 @@ def test_labels_rebuild_trackers_after_random_compositions(name, seed):
         lambda c: rotate_yaw(c, rng.uniform(-np.pi, np.pi)),
         mirror,
         lambda c: scale_body(c, rng.uniform(0.8, 1.2), {k: float(np.exp(rng.normal(0, 0.08))) for k in augment.SEGMENTS}),
+        lambda c: augment.perturb_torso(c, rng),
+        lambda c: augment.perturb_limbs(c, rng),
     ]
     for i in rng.permutation(len(steps)).tolist() + rng.integers(0, len(steps), size=2).tolist():
         clip = steps[i](clip)
@@ -238,6 +240,8 @@ def test_transforms_do_not_touch_their_input():
     rotate_yaw(clip, 1.0)
     mirror(clip)
     scale_body(clip, 1.1, {"thigh": 1.2})
+    augment.perturb_torso(clip, np.random.default_rng(0))
+    augment.perturb_limbs(clip, np.random.default_rng(0))
     ex = make_example(clip)
     saved = {k: v.copy() for k, v in ex.items()}
     tracker_noise(ex, np.random.default_rng(0))
