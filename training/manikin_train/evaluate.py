@@ -303,12 +303,17 @@ def evaluate(models: list[str], fs: FrameSet, *, progress: bool = False, reach_a
 
 
 def evaluation_set(target: list[str], cache: Path, fps: float = 30.0, reference_height: float = 1.6715, people: list[str] | None = None) -> FrameSet:
-    """A split name (bandai-test, bandai-validation, cmu-02, people-test, people-validation,
-    people-train: the shipped models' extra training people) or track files; `people` keeps
-    only those people's clips (e.g. a fold held out of a run by `holdout_people`)."""
-    if len(target) == 1 and target[0] in SPLITS:
-        dataset, split = SPLITS[target[0]]
-        fs = people_set(cache, split, fps, reference_height) if dataset == "people" else eval_set(cache, dataset, split, fps, reference_height)
+    """Split names (bandai-test, bandai-validation, cmu-02, people-test, people-validation,
+    people-train: the shipped models' extra training people; several together) or track files;
+    `people` keeps only those people's clips (e.g. a fold held out of a run by `holdout_people`)."""
+    if target and all(t in SPLITS for t in target):
+        from .train import concat_frame_sets
+
+        sets = []
+        for name in target:
+            dataset, split = SPLITS[name]
+            sets.append(people_set(cache, split, fps, reference_height) if dataset == "people" else eval_set(cache, dataset, split, fps, reference_height))
+        fs = concat_frame_sets(sets)
     else:
         fs = tracks_frame_set([Path(t) for t in target], fps, reference_height)
     return select_people(fs, people) if people else fs

@@ -266,6 +266,15 @@ def test_holdout_people_leave_training_for_validation(monkeypatch):
     assert asked == ["validation", "train"]
     assert sorted(val.people) == ["cmu:13", "cmu:13", "hdm05:mm"]
 
+    # eval scores several splits together, and only some people of them.
+    import manikin_train.evaluate as ev
+
+    monkeypatch.setattr(ev, "people_set", td.people_set)
+    monkeypatch.setattr(ev, "eval_set", lambda cache, dataset, split, fps, height: td.select_people(fs, [""]))
+    both = ev.evaluation_set(["people-validation", "people-train", "bandai-validation"], Path("."), people=["cmu:13", "hdm05:mm", ""])
+    assert sorted(both.people) == ["", "", "cmu:13", "cmu:13", "hdm05:mm", "hdm05:mm"]
+    assert ev.evaluation_set(["people-train"], Path("."), people=["cmu:13"]).names == ["b", "d"]
+
 
 def test_time_warp_keeps_the_clip_valid_and_changes_its_speed():
     clip, _ = load_clip(BANDAI)
