@@ -227,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
     ex.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent.parent / "public" / "models")
     ex.add_argument("--models", default="manikin-s,direct,manikin-5p,direct-5p", help="names, or name=run to export runs/<run> as <name>")
     ex.add_argument("--results", type=Path, default=Path(__file__).resolve().parent.parent.parent / "docs" / "results", help="eval-*.json tables for the model cards")
-    ex.add_argument("--cards-only", action="store_true", help="rewrite the model cards only (after `eval --save`)")
+    ex.add_argument("--cards-only", action="store_true", help="rewrite the model cards only (after `eval --save`); for a model whose run is not here, only its card's metrics table")
     ex.add_argument("--offline-window", help="the offline kind's windows WINDOW:OVERLAP (frames) in place of the run's (chosen on validation: docs/RESULTS.md)")
     ex.set_defaults(run=_export)
     ev = sub.add_parser("eval", help="metrics of models on a split or on tracks with ground truth")

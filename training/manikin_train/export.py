@@ -161,9 +161,11 @@ def _training_data(run_config: dict) -> list[str]:
     if run_config.get("breadth"):
         shares = run_config.get("dataset_shares") or {}
         mix = ", ".join(f"{k} {100 * v:.0f} %" for k, v in shares.items()) or "by length"
+        if run_config.get("person_weighting", "length") == "sqrt":
+            mix += " (within each, the people by the square root of their frames)"
         out.append("- data: Bandai-Namco-Research-Motiondataset (sets 1 and 2, file split `training/splits/bandai.json`) and the training "
                    "people of the extra set (`training/splits/people.json`: CMU subjects on the Daz and MotionBuilder BVH rigs, HDM05 actors), "
-                   f"windows drawn {mix}; corrected and augmented as in docs/data-pipeline.md and docs/model.md (new-people variants, device offsets)")
+                   f"windows drawn {mix}; corrected and augmented as in docs/data-pipeline.md and docs/model.md (new-people variants{', their limbs perturbed' if run_config.get('limb_perturbation') else ''}, device offsets)")
     else:
         out.append("- data: Bandai-Namco-Research-Motiondataset (sets 1 and 2), training split `training/splits/bandai.json`, "
                    "corrected and augmented as in docs/data-pipeline.md")
@@ -229,13 +231,31 @@ def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | 
         lines += ["## Metrics", "", "`python -m manikin_train eval` (cm; MPJVE cm/s; Jitter 10^2 m/s^3; FootSkate cm/s; Pops per 100,000 frames). "
                   "bandai-test is of the actors the model trained on (seen actors); cmu-02 and people-test are people it never saw."
                   + (" Scored as it is used: offline, each whole sequence in the windows above (the real-time models stream online)." if cfg.offline else ""), ""]
-        keys = list(next(iter(metrics.values())).keys())
-        lines.append("| set | " + " | ".join(keys) + " |")
-        lines.append("|---" * (len(keys) + 1) + "|")
-        for split, row in metrics.items():
-            lines.append(f"| {split} | " + " | ".join(f"{row[k]:.3f}" for k in keys) + " |")
-        lines.append("")
+        lines += metrics_table(metrics) + [""]
     return "\n".join(lines)
+
+
+def metrics_table(metrics: dict) -> list[str]:
+    """A card's metrics table: one row per evaluation set."""
+    keys = list(next(iter(metrics.values())).keys())
+    return ["| set | " + " | ".join(keys) + " |", "|---" * (len(keys) + 1) + "|"] + [f"| {split} | " + " | ".join(f"{row[k]:.3f}" for k in keys) + " |"
+                                                                                 for split, row in metrics.items()]
+
+
+def refresh_card_metrics(name: str, out_dir: Path, results_dir: Path) -> Path:
+    """The existing card's metrics table rewritten from `results_dir` (for a shipped model whose
+    run is not on this machine: the rest of the card stays as its export wrote it)."""
+    card = Path(out_dir) / f"{name}.md"
+    metrics = card_metrics(name, results_dir)
+    if not card.exists() or not metrics:
+        raise FileNotFoundError(f"export --cards-only: no run for {name} here and {'no card ' + str(card) if not card.exists() else 'no eval results for it in ' + str(results_dir)}")
+    lines = card.read_text().split("\n")
+    head = next((i for i, line in enumerate(lines) if line.startswith("| set |")), None)
+    if head is None:
+        raise ValueError(f"export --cards-only: {card} has no metrics table to rewrite")
+    end = next((i for i in range(head, len(lines)) if not lines[i].startswith("|")), len(lines))
+    card.write_text("\n".join(lines[:head] + metrics_table(metrics) + lines[end:]))
+    return card
 
 
 def card_metrics(name: str, results_dir: Path) -> dict | None:
@@ -255,6 +275,9 @@ def card_metrics(name: str, results_dir: Path) -> dict | None:
 def export_run(name: str, run_dir: Path, out_dir: Path, *, results_dir: Path | None = None, cards_only: bool = False,
                offline_window: tuple[int, int] | None = None) -> dict:
     ckpt = Path(run_dir) / "best.pt"
+    if cards_only and results_dir and not ckpt.exists():
+        card = refresh_card_metrics(name, out_dir, results_dir)
+        return {"name": name, "card": str(card), "metrics_only": True}
     model = load_model(ckpt)
     if offline_window:
         if not model.config.offline:
@@ -262,6 +285,9 @@ def export_run(name: str, run_dir: Path, out_dir: Path, *, results_dir: Path | N
         model.config = replace(model.config, offline_window=offline_window[0], offline_overlap=offline_window[1])
     summary = json.loads((Path(run_dir) / "summary.json").read_text()) if (Path(run_dir) / "summary.json").exists() else {}
     run_config = json.loads((Path(run_dir) / "config.json").read_text()) if (Path(run_dir) / "config.json").exists() else {}
+    if run_config.get("holdout_people"):
+        raise ValueError(f"export: {run_dir} left {', '.join(run_config['holdout_people'])} out of training (holdout_people, a fold that compares "
+                         "recipes); ship the run of the same recipe trained on all the training people")
     path = Path(out_dir) / f"{name}.onnx"
     worst = None
     if not cards_only:

@@ -3,6 +3,7 @@ hand-made cases, the heuristic baseline, and a tiny end-to-end training run whos
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -260,6 +261,37 @@ def test_onnx_export_matches_torch(trained, tmp_path):
         assert m.opset_import[0].version >= 17
         meta = {p.key: p.value for p in m.metadata_props}
         assert meta["manikin.kind"] == kind and "state" in [i.name for i in m.graph.input] and "state_out" in [o.name for o in m.graph.output]
+
+
+def test_cards_only_without_the_run_rewrites_just_the_metrics_table(tmp_path):
+    from manikin_train.export import export_run
+
+    results, out = tmp_path / "results", tmp_path / "models"
+    results.mkdir()
+    out.mkdir()
+    (out / "m.md").write_text("# m\n\nintro\n\n| set | MPJPE | Pops |\n|---|---|---|\n| old (1 sequences, 2 frames) | 9.000 | 1.000 |\n\nafter\n")
+    (results / "eval-people-test.json").write_text(json.dumps({"tracks": ["people-test"], "result": {"sequences": 3, "frames": 40, "models": {"m": {"MPJPE": 1.5, "Pops": 0.0}, "other": {"MPJPE": 2.0, "Pops": 1.0}}}}))
+    got = export_run("m", tmp_path / "no-run", out, results_dir=results, cards_only=True)
+    assert got["metrics_only"]
+    assert (out / "m.md").read_text() == "# m\n\nintro\n\n| set | MPJPE | Pops |\n|---|---|---|\n| people-test (3 sequences, 40 frames) | 1.500 | 0.000 |\n\nafter\n"
+    with pytest.raises(FileNotFoundError, match="no card"):
+        export_run("absent", tmp_path / "no-run", out, results_dir=results, cards_only=True)
+
+
+def test_export_refuses_a_run_that_left_people_out(trained, tmp_path):
+    import shutil
+
+    from manikin_train.export import export_run
+
+    _, runs = trained
+    _, _, run = next(iter(runs.values()))
+    fold = tmp_path / "fold"
+    shutil.copytree(run, fold)
+    config = json.loads((fold / "config.json").read_text()) if (fold / "config.json").exists() else {}
+    (fold / "config.json").write_text(json.dumps({**config, "holdout_people": ["hdm05:mm"]}))
+    with pytest.raises(ValueError, match="left hdm05:mm out of training"):
+        export_run("manikin-s", fold, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.parametrize("temporal", ["gru", "conv"])
