@@ -11,7 +11,8 @@
  *
  * For other rigs (Mixamo, VRM, any A-pose humanoid) use `retarget` (./retarget.ts).
  */
-import { Bone, BufferAttribute, Color, MeshStandardMaterial, Object3D, Quaternion, SkinnedMesh, type ColorRepresentation, type Material } from 'three';
+import { Bone, BufferAttribute, Color, MeshStandardMaterial, Object3D, SkinnedMesh, type ColorRepresentation, type Material } from 'three';
+import { setHalfTurn } from './half-turn.js';
 import { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
 import type { Body } from '../body/body-model.js';
 import { JOINT_COUNT, JOINT_NAMES } from '../body/skeleton.js';
@@ -75,7 +76,6 @@ export class ManikinAvatar extends Object3D {
    * flexion apart and does not fold inside out (scripts/build_avatar.py).
    */
   private readonly _helpers: { bone: Bone; joint: number }[] = [];
-  private static readonly _identity = new Quaternion();
   /** The mesh's own (skin) material, for the 'skin' look. */
   private readonly _skin: Material | Material[];
   /** The mannequin's material, made on the first `setLook('mannequin')` and kept for the next. */
@@ -198,7 +198,7 @@ export class ManikinAvatar extends Object3D {
     for (let j = 0; j < JOINT_COUNT; j++) this.bones[j]!.quaternion.set(q[4 * j]!, q[4 * j + 1]!, q[4 * j + 2]!, q[4 * j + 3]!);
     for (let i = 0; i < this._helpers.length; i++) {
       const h = this._helpers[i]!;
-      h.bone.quaternion.slerpQuaternions(ManikinAvatar._identity, this.bones[h.joint]!.quaternion, 0.5);
+      setHalfTurn(h.bone.quaternion, this.bones[h.joint]!.quaternion);
     }
     const r = pose.rootPosition;
     this.bones[0]!.position.set(r[0]!, r[1]!, r[2]!);

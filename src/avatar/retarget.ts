@@ -12,6 +12,7 @@
  * height over the body's. Everything is preallocated: `apply` allocates nothing.
  */
 import { Bone, Matrix4, Object3D, Quaternion, Vector3, type Skeleton } from 'three';
+import { setHalfTurn } from './half-turn.js';
 import { DEFAULT_OFFSETS } from '../body/body-model.js';
 import { JOINT_COUNT, JOINT_NAMES, PARENTS, type JointName } from '../body/skeleton.js';
 
@@ -96,7 +97,6 @@ export class Retargeter {
   /** Corrective helpers (this project's avatar and rigs built from it: `<joint>_half`): half their joint's turn from its bind pose. */
   private readonly _helpers: { bone: Bone; of: Bone; ofBindInverse: Quaternion; bindLocal: Quaternion }[] = [];
   private readonly _q3 = new Quaternion();
-  private static readonly _identity = new Quaternion();
   private readonly _world: Quaternion[] = [];
   private readonly _jointWorld: Quaternion[] = Array.from({ length: JOINT_COUNT }, () => new Quaternion());
   private readonly _hips: Bone;
@@ -249,7 +249,7 @@ export class Retargeter {
     for (let i = 0; i < this._helpers.length; i++) {
       const h = this._helpers[i]!;
       this._q3.copy(h.of.quaternion).multiply(h.ofBindInverse);
-      h.bone.quaternion.slerpQuaternions(Retargeter._identity, this._q3, 0.5).multiply(h.bindLocal);
+      setHalfTurn(h.bone.quaternion, this._q3).multiply(h.bindLocal);
     }
     // Hips: the pelvis position (in the root's frame), scaled to the rig, in the hips' parent frame.
     const rp = pose.rootPosition;

@@ -5,6 +5,7 @@
  * does not exist, a minimal one over Blob.arrayBuffer() stands in for the exporter's use of it.
  */
 import { AnimationClip, Quaternion, QuaternionKeyframeTrack, VectorKeyframeTrack } from 'three';
+import { setHalfTurn } from '../avatar/half-turn.js';
 import { GLTFExporter } from 'three/examples/jsm/exporters/GLTFExporter.js';
 import { JOINT_COUNT, JOINT_NAMES } from '../body/skeleton.js';
 import type { Body } from '../body/body-model.js';
@@ -46,14 +47,13 @@ export function motionClip(motion: GltfMotion, name = 'manikin'): AnimationClip 
   }
   // The avatar's corrective helpers (half of each elbow's and knee's rotation, as ManikinAvatar.applyPose turns them).
   const half = new Quaternion();
-  const identity = new Quaternion();
   const q = new Quaternion();
   for (const joint of HINGE_JOINTS) {
     const j = JOINT_NAMES.indexOf(joint);
     const values = new Float32Array(4 * motion.frames);
     for (let i = 0; i < motion.frames; i++) {
       q.fromArray(motion.localRotations, 4 * (JOINT_COUNT * i + j));
-      half.slerpQuaternions(identity, q, 0.5).toArray(values, 4 * i);
+      setHalfTurn(half, q).toArray(values, 4 * i);
     }
     tracks.push(new QuaternionKeyframeTrack(`${joint}${HELPER_SUFFIX}.quaternion`, times, values));
   }
