@@ -168,7 +168,7 @@ def perturb_limbs(clip: CanonicalMotion, rng: np.random.Generator, amount: float
     is), so each joint is in the solver's ranges. The head comes down with the crouch: the
     trackers follow from the body."""
     from .body import ROM
-    from .correction import clamp_ball_joint
+    from .correction import clamp_ball_joint, correct
     from .limb_spec import limb_spec
 
     local = np.array(clip.local_rotations, dtype=np.float64)
@@ -201,8 +201,6 @@ def perturb_limbs(clip: CanonicalMotion, rng: np.random.Generator, amount: float
     # The limbs re-solved by the solver onto the new hands and feet, as the data pipeline solves
     # every clip: the hinges, twists and swings in the solver's own ranges exactly (the bends
     # above are in the joints' rest axes, which the hips' and ankles' clamps only approximate).
-    from .correction import correct
-
     local = correct(replace(clip, positions=positions, local_rotations=local, offsets=offsets))[0].local_rotations
     positions, _ = forward_kinematics(offsets, root, local)
     before = np.asarray(clip.positions, dtype=np.float64)

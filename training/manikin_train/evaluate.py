@@ -35,7 +35,7 @@ from .model import ModelConfig, load_model, matrix_to_quat
 from .offline_windows import run_windowed
 from .pose_assembly import predict_pose
 from .torch_kinematics import BodySolver
-from .training_data import FrameSet, eval_set, frame_set, people_set, rest_head_height, select_people
+from .training_data import FrameSet, concat_frame_sets, eval_set, frame_set, people_set, rest_head_height, select_people
 
 REPO = Path(__file__).resolve().parents[2]
 MODELS_DIR = REPO / "public" / "models"
@@ -307,8 +307,6 @@ def evaluation_set(target: list[str], cache: Path, fps: float = 30.0, reference_
     people-train: the shipped models' extra training people; several together) or track files;
     `people` keeps only those people's clips (e.g. a fold held out of a run by `holdout_people`)."""
     if target and all(t in SPLITS for t in target):
-        from .train import concat_frame_sets
-
         sets = []
         for name in target:
             dataset, split = SPLITS[name]

@@ -43,7 +43,7 @@ from .body import Joint
 from .model import ModelConfig, StreamingModel, matrix_to_6d, parameter_count, quat_to_6d
 from .pose_assembly import predict_pose
 from .torch_kinematics import BodySolver, TorchLimbSpec
-from .training_data import FrameSet, WindowSampler, eval_set, limb_specs, select_people, training_variants
+from .training_data import FrameSet, WindowSampler, concat_frame_sets, eval_set, limb_specs, select_people, training_variants
 
 FEET = [int(Joint.LEFT_ANKLE), int(Joint.RIGHT_ANKLE), int(Joint.LEFT_FOOT), int(Joint.RIGHT_FOOT)]
 TOES = [int(Joint.LEFT_FOOT), int(Joint.RIGHT_FOOT)]
@@ -534,21 +534,6 @@ def validation_set(cfg: TrainConfig) -> FrameSet:
     if cfg.holdout_people:
         sets.append(select_people(people_set(Path(cfg.cache), "train", cfg.model.fps, cfg.model.reference_height), cfg.holdout_people))
     return concat_frame_sets(sets)
-
-
-def concat_frame_sets(sets: list[FrameSet]) -> FrameSet:
-    """Clips of several frame sets in one, alternating between the sets (so that a validation
-    that reads the first N clips sees each set)."""
-    if len(sets) == 1:
-        return sets[0]
-    order = [(k, i) for i in range(max(s.clips for s in sets)) for k, s in enumerate(sets) if i < s.clips]
-    clips = [sets[k].clip(i) for k, i in order]
-    lengths = np.array([sets[k].lengths[i] for k, i in order])
-    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
-    arrays = {key: np.concatenate([c[key] for c in clips]) for key in sets[0].arrays}
-    pick = lambda attr: [getattr(sets[k], attr)[i] if getattr(sets[k], attr) else "" for k, i in order]  # noqa: E731
-    return FrameSet(arrays, starts, lengths, np.stack([sets[k].offsets[i] for k, i in order]), np.array([sets[k].scale[i] for k, i in order]),
-                    pick("names"), pick("content"), sets[0].fps, pick("datasets"), pick("people"))
 
 
 def _save(path: Path, state: dict) -> None:

@@ -178,8 +178,8 @@ def training_variants(cache: Path, seed: int, reference_height: float, *, breadt
             if c.labels.get("dataset") in EXTRA_SETS:
                 out.append(new_people_variant(c, rng, fps, limbs))
     fs = frame_set([c for c in out if c.frames > 1], reference_height)
-    for stale in cache.glob(f"{prefix}*.npz"):
-        if limbs or not stale.name.startswith("train-variants-limbs-"):
+    for stale in cache.glob("train-variants-*.npz"):
+        if stale.name.startswith("train-variants-limbs-") == limbs:  # the same kind, another key
             stale.unlink()
     save_frame_set(fs, path, {"seed": seed, "clips": len(out), "breadth": breadth})
     return fs
@@ -199,18 +199,33 @@ def people_set(cache: Path, split: str, fps: float, reference_height: float) -> 
     return frame_set(clips, reference_height)
 
 
+def gather_clips(order: list[tuple[FrameSet, int]]) -> FrameSet:
+    """One frame set of the clips `order` names ((set, clip index) pairs), in that order; a
+    label a set lacks (an empty list) is "" for its clips."""
+    clips = [fs.clip(i) for fs, i in order]
+    lengths = np.array([fs.lengths[i] for fs, i in order])
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    first = order[0][0]
+    pick = lambda attr: [getattr(fs, attr)[i] if getattr(fs, attr) else "" for fs, i in order]  # noqa: E731
+    return FrameSet({key: np.concatenate([c[key] for c in clips]) for key in first.arrays}, starts, lengths, np.stack([fs.offsets[i] for fs, i in order]),
+                    np.array([fs.scale[i] for fs, i in order]), pick("names"), pick("content"), first.fps, pick("datasets"), pick("people"))
+
+
+def concat_frame_sets(sets: list[FrameSet]) -> FrameSet:
+    """Clips of several frame sets in one, alternating between the sets (so that a validation
+    that reads the first N clips sees each set)."""
+    if len(sets) == 1:
+        return sets[0]
+    return gather_clips([(s, i) for i in range(max(s.clips for s in sets)) for s in sets if i < s.clips])
+
+
 def select_people(fs: FrameSet, people: list[str] | set[str], *, keep: bool = True) -> FrameSet:
     """The clips of `fs` whose person (`fs.people`) is among `people` (`keep`), or not among them."""
     wanted = set(people)
     idx = [i for i in range(fs.clips) if (fs.people[i] in wanted) == keep] if fs.people else ([] if keep else list(range(fs.clips)))
     if not idx:
         raise ValueError(f"select_people: no clips {'of' if keep else 'outside'} {', '.join(sorted(wanted))} (people here: {', '.join(sorted(set(fs.people)))})")
-    clips = [fs.clip(i) for i in idx]
-    lengths = fs.lengths[idx]
-    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
-    pick = lambda xs: [xs[i] for i in idx] if xs else []  # noqa: E731
-    return FrameSet({k: np.concatenate([c[k] for c in clips]) for k in fs.arrays}, starts, lengths, fs.offsets[idx], fs.scale[idx], pick(fs.names),
-                    pick(fs.content), fs.fps, pick(fs.datasets), pick(fs.people))
+    return gather_clips([(fs, i) for i in idx])
 
 
 def limb_specs(offsets: np.ndarray) -> list:
