@@ -76,8 +76,11 @@ describe('bvhToTrack', () => {
     expect(() => bvhToTrack(`${BVH.trimEnd()} 0\n`, { name: 'x.bvh' })).toThrow(/a frame line has \d+ values, expected \d+/);
     expect(() => bvhToTrack(`${BVH.trimEnd()}\n${lines[motion + 1]}\n`, { name: 'x.bvh' })).toThrow(/more frame lines than "Frames: 60"/);
     expect(() => bvhToTrack(BVH, { name: 'x.bvh', jointMap: 'mixamo' })).toThrow(/joint map "mixamo" needs joints this file lacks: .*mixamorig:LeftArm/);
-    const renamed = BVH.replaceAll('Hand_L', 'Palm_L');
-    expect(() => bvhToTrack(renamed, { name: 'x.bvh' })).toThrow(/no joint map fits this skeleton: bandai \(missing Hand_L\)/);
+    // No preset's names, and no left knee to read off them (bvh-infer-map.test.ts has the rest).
+    const renamed = BVH.replaceAll('LowerLeg_L', 'Segment_L');
+    expect(() => bvhToTrack(renamed, { name: 'x.bvh' })).toThrow(
+      /no joint map fits this skeleton: bandai \(missing LowerLeg_L\).*none could be read off its names and hierarchy: expected one left knee joint .*found none/,
+    );
     expect(Object.keys(BVH_JOINT_MAPS)).toEqual(['bandai', 'cmu-bvh', 'mixamo']);
   });
 });

@@ -16,11 +16,16 @@ export interface BvhStructure {
   frameTime: number;
   /** Channels of a frame line, all joints together. */
   channels: number;
+  /**
+   * Per joint (ROOT and JOINTs in file order, End Sites left out: three's BVHLoader's bone order
+   * without its ENDSITE bones), which of x, y, z it has a position channel for.
+   */
+  positionChannels: [boolean, boolean, boolean][];
 }
 
 const NUMBER = /^[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?$/;
 
-/** Check `text`; returns its frame count, frame time and channel count, or throws `fail(message)`. */
+/** Check `text`; returns its frame count, frame time and channels, or throws `fail(message)`. */
 export function checkBvhStructure(text: string, fail: (message: string) => Error): BvhStructure {
   const rows = text.split('\n');
   let k = 0;
@@ -48,6 +53,7 @@ export function checkBvhStructure(text: string, fail: (message: string) => Error
   if (root.words[0] !== 'ROOT' || root.words.length < 2) throw at(root.line, `expected "ROOT <name>", got "${root.words.join(' ')}"`);
 
   let channels = 0;
+  const positionChannels: [boolean, boolean, boolean][] = [];
   let depth = 0;
   const open = (kind: 'joint' | 'end', name: string) => {
     if (++depth > MAX_BVH_DEPTH) throw fail(`joints nested deeper than ${MAX_BVH_DEPTH}`);
@@ -70,6 +76,7 @@ export function checkBvhStructure(text: string, fail: (message: string) => Error
     if (bad !== undefined) throw at(c.line, `unknown channel "${bad}" in ${name} (channels are ${[...BVH_CHANNELS].join(', ')})`);
     if (names.length !== count) throw at(c.line, `"CHANNELS ${count}" in ${name} lists ${names.length} channel${names.length === 1 ? '' : 's'}`);
     channels += count;
+    positionChannels.push([names.includes('Xposition'), names.includes('Yposition'), names.includes('Zposition')]);
   };
 
   open('joint', `ROOT ${root.words[1]}`);
@@ -101,5 +108,5 @@ export function checkBvhStructure(text: string, fail: (message: string) => Error
   }
   const extra = next();
   if (extra) throw at(extra.line, `more frame lines than "Frames: ${frames}" (or text after the motion)`);
-  return { frames, frameTime, channels };
+  return { frames, frameTime, channels, positionChannels };
 }

@@ -22,6 +22,7 @@ import { BVHLoader } from 'three/addons/loaders/BVHLoader.js';
 import { BodyError, createBody, defaultBody, standingHeight, type Body } from '../body/body-model.js';
 import { Joint } from '../body/skeleton.js';
 import { checkBvhStructure } from './bvh-structure.js';
+import { INFERRED, UnreadableSkeletonError, bvhJointMapFrom, inferJointMap, type SkeletonJoints } from './bvh-infer-map.js';
 import { TRACK_FORMAT, TRACK_VERSION, TrackFormatError, validateTrack, type Track } from '../tracks/track-format.js';
 
 /** Upright frames (hips-to-neck within this many degrees of vertical) for levelling the head, widest last. */
@@ -166,7 +167,10 @@ export class BvhTrackError extends Error {
 }
 
 export interface BvhTrackOptions {
-  /** A preset name, a map, or 'auto' (default): the first preset whose joints are all present. */
+  /**
+   * A preset name, a map, or 'auto' (default): the first preset whose joints are all present,
+   * else a map read off the joint names and hierarchy (bvh-infer-map.ts).
+   */
   jointMap?: BvhJointMapName | BvhJointMap | 'auto';
   /** The source's name (shown and stored in the track). */
   name?: string;
@@ -190,10 +194,62 @@ function resolver(bones: THREE.Bone[]): (name: string) => THREE.Bone | null {
   };
 }
 
+/** End Sites (three's BVHLoader names them all `ENDSITE`) as the Python reader names them: `<parent>_end`. */
+function nameEndSites(bones: THREE.Bone[]): void {
+  const taken = new Set(bones.filter((b) => b.name !== 'ENDSITE').map((b) => b.name));
+  for (const b of bones) {
+    if (b.name !== 'ENDSITE' || !(b.parent instanceof THREE.Bone)) continue;
+    const base = `${b.parent.name}_end`;
+    let name = base;
+    for (let k = 2; taken.has(name); k++) name = `${base}${k}`;
+    b.name = name;
+    taken.add(name);
+  }
+}
+
+/** The bones' names, parents and rest offsets (BVHLoader lists parents before children). */
+function skeletonOf(bones: THREE.Bone[]): SkeletonJoints {
+  return {
+    names: bones.map((b) => b.name),
+    parents: bones.map((b) => (b.parent instanceof THREE.Bone ? bones.indexOf(b.parent) : -1)),
+    offsets: bones.map((b) => [b.position.x, b.position.y, b.position.z] as const),
+  };
+}
+
+/** Python `calibration._BENT_SINE`: an elbow counts as bent where sin(angle) exceeds this. */
+const BENT_SINE = 0.5;
+
+/** Whether, over the bent-elbow frames, the right hand's canonical +y points against the elbow's hinge on average. */
+function rightHandAgainstHinge(map: BvhJointMap, at: (n: string, i: number) => Float64Array, wristWorld: Float64Array, c: quat, frames: number): boolean {
+  const upper = vec3.create();
+  const fore = vec3.create();
+  const hinge = vec3.create();
+  const y = vec3.create();
+  const r = quat.create();
+  let sum = 0;
+  let n = 0;
+  for (let i = 0; i < frames; i++) {
+    const s = at(map.right.shoulder, i);
+    const e = at(map.right.elbow, i);
+    const w = at(map.right.wrist, i);
+    vec3.set(upper, e[0]! - s[0]!, e[1]! - s[1]!, e[2]! - s[2]!);
+    vec3.set(fore, w[0]! - e[0]!, w[1]! - e[1]!, w[2]! - e[2]!);
+    vec3.cross(hinge, upper, fore);
+    const size = vec3.length(hinge);
+    if (!(size > BENT_SINE * vec3.length(upper) * vec3.length(fore))) continue;
+    quat.multiply(r, wristWorld.subarray(4 * i, 4 * i + 4) as unknown as quat, c);
+    vec3.transformQuat(y, vec3.set(y, 0, 1, 0), quat.normalize(r, r));
+    sum += vec3.dot(y, hinge) / size;
+    n++;
+  }
+  return n > 0 && sum / n < 0;
+}
+
 /** Convert BVH text to a track (no ground truth). Throws BvhTrackError with the reason. */
 export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
   const source = options.name ?? 'BVH';
-  const dt = checkBvhStructure(text, (message) => new BvhTrackError(`${source}: ${message}`)).frameTime;
+  const structure = checkBvhStructure(text, (message) => new BvhTrackError(`${source}: ${message}`));
+  const dt = structure.frameTime;
   // The rate as the Python reader snaps it (0.0333333 s -> 30 fps); times from it, not from
   // BVHLoader's float32 key times.
   const rate = 1 / dt;
@@ -205,14 +261,22 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
     throw new BvhTrackError(`${source}: the BVH file could not be parsed (${(e as Error).message})`);
   }
   const bones = parsed.skeleton.bones;
+  const ends = new Set(bones.filter((b) => b.name === 'ENDSITE'));
+  if (bones.length - ends.size !== structure.positionChannels.length) throw new BvhTrackError(`${source}: three's BVHLoader read ${bones.length - ends.size} joints, the hierarchy has ${structure.positionChannels.length}`);
+  nameEndSites(bones);
   const find = resolver(bones);
   const want = options.jointMap ?? 'auto';
   let map: BvhJointMap | undefined;
   if (want === 'auto') {
     map = Object.values(BVH_JOINT_MAPS).find((m) => mapJoints(m).every((n) => find(n)));
     if (!map) {
-      const near = Object.values(BVH_JOINT_MAPS).map((m) => `${m.name} (missing ${mapJoints(m).filter((n) => !find(n)).slice(0, 3).join(', ')})`);
-      throw new BvhTrackError(`${source}: no joint map fits this skeleton: ${near.join('; ')}`);
+      try {
+        map = bvhJointMapFrom(inferJointMap(skeletonOf(bones)));
+      } catch (e) {
+        if (!(e instanceof UnreadableSkeletonError)) throw e;
+        const near = Object.values(BVH_JOINT_MAPS).map((m) => `${m.name} (missing ${mapJoints(m).filter((n) => !find(n)).slice(0, 3).join(', ')})`);
+        throw new BvhTrackError(`${source}: no joint map fits this skeleton: ${near.join('; ')}; and none could be read off its names and hierarchy: ${e.reason}`);
+      }
     }
   } else {
     map = typeof want === 'string' ? BVH_JOINT_MAPS[want] : want;
@@ -232,15 +296,24 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
   }
   const times = Array.from({ length: frames }, (_, i) => i / fps);
   const root = bones[0]!;
-  // BVHLoader's position tracks are offset + channels, and its bones start at their offsets.
-  const rest = bones.map((b) => b.position.clone());
+  // BVHLoader's position tracks are offset + channels (a joint without position channels gets its
+  // offset), and its bones start at their offsets; a position channel replaces the offset's
+  // component instead, so the offset comes off where the joint has the channel.
+  const channelled = new Map<THREE.Bone, THREE.Vector3>();
+  let joint = 0;
+  for (const b of bones) {
+    if (ends.has(b)) continue;
+    const axes = structure.positionChannels[joint++];
+    if (axes) channelled.set(b, new THREE.Vector3(axes[0] ? b.position.x : 0, axes[1] ? b.position.y : 0, axes[2] ? b.position.z : 0));
+  }
   const pose = (i: number) => {
-    bones.forEach((b, k) => {
+    for (const b of bones) {
       const p = tracks.get(`${b.name}.position`);
       const q = tracks.get(`${b.name}.quaternion`);
-      if (p) b.position.fromArray(p.values, 3 * i).sub(rest[k]!);
+      const off = channelled.get(b);
+      if (p && off) b.position.fromArray(p.values, 3 * i).sub(off);
       if (q) b.quaternion.fromArray(q.values, 4 * i);
-    });
+    }
     root.updateMatrixWorld(true);
   };
 
@@ -312,7 +385,13 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
   const lo = Math.floor(pct);
   const percentile = lows[lo]! + (lows[Math.min(lo + 1, lows.length - 1)]! - lows[lo]!) * (pct - lo);
   const cLeft = correction(names.le, names.lw, dir(Joint.left_wrist), 0);
-  const cRight = correction(names.re, names.rw, dir(Joint.right_wrist), map.rightSideRoll);
+  let cRight = correction(names.re, names.rw, dir(Joint.right_wrist), map.rightSideRoll);
+  // A map read off the names has no roll: measured as the Python importer measures it
+  // (`calibration.measure_right_side_roll`): with the elbow bent, the canonical right hand's +y
+  // points along the hinge (upper arm x forearm); a mirrored rig's points against it.
+  if (map.name === INFERRED && rightHandAgainstHinge(map, at, world.get(names.rw)!.q, cRight, frames)) {
+    cRight = correction(names.re, names.rw, dir(Joint.right_wrist), 180);
+  }
 
   const tracker = (n: string, c: quat) => {
     const w = world.get(n)!;

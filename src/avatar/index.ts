@@ -7,3 +7,5 @@ export { MANIKIN_BONES, MIXAMO_BONES, VRM_BONES, Retargeter, retarget } from './
 export type { BoneMap, PoseLike, RetargetOptions } from './retarget.js';
 export { BVH_JOINT_MAPS, BvhTrackError, bvhToTrack } from './bvh-track.js';
 export type { BvhJointMap, BvhJointMapName, BvhTrackOptions } from './bvh-track.js';
+export { UnreadableSkeletonError, bvhJointMapFrom, inferJointMap } from './bvh-infer-map.js';
+export type { InferredJointMap, MapSource, SkeletonJoints } from './bvh-infer-map.js';

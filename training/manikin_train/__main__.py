@@ -1,6 +1,6 @@
 """Command line: `python -m manikin_train <command>`.
 
-  track <mocap file> [--asf skeleton.asf] [--map preset|file.json] [--accept-correction] --out track.json
+  track <mocap file> [--asf skeleton.asf] [--map preset|file.json] [--write-map map.json] [--accept-correction] --out track.json
   calibrate <clips...> --map file.json [--asf skeleton.asf] --out calibrated.json
   data build [--bandai DIR] [--cmu DIR] [--extra DIR] [--cache DIR] [--accept-correction | --skip-rejected]
   data stats [--cache DIR] [--json]
@@ -27,6 +27,10 @@ def _track(a: argparse.Namespace) -> int:
     from .dataset import BANDAI_LICENCE, CMU_TRACK_LICENCE, clip_to_track, load_clip
     from .track_format import write_track
 
+    if a.write_map:  # before the conversion, so that a map that fails the correction can be read and fixed
+        from .dataset import joint_map_of
+
+        Path(a.write_map).write_text(json.dumps(joint_map_of(a.file, a.map).to_json(), indent=1) + "\n")
     clip, report = load_clip(a.file, asf=a.asf, joint_map=a.map, accept_correction=a.accept_correction)
     if a.licence:
         licence = (a.licence, a.attribution or "")
@@ -184,7 +188,9 @@ def main(argv: list[str] | None = None) -> int:
     t = sub.add_parser("track", help="turn a mocap file into a track with ground truth")
     t.add_argument("file")
     t.add_argument("--asf", help="ASF skeleton of an AMC motion")
-    t.add_argument("--map", help="joint map: a preset (bandai, cmu-asf, cmu-bvh, cmu-daz, cmu-asf-bvh, hdm05, mixamo) or a JSON file; a BVH without one gets the preset its joint names fit")
+    t.add_argument("--map", help="joint map: a preset (bandai, cmu-asf, cmu-bvh, cmu-daz, cmu-asf-bvh, hdm05, mixamo) or a JSON file; a BVH without one gets the preset "
+                   "its joint names fit, else a map read off its joint names and hierarchy")
+    t.add_argument("--write-map", metavar="FILE", help="also write the joint map used as JSON (to check or edit one read off the names, then give it with --map)")
     t.add_argument("--licence", help="licence id for other sources")
     t.add_argument("--attribution", help="attribution text for other sources")
     t.add_argument("--out", required=True)

@@ -23,7 +23,8 @@ from .body import DEFAULT_ANKLE_HEIGHT, DEFAULT_HEAD_TOP, DEFAULT_OFFSETS, JOINT
 from .correction import CorrectionReport, correct
 from .mocap.asf_amc import CMU_LICENCE, read_amc, read_asf
 from .mocap.bvh import read_bvh
-from .mocap.joint_maps import apply_joint_map, detect_joint_map, load_joint_map
+from .mocap.infer_map import INFERRED, detect_or_infer_joint_map
+from .mocap.joint_maps import JointMap, apply_joint_map, load_joint_map
 from .crate_solver import LimbSolverError
 from .mocap.motion import MocapFileError
 from .calibration import CorrectionError, calibrated_retarget, check_correction, level_head
@@ -73,17 +74,28 @@ def _check_pose(source: str, positions: np.ndarray, rotations: np.ndarray, unit_
         raise MocapFileError(source, None, f"frame {frame}: a joint is {worst:.3g} m from the origin (beyond {MAX_POSITION:g} m: a corrupt frame or a wrong unit)")
 
 
+def joint_map_of(path: str | Path, joint_map: str | None = None) -> JointMap:
+    """The joint map `load_clip` uses for this file: `joint_map` if given, else for a BVH the
+    preset its joints fit or the map read off its names and hierarchy, for an AMC `cmu-asf`."""
+    path = Path(path)
+    if joint_map or path.suffix.lower() != ".bvh":
+        return load_joint_map(joint_map or "cmu-asf")
+    motion = read_bvh(path, end_sites=True)
+    return detect_or_infer_joint_map(motion.skeleton, motion.source)
+
+
 def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str | None = None, accept_correction: bool = False) -> tuple[CanonicalMotion, CorrectionReport]:
     """One mocap file as a corrected canonical clip, and the correction report (with the
     calibration used, `report.calibration`). A BVH without `joint_map` gets the preset whose
-    joint names it has (`joint_maps.detect_joint_map`); AMC needs its ASF skeleton and uses
+    joint names it has (`joint_maps.detect_joint_map`), else a map read off its joint names and
+    hierarchy (`infer_map.infer_joint_map`, kept in `report.calibration["inferred_map"]`); AMC needs its ASF skeleton and uses
     `cmu-asf`. Constants the map lacks are measured from the clip (`calibration`). Raises
     `calibration.CorrectionError` when the correction moved the body past its limits, unless
     `accept_correction`."""
     path = Path(path)
     if path.suffix.lower() == ".bvh":
         motion = read_bvh(path, end_sites=True)
-        jm = load_joint_map(joint_map) if joint_map else detect_joint_map(motion.skeleton.names, motion.source)
+        jm = load_joint_map(joint_map) if joint_map else detect_or_infer_joint_map(motion.skeleton, motion.source)
         licence = BANDAI_LICENCE if jm.name == "bandai" else ("unknown", "")
         labels = bandai_labels(path) if jm.name == "bandai" else {}
     elif path.suffix.lower() == ".amc":
@@ -106,8 +118,16 @@ def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str
         raise MocapFileError(path.name, None, f"the correction's limb solver refuses this motion ({e}): a degenerate skeleton (a bone of zero length, a joint on its parent) or a corrupt frame") from None
     fixed, level = level_head(fixed, jm.head_level)
     report.calibration = {"joint_map": jm.name, "unit_to_metres": motion.unit_to_metres, **calibration.as_dict(), **level}
+    if jm.name == INFERRED:
+        report.calibration["inferred_map"] = jm.to_json()
     if not accept_correction:
-        check_correction(path.name, report.moved_mean, calibration)
+        try:
+            check_correction(path.name, report.moved_mean, calibration)
+        except CorrectionError as e:
+            if jm.name != INFERRED:
+                raise
+            raise CorrectionError(f"{e} The joint map was read off the joint names (no preset fits): check it with `track --write-map map.json`, "
+                                  "and give the corrected file with --map.") from None
     fixed.licence = licence[1]
     return fixed, report
 

@@ -1,0 +1,183 @@
+"""The joint map read off a skeleton's names and hierarchy (mocap/infer_map.py): it gives the
+presets' own choices on the preset rigs, and the same tracks for those rigs renamed as other
+rigs name their joints (SMPL, Unreal, Xsens-like, Blender's). tests/vectors/bvh-joint-maps.json
+holds the skeletons and maps that the TypeScript importer's rule (src/avatar/bvh-infer-map.ts)
+is checked against; regenerate it with `python tests/test_mocap_infer_map.py` (from training/)
+after changing the rule on purpose."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from manikin_train.dataset import clip_to_track, load_clip
+from manikin_train.mocap.bvh import read_bvh
+from manikin_train.mocap.infer_map import INFERRED, infer_joint_map, name_words
+from manikin_train.mocap.joint_maps import PRESETS, Between, JointMapError
+
+FIXTURES = Path(__file__).parent / "fixtures" / "mocap"
+BANDAI = FIXTURES / "bandai_walk_normal_001_60f.bvh"
+MB = FIXTURES / "cmu_mb_08_01_60f.bvh"
+DAZ = FIXTURES / "cmu_daz_10_04_60f.bvh"
+
+
+def _sided(left: dict[str, str], right_of) -> dict[str, str]:
+    return {**left, **{right_of(k): right_of(v) for k, v in left.items() if right_of(k) != k}}
+
+
+# Other rigs' names for the fixtures' joints (the skeletons stay the fixtures').
+SMPL_ON_BANDAI = _sided({"Hips": "Pelvis", "Spine": "Spine2", "Chest": "Spine3", "Shoulder_L": "L_Collar", "UpperArm_L": "L_Shoulder", "LowerArm_L": "L_Elbow",
+                         "Hand_L": "L_Wrist", "UpperLeg_L": "L_Hip", "LowerLeg_L": "L_Knee", "Foot_L": "L_Ankle", "Toes_L": "L_Foot"},
+                        lambda s: s.replace("_L", "_R").replace("L_", "R_"))
+UNREAL_ON_DAZ = _sided({"hip": "pelvis", "abdomen": "spine_01", "chest": "spine_02", "neck": "neck_01", "lCollar": "clavicle_l", "lShldr": "upperarm_l",
+                        "lForeArm": "lowerarm_l", "lHand": "hand_l", "lButtock": "buttock_l", "lThigh": "thigh_l", "lShin": "calf_l", "lFoot": "foot_l"},
+                       lambda s: s.replace("_l", "_r") if s.endswith("_l") else ("r" + s[1:] if s.startswith("l") and s[1:2].isupper() else s))
+XSENS_ON_MB = _sided({"Hips": "Pelvis", "LowerBack": "L5", "Spine": "L3", "Spine1": "T8", "LHipJoint": "LeftPelvisSide", "LeftUpLeg": "LeftUpperLeg",
+                      "LeftLeg": "LeftLowerLeg", "LeftToeBase": "LeftToe", "LeftArm": "LeftUpperArm"},
+                     lambda s: s.replace("Left", "Right"))
+BLENDER_ON_MB = _sided({"Hips": "hips", "LowerBack": "spine", "Spine": "spine.001", "Spine1": "chest", "Neck": "neck", "Neck1": "neck.001", "Head": "head",
+                        "LHipJoint": "pelvis.L", "LeftUpLeg": "thigh.L", "LeftLeg": "shin.L", "LeftFoot": "foot.L", "LeftToeBase": "toe.L",
+                        "LeftShoulder": "shoulder.L", "LeftArm": "upper_arm.L", "LeftForeArm": "forearm.L", "LeftHand": "hand.L"},
+                       lambda s: s.replace(".L", ".R"))
+# Blender's renames of the left thumb and fingers, so that no name says "Right" on the left.
+BLENDER_ON_MB |= {"LThumb": "thumb.L", "RThumb": "thumb.R", "LeftFingerBase": "palm.L", "RightFingerBase": "palm.R", "LeftHandIndex1": "index.L", "RightHandIndex1": "index.R"}
+
+
+def _renamed_text(path: Path, names: dict[str, str]) -> str:
+    return re.sub(r"(?m)^(\s*(?:ROOT|JOINT)\s+)(\S+)", lambda m: m.group(1) + names.get(m.group(2), m.group(2)), path.read_text())
+
+
+def _renamed(path: Path, names: dict[str, str], tmp_path: Path) -> Path:
+    out = tmp_path / f"renamed-{path.name}"
+    out.write_text(_renamed_text(path, names))
+    return out
+
+
+def _entries(jm) -> dict:
+    return {k: v for k, v in jm.to_json().items() if not k.startswith("_")}
+
+
+def _rename_entries(doc: dict, names: dict[str, str]) -> dict:
+    def one(n: str) -> str:  # an End Site is named after its (renamed) parent
+        return names[n[:-4]] + "_end" if n.endswith("_end") and n[:-4] in names else names.get(n, n)
+
+    return {k: ({"between": [one(a) for a in v["between"]], "t": v["t"]} if isinstance(v, dict) else one(v)) for k, v in doc.items()}
+
+
+def test_name_words_split_the_common_conventions():
+    assert name_words("mixamorig:LeftUpLeg") == ["left", "up", "leg"]
+    assert name_words("LHipJoint") == ["l", "hip", "joint"]
+    assert name_words("lThigh") == ["l", "thigh"]
+    assert name_words("upper_arm.L") == ["upper", "arm", "l"]
+    assert name_words("Bip01 R Forearm") == ["bip", "01", "r", "forearm"]
+
+
+@pytest.mark.parametrize("path,preset", [(BANDAI, "bandai"), (MB, "cmu-bvh"), (DAZ, "cmu-daz")])
+def test_inferred_map_is_the_presets_own_choice(path, preset):
+    jm = infer_joint_map(read_bvh(path, end_sites=True).skeleton, path.name)
+    assert jm.name == INFERRED
+    assert jm.right_side_roll is None and jm.torso_neutral is None  # measured per clip, as for a user map
+    assert _entries(jm) == _entries(PRESETS[preset])
+
+
+@pytest.mark.parametrize("path,preset,names", [(BANDAI, "bandai", SMPL_ON_BANDAI), (DAZ, "cmu-daz", UNREAL_ON_DAZ), (MB, "cmu-bvh", XSENS_ON_MB), (MB, "cmu-bvh", BLENDER_ON_MB)],
+                         ids=["smpl", "unreal", "xsens", "blender"])
+def test_renamed_rigs_convert_without_a_map_as_their_preset_does(tmp_path, path, preset, names):
+    renamed = _renamed(path, names, tmp_path)
+    jm = infer_joint_map(read_bvh(renamed, end_sites=True).skeleton, renamed.name)
+    assert _entries(jm) == _rename_entries(_entries(PRESETS[preset]), names)
+    # The track: the same as the original file's through the preset's joints as a user map
+    # (no constants, so both measure them from the clip).
+    user_map = tmp_path / "map.json"
+    user_map.write_text(json.dumps(_entries(PRESETS[preset])))
+    ref, _ = load_clip(path, joint_map=str(user_map))
+    got, report = load_clip(renamed)
+    assert report.calibration["joint_map"] == INFERRED
+    assert report.calibration["inferred_map"] == _entries(jm)
+    assert set(report.calibration["measured"]) == {"right_side_roll", "torso_neutral"}
+    a, b = clip_to_track(ref, ("unknown", "")), clip_to_track(got, ("unknown", ""))
+    for k in ("head", "left", "right"):
+        np.testing.assert_allclose(b[k]["positions"], a[k]["positions"], atol=1e-9)
+        np.testing.assert_allclose(b[k]["rotations"], a[k]["rotations"], atol=1e-9)
+    np.testing.assert_allclose(b["groundTruth"]["positions"], a["groundTruth"]["positions"], atol=1e-9)
+
+
+def test_a_skeleton_without_sides_or_knees_is_refused_with_what_was_found(tmp_path):
+    # Sides dropped from the knees' names: no knee can be told left or right.
+    names = {"LowerLeg_L": "LowerLegA", "LowerLeg_R": "LowerLegB"}
+    renamed = _renamed(BANDAI, names, tmp_path)
+    with pytest.raises(JointMapError, match=r"no joint map preset fits.*none could be read off its names and hierarchy: expected one left knee joint.*found none.*--map"):
+        load_clip(renamed)
+    # Two joints claim the left elbow.
+    renamed = _renamed(BANDAI, {"Hand_L": "L_Elbow"}, tmp_path)
+    with pytest.raises(JointMapError, match=r"expected one left elbow joint .*found LowerArm_L, L_Elbow"):
+        load_clip(renamed)
+
+
+def test_missing_clavicles_and_spine_become_points_on_the_bones():
+    # A hand-made skeleton: pelvis -> chest directly, arms straight on the chest, no toes but End Sites.
+    from manikin_train.mocap.motion import Skeleton
+
+    joints = [("Pelvis", -1, (0, 95, 0)), ("Chest", 0, (0, 40, 0)), ("Neck", 1, (0, 12, 0)), ("Head", 2, (0, 10, 0))]
+    for side, x in (("Left", 1), ("Right", -1)):
+        base = len(joints)
+        joints += [(f"{side}UpperArm", 1, (x * 18, 8, 0)), (f"{side}ForeArm", base, (x * 28, 0, 0)), (f"{side}Hand", base + 1, (x * 25, 0, 0))]
+        base = len(joints)
+        joints += [(f"{side}Thigh", 0, (x * 9, -5, 0)), (f"{side}Knee", base, (0, -42, 0)), (f"{side}Ankle", base + 1, (0, -42, 0)), (f"{side}Ankle_end", base + 2, (0, -6, 12))]
+    skel = Skeleton(names=tuple(j[0] for j in joints), parents=np.array([j[1] for j in joints]), offsets=np.array([j[2] for j in joints], float))
+    jm = infer_joint_map(skel)
+    assert jm["spine1"] == Between("Pelvis", "Chest", 1 / 3) and jm["spine2"] == Between("Pelvis", "Chest", 2 / 3)
+    assert jm["left_collar"] == Between("Chest", "LeftUpperArm", 0.25)
+    assert jm["left_foot"] == "LeftAnkle_end" and jm["right_knee"] == "RightKnee" and jm["neck"] == "Neck"
+
+
+# --- the shared vectors ---------------------------------------------------------------------
+
+VECTORS = Path(__file__).resolve().parents[2] / "tests" / "vectors" / "bvh-joint-maps.json"
+RENAMINGS = {"bandai": (BANDAI, {}), "cmu-mb": (MB, {}), "cmu-daz": (DAZ, {}), "smpl-on-bandai": (BANDAI, SMPL_ON_BANDAI), "unreal-on-daz": (DAZ, UNREAL_ON_DAZ),
+             "xsens-on-mb": (MB, XSENS_ON_MB), "blender-on-mb": (MB, BLENDER_ON_MB), "no-knee-sides": (BANDAI, {"LowerLeg_L": "LowerLegA", "LowerLeg_R": "LowerLegB"}),
+             "two-left-elbows": (BANDAI, {"Hand_L": "L_Elbow"})}
+
+
+def _cases() -> list[dict]:
+    out = []
+    for name, (path, names) in RENAMINGS.items():
+        sk = read_bvh(_renamed_text(path, names), end_sites=True).skeleton
+        case = {"name": name, "names": list(sk.names), "parents": sk.parents.tolist(), "offsets": np.round(sk.offsets, 6).tolist(), "map": None, "error": None}
+        try:
+            case["map"] = _entries(infer_joint_map(sk))
+        except JointMapError as e:
+            case["error"] = e.reason
+        out.append(case)
+    return out
+
+
+def write() -> None:
+    doc = {"about": "Skeletons (joint names, parent indices, rest offsets in the file's units, End Sites as <parent>_end) and the joint map read off their "
+                    "names and hierarchy (SMPL joint -> source joint, or {between: [A, B], t}), or the reason none could be (error). Written by "
+                    "training/tests/test_mocap_infer_map.py from manikin_train.mocap.infer_map.infer_joint_map.",
+           "cases": _cases()}
+    VECTORS.write_text(json.dumps(doc, indent=1) + "\n")
+
+
+def test_infer_joint_map_matches_the_vectors():
+    from manikin_train.mocap.motion import Skeleton
+
+    doc = json.loads(VECTORS.read_text())
+    assert [c["name"] for c in doc["cases"]] == list(RENAMINGS)
+    for c in doc["cases"]:
+        sk = Skeleton(names=tuple(c["names"]), parents=np.array(c["parents"]), offsets=np.array(c["offsets"], float))
+        if c["error"]:
+            with pytest.raises(JointMapError) as e:
+                infer_joint_map(sk)
+            assert e.value.reason == c["error"], c["name"]
+        else:
+            assert _entries(infer_joint_map(sk)) == c["map"], c["name"]
+
+
+if __name__ == "__main__":
+    write()
