@@ -39,6 +39,15 @@ for (const [side, s] of [['L', 'L'], ['R', 'R']] as const) {
     [`Toes_${side}`]: `${s}_Foot`,
   });
 }
+/** The BVH under a new root turned +90 deg about x, which stands its y-up body along z (the Python test's z_up_text). */
+function zUp(text: string): string {
+  const [head, motion] = text.split('MOTION') as [string, string];
+  const body = head.replace('HIERARCHY', '').replace('ROOT ', 'JOINT ');
+  const indented = body.replace(/^\n+|\n+$/g, '').split('\n').map((l) => (l.trim() ? `  ${l}` : l)).join('\n');
+  const lines = motion.replace(/^\n+|\n+$/g, '').split('\n');
+  const frames = lines.map((l, k) => (k >= 2 && l.trim() ? `90 0 0 ${l}` : l));
+  return `HIERARCHY\nROOT ZUp\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Xrotation Yrotation Zrotation\n${indented}\n}\nMOTION\n${frames.join('\n')}\n`;
+}
 const renamed = (text: string, names: Record<string, string>) => text.replace(/^(\s*(?:ROOT|JOINT)\s+)(\S+)/gm, (_, head: string, n: string) => head + (names[n] ?? n));
 
 function worstDistance(a: number[], b: number[]): number {
@@ -116,6 +125,20 @@ describe('bvhToTrack without a preset', () => {
       // short spine stands 1.29 m high; there from the canonical body): 1.424 against 1.485 m.
       expect(Math.abs(t.body.height - MB_PYTHON.body.height)).toBeLessThan(0.08);
     }
+  });
+
+  it('reads a z-up source as z-up: the same track as the y-up file', () => {
+    for (const text of [MB, BANDAI]) {
+      const ref = bvhToTrack(text, { name: 'y.bvh' });
+      const got = bvhToTrack(zUp(text), { name: 'z.bvh' });
+      for (const k of ['head', 'left', 'right'] as const) {
+        expect(worstDistance(got[k].positions, ref[k].positions)).toBeLessThan(1e-6);
+        // (a quaternion or its negative; the angle's own rounding is about 0.05 deg)
+        expect(worstAngleDeg(got[k].rotations, ref[k].rotations)).toBeLessThan(0.1);
+      }
+    }
+    const flipped = zUp(MB).replace(/^90 0 0 /gm, '180 0 0 ');
+    expect(() => bvhToTrack(flipped, { name: 'down.bvh' })).toThrow(/down\.bvh: the body stands upright along -y in 100 % of its frames and never along y or z/);
   });
 
   it('converts the Daz-rig clip, which no TypeScript preset has (its toes an End Site)', () => {

@@ -216,6 +216,41 @@ function skeletonOf(bones: THREE.Bone[]): SkeletonJoints {
   };
 }
 
+/** Python `calibration._UPRIGHT_COS`, `_UP_MOST` and `_UP_FEW` (see guessUpAxis). */
+const UPRIGHT_COS = 0.7;
+const UP_MOST = 0.5;
+const UP_FEW = 0.05;
+
+/**
+ * The source's up axis, 'y' or 'z': 'z' where the hips-to-head line stands upright along z in
+ * over half the frames and along y in under 5 %, else 'y'; throws for a body upright along -y,
+ * -z or x in most frames and never along y or z (Python `calibration.guess_up_axis`, which uses
+ * the SMPL pelvis; here the hips joint of the map, the same joint on every preset).
+ */
+function guessUpAxis(map: BvhJointMap, at: (n: string, i: number) => Float64Array, frames: number, source: string): 'y' | 'z' {
+  const axes = { y: [0, 1, 0], z: [0, 0, 1], '-y': [0, -1, 0], '-z': [0, 0, -1], x: [1, 0, 0], '-x': [-1, 0, 0] } as const;
+  const count: Record<keyof typeof axes, number> = { y: 0, z: 0, '-y': 0, '-z': 0, x: 0, '-x': 0 };
+  let n = 0;
+  for (let i = 0; i < frames; i++) {
+    const a = at(map.hips, i);
+    const b = at(map.head, i);
+    const d = [b[0]! - a[0]!, b[1]! - a[1]!, b[2]! - a[2]!];
+    const size = Math.hypot(d[0]!, d[1]!, d[2]!);
+    if (!(size > 0)) continue;
+    n++;
+    for (const [k, ax] of Object.entries(axes) as [keyof typeof axes, readonly number[]][]) {
+      if ((d[0]! * ax[0]! + d[1]! * ax[1]! + d[2]! * ax[2]!) / size > UPRIGHT_COS) count[k]++;
+    }
+  }
+  if (n === 0 || count.y / n >= UP_FEW) return 'y';
+  if (count.z / n > UP_MOST) return 'z';
+  const other = (['-y', '-z', 'x', '-x'] as const).reduce((a, b) => (count[b] > count[a] ? b : a));
+  if (count[other] / n > UP_MOST && count.z / n < UP_FEW) {
+    throw new BvhTrackError(`${source}: the body stands upright along ${other} in ${Math.round((100 * count[other]) / n)} % of its frames and never along y or z: only y-up and z-up sources are read (re-export it with y or z up)`);
+  }
+  return 'y';
+}
+
 /** Python `calibration._BENT_SINE`: an elbow counts as bent where sin(angle) exceeds this. */
 const BENT_SINE = 0.5;
 
@@ -325,10 +360,16 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
   const q = new THREE.Quaternion();
   const s = new THREE.Vector3();
   const lowest = new Float64Array(frames); // the lowest joint of any kind per frame (for the units)
+  const lowestZ = new Float64Array(frames); // the same along z, for a z-up source
   for (let i = 0; i < frames; i++) {
     pose(i);
     lowest[i] = Infinity;
-    for (const b of bones) lowest[i] = Math.min(lowest[i]!, b.getWorldPosition(v).y);
+    lowestZ[i] = Infinity;
+    for (const b of bones) {
+      b.getWorldPosition(v);
+      lowest[i] = Math.min(lowest[i]!, v.y);
+      lowestZ[i] = Math.min(lowestZ[i]!, v.z);
+    }
     for (const n of needed) {
       bone(n).matrixWorld.decompose(v, q, s);
       const w = world.get(n)!;
@@ -337,6 +378,22 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
     }
   }
   const at = (n: string, i: number) => world.get(n)!.p.subarray(3 * i, 3 * i + 3);
+  // A z-up source (the Python importer's `calibration.guess_up_axis`) is turned y-up once here:
+  // (x, y, z) -> (x, z, -y), -90 deg about x.
+  const up = guessUpAxis(map, at, frames, source);
+  if (up === 'z') {
+    const turn = quat.setAxisAngle(quat.create(), [1, 0, 0], -Math.PI / 2);
+    for (const w of world.values()) {
+      for (let i = 0; i < frames; i++) {
+        const y = w.p[3 * i + 1]!;
+        w.p[3 * i + 1] = w.p[3 * i + 2]!;
+        w.p[3 * i + 2] = -y;
+        const q4 = w.q.subarray(4 * i, 4 * i + 4) as unknown as quat;
+        quat.multiply(q4, turn, q4);
+      }
+    }
+    lowest.set(lowestZ);
+  }
 
   // Units: the candidate that puts the hips nearest 0.95 m above the lowest joint at their
   // highest over the clip (the Python reader's guess_unit_to_metres).

@@ -166,6 +166,38 @@ def level_head(c: CanonicalMotion, given=None) -> tuple[CanonicalMotion, dict]:
                  "upright_frames": n}
 
 
+#: A frame counts as upright along an axis where the pelvis-to-head line is within about 45 deg of it.
+_UPRIGHT_COS = 0.7
+#: A source is read as z-up only where its body stands upright along z in over half its frames and
+#: along y in under 5 % (a y-up actor lying with the head along +z must not turn the clip over).
+_UP_MOST, _UP_FEW = 0.5, 0.05
+
+
+def guess_up_axis(positions: np.ndarray, source: str = "") -> str:
+    """The source's up axis, "y" (BVH's convention) or "z", from the SMPL-mapped joints
+    (T, 22, 3): "z" where the pelvis-to-head line stands upright along z in most frames and
+    hardly ever along y, else "y" (a clip lying down throughout stays "y": the correction check
+    guards it). Raises ValueError for a body upright along -y, -z or x in most frames and never
+    along y or z (an upside-down or x-up export, which no reader convention gives)."""
+    d = positions[:, Joint.HEAD] - positions[:, Joint.PELVIS]
+    size = np.linalg.norm(d, axis=-1)
+    ok = size > 0
+    if not ok.any():
+        return "y"
+    u = d[ok] / size[ok, None]
+    share = {name: float(np.mean(u @ np.asarray(axis, float) > _UPRIGHT_COS)) for name, axis in
+             (("y", (0, 1, 0)), ("z", (0, 0, 1)), ("-y", (0, -1, 0)), ("-z", (0, 0, -1)), ("x", (1, 0, 0)), ("-x", (-1, 0, 0)))}
+    if share["y"] >= _UP_FEW:
+        return "y"
+    if share["z"] > _UP_MOST:
+        return "z"
+    other = max(("-y", "-z", "x", "-x"), key=share.get)
+    if share[other] > _UP_MOST and share["z"] < _UP_FEW:
+        raise ValueError(f"{source or 'this motion'}: the body stands upright along {other} in {100 * share[other]:.0f} % of its frames and never along y or z: "
+                         "only y-up and z-up sources are read (re-export it with y or z up)")
+    return "y"
+
+
 def correction_problems(moved_mean: dict[str, float]) -> list[str]:
     """The joints whose mean movement (m) is past the limits, as 'joint 3.4 cm' strings."""
     bad = []

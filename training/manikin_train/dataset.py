@@ -27,7 +27,7 @@ from .mocap.infer_map import INFERRED, detect_or_infer_joint_map
 from .mocap.joint_maps import JointMap, apply_joint_map, load_joint_map
 from .crate_solver import LimbSolverError
 from .mocap.motion import MocapFileError
-from .calibration import CorrectionError, calibrated_retarget, check_correction, level_head
+from .calibration import CorrectionError, calibrated_retarget, check_correction, guess_up_axis, level_head
 from .retarget import CanonicalMotion, forward_kinematics
 from .rotations import matrix_to_quat
 from .splits import EXTRA_DATASETS, SPLIT_NAMES, load_people, load_splits, person_of
@@ -88,7 +88,8 @@ def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str
     """One mocap file as a corrected canonical clip, and the correction report (with the
     calibration used, `report.calibration`). A BVH without `joint_map` gets the preset whose
     joint names it has (`joint_maps.detect_joint_map`), else a map read off its joint names and
-    hierarchy (`infer_map.infer_joint_map`, kept in `report.calibration["inferred_map"]`); AMC needs its ASF skeleton and uses
+    hierarchy (`infer_map.infer_joint_map`, kept in `report.calibration["inferred_map"]`), and
+    its up axis, y or z, from where its body stands upright (`calibration.guess_up_axis`); AMC needs its ASF skeleton and uses
     `cmu-asf`. Constants the map lacks are measured from the clip (`calibration`). Raises
     `calibration.CorrectionError` when the correction moved the body past its limits, unless
     `accept_correction`."""
@@ -96,6 +97,9 @@ def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str
     if path.suffix.lower() == ".bvh":
         motion = read_bvh(path, end_sites=True)
         jm = load_joint_map(joint_map) if joint_map else detect_or_infer_joint_map(motion.skeleton, motion.source)
+        up = guess_up_axis(apply_joint_map(motion, jm)[0], path.name)
+        if up != motion.up:  # read again: the length unit is guessed from the hips' height along the up axis
+            motion = read_bvh(path, end_sites=True, up=up)
         licence = BANDAI_LICENCE if jm.name == "bandai" else ("unknown", "")
         labels = bandai_labels(path) if jm.name == "bandai" else {}
     elif path.suffix.lower() == ".amc":
@@ -117,7 +121,7 @@ def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str
     except LimbSolverError as e:
         raise MocapFileError(path.name, None, f"the correction's limb solver refuses this motion ({e}): a degenerate skeleton (a bone of zero length, a joint on its parent) or a corrupt frame") from None
     fixed, level = level_head(fixed, jm.head_level)
-    report.calibration = {"joint_map": jm.name, "unit_to_metres": motion.unit_to_metres, **calibration.as_dict(), **level}
+    report.calibration = {"joint_map": jm.name, "unit_to_metres": motion.unit_to_metres, "up": motion.up, **calibration.as_dict(), **level}
     if jm.name == INFERRED:
         report.calibration["inferred_map"] = jm.to_json()
     if not accept_correction:

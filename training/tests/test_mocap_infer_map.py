@@ -181,3 +181,41 @@ def test_infer_joint_map_matches_the_vectors():
 
 if __name__ == "__main__":
     write()
+
+
+# --- z-up sources ---------------------------------------------------------------------------
+
+
+def z_up_text(path: Path) -> str:
+    """The BVH under a new root turned +90 deg about x, which stands its y-up body along z."""
+    text = path.read_text()
+    head, motion = text.split("MOTION", 1)
+    body = head.replace("HIERARCHY", "", 1).replace("ROOT ", "JOINT ", 1)
+    indented = "\n".join("  " + line if line.strip() else line for line in body.strip("\n").split("\n"))
+    lines = motion.strip("\n").split("\n")
+    frames = [("90 0 0 " + line) if k >= 2 and line.strip() else line for k, line in enumerate(lines)]
+    return "HIERARCHY\nROOT ZUp\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Xrotation Yrotation Zrotation\n" + indented + "\n}\nMOTION\n" + "\n".join(frames) + "\n"
+
+
+@pytest.mark.parametrize("path", [MB, BANDAI], ids=["cmu-mb", "bandai"])
+def test_a_z_up_source_is_read_as_z_up_and_gives_the_same_track(tmp_path, path):
+    from manikin_train.calibration import guess_up_axis
+
+    z = tmp_path / f"zup-{path.name}"
+    z.write_text(z_up_text(path))
+    ref, _ = load_clip(path)
+    got, report = load_clip(z)
+    assert report.calibration["up"] == "z" and report.calibration["unit_to_metres"] == read_bvh(path).unit_to_metres
+    a, b = clip_to_track(ref, ("unknown", "")), clip_to_track(got, ("unknown", ""))
+    for k in ("head", "left", "right"):
+        np.testing.assert_allclose(b[k]["positions"], a[k]["positions"], atol=1e-6)
+    np.testing.assert_allclose(b["groundTruth"]["positions"], a["groundTruth"]["positions"], atol=1e-6)
+    # Upside down: refused with the reason.
+    p = np.zeros((10, 22, 3))
+    p[:, 15, 1] = -0.6
+    with pytest.raises(ValueError, match="upright along -y in 100 % of its frames"):
+        guess_up_axis(p, "x.bvh")
+    p[:, 15] = (0.0, 0.1, 0.6)  # upright along z, never along y
+    assert guess_up_axis(p) == "z"
+    p[:2, 15] = (0.0, 0.6, 0.0)  # upright along y in 20 % of the frames: a y-up actor lying down the rest
+    assert guess_up_axis(p) == "y"
