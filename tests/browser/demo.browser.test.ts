@@ -245,13 +245,20 @@ describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium'
     await page.uncheck('#show-baselines');
   });
 
-  it('opens a BVH file (joint map auto), solves and plays it; a broken BVH gets its reason in the page', async () => {
+  it('opens a BVH file (joint map auto: a preset, or read off the names), solves and plays it; a broken BVH gets its reason in the page', async () => {
     const bvh = readFileSync(new URL('../../training/tests/fixtures/mocap/bandai_walk_normal_001_60f.bvh', import.meta.url));
     await page.selectOption('#bvh-map', 'auto');
     await page.setInputFiles('#open', { name: 'walk.bvh', mimeType: 'text/plain', buffer: bvh });
     await page.waitForFunction(() => /walk\.bvh .*60 frames at 30 fps/.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 30_000 });
     expect(await page.textContent('#status')).toMatch(/joint map bandai/);
     expect(await page.evaluate(() => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.frames())).toBe(60);
+    // A rig no preset fits (CMU's Daz-friendly conversion): its joint map read off the names.
+    const daz = readFileSync(new URL('../../training/tests/fixtures/mocap/cmu_daz_10_04_60f.bvh', import.meta.url));
+    await page.setInputFiles('#open', { name: 'daz.bvh', mimeType: 'text/plain', buffer: daz });
+    await page.waitForFunction(() => /daz\.bvh .*60 frames at 30 fps/.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 30_000 });
+    expect(await page.textContent('#status')).toMatch(/joint map inferred/);
+    await page.setInputFiles('#open', { name: 'walk.bvh', mimeType: 'text/plain', buffer: bvh });
+    await page.waitForFunction(() => /walk\.bvh .*joint map bandai/.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 30_000 });
     await page.setInputFiles('#open', { name: 'cut.bvh', mimeType: 'text/plain', buffer: Buffer.from(bvh.toString('utf8').replace(/MOTION[\s\S]*$/, '')) });
     await page.waitForFunction(() => /cut\.bvh: /.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 10_000 });
     expect(await page.textContent('#status')).toMatch(/cut\.bvh: the file ends where MOTION should be/);
