@@ -2,9 +2,10 @@
 hierarchy (`infer_joint_map`), so that a BVH from a rig we have never seen converts without a
 hand-written map.
 
-Why by hand: the retargeting libraries' auto-mappers (e.g. Blender add-ons, three's
-`SkeletonUtils.retarget` needs a map given) either work on meshes in an editor or expect the
-user's map; none reads a bare BVH hierarchy in Python. The rule is small and ours to test.
+Why by hand: the bone guessers found (2026) live inside editors (the Blender VRM add-on's
+`guess_human_bones` needs `bpy`, game engines' humanoid retargeters) or are alias tables for a
+few named datasets; three's `SkeletonUtils.retarget` takes a map given to it. No Python package
+maps a bare BVH hierarchy, and the rule is small and ours to test.
 
 The rule. Names are split into lower-case words (camelCase, `_`, `.`, spaces and digits split;
 a `prefix:` namespace dropped); `l`/`left`/`lt` and `r`/`right`/`rt` give a joint's side, and
@@ -72,9 +73,8 @@ def name_words(name: str) -> list[str]:
 
 def _side_and_role(name: str) -> tuple[str, str, bool]:
     words = name_words(name)
-    side = "left" if any(w in _LEFT for w in words) else ("right" if any(w in _RIGHT for w in words) else "")
-    if any(w in _LEFT for w in words) and any(w in _RIGHT for w in words):
-        side = ""
+    left, right = any(w in _LEFT for w in words), any(w in _RIGHT for w in words)
+    side = "left" if left and not right else ("right" if right and not left else "")
     role = "".join(w for w in words if w not in _LEFT | _RIGHT | _NOISE and not w.isdigit())
     return side, role, any(w in _HELPER for w in words)
 
