@@ -4,12 +4,13 @@
  * rule is written out), checked against the same skeletons and maps by
  * tests/vectors/bvh-joint-maps.json. Written here because no library maps a bare BVH hierarchy.
  *
- * In short: names split into lower-case words give each joint a side (`l`, `left`, `r`,
- * `right`, ...) and a role; only the knee (`leg`, `lowerleg`, `shin`, `calf`, `knee`, ...) and
- * the elbow (`forearm`, `lowerarm`, `elbow`, ...) are found by name, one per side; hip, ankle and
- * toe, shoulder, wrist and collar are their neighbours in the hierarchy (twist and roll helpers
- * and End Sites skipped), the pelvis and the chest are where the two sides' chains meet, the head
- * is the joint named `head` below the chest and the neck its parent.
+ * In short: names split into lower-case words (less the words every name starts with) give each
+ * joint a side (`l`, `left`, `r`, `right`, ..., or Motive's `LFArm`) and a role; only the knee
+ * (`leg`, `lowerleg`, `shin`, `calf`, `knee`, ...) and the elbow (`forearm`, `lowerarm`, `elbow`,
+ * ...) are found by name, one per side; hip, ankle and toe, shoulder, wrist and collar are their
+ * neighbours in the hierarchy (twist and roll helpers and End Sites skipped), the pelvis and the
+ * chest are where the two sides' chains meet, the head is the joint named `head` below the chest
+ * and the neck its parent.
  */
 import type { BvhJointMap } from './bvh-track.js';
 
@@ -43,21 +44,38 @@ const RIGHT = new Set(['r', 'right', 'rt', 'rgt']);
 const NOISE = new Set(['joint', 'jnt', 'bip', 'bone', 'def', 'mixamorig', 'ctrl', 'j', 'b', 'end']);
 const HELPER = new Set(['twist', 'roll']);
 const KNEE = new Set(['leg', 'lowerleg', 'lowleg', 'loleg', 'shin', 'calf', 'knee', 'tibia', 'crus']);
-const ELBOW = new Set(['forearm', 'lowerarm', 'lowarm', 'loarm', 'elbow', 'radius', 'ulna']);
+const ELBOW = new Set(['forearm', 'lowerarm', 'lowarm', 'loarm', 'elbow', 'radius', 'ulna', 'farm']);
 const TOE = new Set(['toe', 'toes', 'toebase', 'ball', 'foot']);
 const HAND = new Set(['hand', 'wrist']);
 const WORD = /[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+/g;
 
 /** A joint name as lower-case words: the namespace dropped, camelCase and separators split. */
 export function nameWords(name: string): string[] {
-  return (name.slice(name.lastIndexOf(':') + 1).match(WORD) ?? []).map((w) => w.toLowerCase());
+  return casedWords(name).map((w) => w.toLowerCase());
 }
 
-function sideAndRole(name: string): { side: '' | 'left' | 'right'; role: string; helper: boolean } {
-  const words = nameWords(name);
+const casedWords = (name: string): string[] => name.slice(name.lastIndexOf(':') + 1).match(WORD) ?? [];
+
+/** How many leading words every joint name shares (`Skeleton_`, `Bip01 `), at most two, never a name's last word. */
+function commonPrefix(names: readonly string[]): number {
+  const words = names.map(casedWords);
+  let k = 0;
+  while (k < 2 && words.length > 2 && words.every((w) => w.length > k + 1) && new Set(words.map((w) => w[k]!.toLowerCase())).size === 1) k++;
+  return k;
+}
+
+function sideAndRole(name: string, prefix: number): { side: '' | 'left' | 'right'; role: string; helper: boolean } {
+  const cased = casedWords(name).slice(prefix);
+  const words = cased.map((w) => w.toLowerCase());
   const l = words.some((w) => LEFT.has(w));
   const r = words.some((w) => RIGHT.has(w));
-  const side = l && !r ? 'left' : r && !l ? 'right' : '';
+  let side: '' | 'left' | 'right' = l && !r ? 'left' : r && !l ? 'right' : '';
+  const first = cased[0];
+  if (!l && !r && first && first.length >= 2 && first === first.toUpperCase() && /^[LR]/.test(first)) {
+    // OptiTrack Motive's `LFArm`, `RUArm`: a capital side letter run into an abbreviation.
+    side = first[0] === 'L' ? 'left' : 'right';
+    words[0] = words[0]!.slice(1);
+  }
   const role = words.filter((w) => !LEFT.has(w) && !RIGHT.has(w) && !NOISE.has(w) && !/^\d+$/.test(w)).join('');
   return { side, role, helper: words.some((w) => HELPER.has(w)) };
 }
@@ -69,7 +87,8 @@ const shownRoles = (roles: Set<string>) => [...roles].sort().slice(0, 4).join(',
 export function inferJointMap(skeleton: SkeletonJoints): InferredJointMap {
   const { names, parents } = skeleton;
   const n = names.length;
-  const info = names.map(sideAndRole);
+  const prefix = commonPrefix(names);
+  const info = names.map((nm) => sideAndRole(nm, prefix));
   const children: number[][] = names.map(() => []);
   for (let i = 0; i < n; i++) if (parents[i]! >= 0) children[parents[i]!]!.push(i);
   const end = names.map((nm, i) => i > 0 && parents[i]! >= 0 && nm.startsWith(`${names[parents[i]!]}_end`) && children[i]!.length === 0);

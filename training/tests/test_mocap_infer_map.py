@@ -43,6 +43,13 @@ BLENDER_ON_MB = _sided({"Hips": "hips", "LowerBack": "spine", "Spine": "spine.00
                         "LHipJoint": "pelvis.L", "LeftUpLeg": "thigh.L", "LeftLeg": "shin.L", "LeftFoot": "foot.L", "LeftToeBase": "toe.L",
                         "LeftShoulder": "shoulder.L", "LeftArm": "upper_arm.L", "LeftForeArm": "forearm.L", "LeftHand": "hand.L"},
                        lambda s: s.replace(".L", ".R"))
+# OptiTrack Motive's names (`Skeleton_` before every joint, `LUArm`, `LFArm`, `LThigh`, `LShin`).
+MOTIVE_ON_MB = {k: "Skeleton_" + v for k, v in _sided(
+    {"Hips": "Hip", "LowerBack": "Ab", "Spine": "Ab2", "Spine1": "Chest", "Neck": "Neck", "Neck1": "Neck2", "Head": "Head", "LHipJoint": "LHipJoint",
+     "LeftUpLeg": "LThigh", "LeftLeg": "LShin", "LeftFoot": "LFoot", "LeftToeBase": "LToe", "LeftShoulder": "LShoulder", "LeftArm": "LUArm",
+     "LeftForeArm": "LFArm", "LeftHand": "LHand", "LeftFingerBase": "LFingerBase", "LeftHandIndex1": "LIndex1", "LThumb": "LThumb"},
+    lambda s: s.replace("Left", "Right").replace("LHip", "RHip").replace("LThumb", "RThumb") if s.startswith(("Left", "LHip", "LThumb"))
+    else ("R" + s[1:] if s.startswith("L") and s[1:2].isupper() else s)).items()}
 # Blender's renames of the left thumb and fingers, so that no name says "Right" on the left.
 BLENDER_ON_MB |= {"LThumb": "thumb.L", "RThumb": "thumb.R", "LeftFingerBase": "palm.L", "RightFingerBase": "palm.R", "LeftHandIndex1": "index.L", "RightHandIndex1": "index.R"}
 
@@ -74,6 +81,7 @@ def test_name_words_split_the_common_conventions():
     assert name_words("lThigh") == ["l", "thigh"]
     assert name_words("upper_arm.L") == ["upper", "arm", "l"]
     assert name_words("Bip01 R Forearm") == ["bip", "01", "r", "forearm"]
+    assert name_words("Skeleton_LFArm") == ["skeleton", "lf", "arm"]  # its side letter is split off by the role rule
 
 
 @pytest.mark.parametrize("path,preset", [(BANDAI, "bandai"), (MB, "cmu-bvh"), (DAZ, "cmu-daz")])
@@ -84,8 +92,9 @@ def test_inferred_map_is_the_presets_own_choice(path, preset):
     assert _entries(jm) == _entries(PRESETS[preset])
 
 
-@pytest.mark.parametrize("path,preset,names", [(BANDAI, "bandai", SMPL_ON_BANDAI), (DAZ, "cmu-daz", UNREAL_ON_DAZ), (MB, "cmu-bvh", XSENS_ON_MB), (MB, "cmu-bvh", BLENDER_ON_MB)],
-                         ids=["smpl", "unreal", "xsens", "blender"])
+@pytest.mark.parametrize("path,preset,names", [(BANDAI, "bandai", SMPL_ON_BANDAI), (DAZ, "cmu-daz", UNREAL_ON_DAZ), (MB, "cmu-bvh", XSENS_ON_MB), (MB, "cmu-bvh", BLENDER_ON_MB),
+                                              (MB, "cmu-bvh", MOTIVE_ON_MB)],
+                         ids=["smpl", "unreal", "xsens", "blender", "motive"])
 def test_renamed_rigs_convert_without_a_map_as_their_preset_does(tmp_path, path, preset, names):
     renamed = _renamed(path, names, tmp_path)
     jm = infer_joint_map(read_bvh(renamed, end_sites=True).skeleton, renamed.name)
@@ -139,7 +148,7 @@ def test_missing_clavicles_and_spine_become_points_on_the_bones():
 
 VECTORS = Path(__file__).resolve().parents[2] / "tests" / "vectors" / "bvh-joint-maps.json"
 RENAMINGS = {"bandai": (BANDAI, {}), "cmu-mb": (MB, {}), "cmu-daz": (DAZ, {}), "smpl-on-bandai": (BANDAI, SMPL_ON_BANDAI), "unreal-on-daz": (DAZ, UNREAL_ON_DAZ),
-             "xsens-on-mb": (MB, XSENS_ON_MB), "blender-on-mb": (MB, BLENDER_ON_MB), "no-knee-sides": (BANDAI, {"LowerLeg_L": "LowerLegA", "LowerLeg_R": "LowerLegB"}),
+             "xsens-on-mb": (MB, XSENS_ON_MB), "blender-on-mb": (MB, BLENDER_ON_MB), "motive-on-mb": (MB, MOTIVE_ON_MB), "no-knee-sides": (BANDAI, {"LowerLeg_L": "LowerLegA", "LowerLeg_R": "LowerLegB"}),
              "two-left-elbows": (BANDAI, {"Hand_L": "L_Elbow"})}
 
 

@@ -8,12 +8,14 @@ few named datasets; three's `SkeletonUtils.retarget` takes a map given to it. No
 maps a bare BVH hierarchy, and the rule is small and ours to test.
 
 The rule. Names are split into lower-case words (camelCase, `_`, `.`, spaces and digits split;
-a `prefix:` namespace dropped); `l`/`left`/`lt` and `r`/`right`/`rt` give a joint's side, and
-what is left, joined, its role. Only two roles are looked up by name, one per side:
+a `prefix:` namespace and words every joint's name starts with, like `Skeleton_` or `Bip01 `,
+dropped); `l`/`left`/`lt` and `r`/`right`/`rt` give a joint's side (or a capital L or R run into
+an abbreviation: OptiTrack Motive's `LFArm`), and what is left, joined, its role. Only two roles
+are looked up by name, one per side:
 
 - the **knee**: `leg`, `lowerleg`, `shin`, `calf`, `knee`, `tibia`, `crus` (so `LeftUpLeg`,
   `UpperLeg_L` and `LHipJoint` are not knees; `LeftLeg`, `LowerLeg_L`, `calf_l`, `L_Knee` are);
-- the **elbow**: `forearm`, `lowerarm`, `elbow`, `radius`, `ulna`.
+- the **elbow**: `forearm`, `lowerarm`, `elbow`, `radius`, `ulna`, Motive's `FArm`.
 
 Everything else follows from the hierarchy, skipping joints whose words include `twist` or `roll`
 (helper bones) and End Sites (`<parent>_end`):
@@ -60,7 +62,7 @@ _RIGHT = {"r", "right", "rt", "rgt"}
 _NOISE = {"joint", "jnt", "bip", "bone", "def", "mixamorig", "ctrl", "j", "b", "end"}
 _HELPER = {"twist", "roll"}
 _KNEE = {"leg", "lowerleg", "lowleg", "loleg", "shin", "calf", "knee", "tibia", "crus"}
-_ELBOW = {"forearm", "lowerarm", "lowarm", "loarm", "elbow", "radius", "ulna"}
+_ELBOW = {"forearm", "lowerarm", "lowarm", "loarm", "elbow", "radius", "ulna", "farm"}
 _TOE = {"toe", "toes", "toebase", "ball", "foot"}
 _HAND = {"hand", "wrist"}
 _WORD = re.compile(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+")
@@ -68,13 +70,32 @@ _WORD = re.compile(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+")
 
 def name_words(name: str) -> list[str]:
     """A joint name as lower-case words: the namespace dropped, camelCase and separators split."""
-    return [w.lower() for w in _WORD.findall(name.rsplit(":", 1)[-1])]
+    return [w.lower() for w in _cased_words(name)]
 
 
-def _side_and_role(name: str) -> tuple[str, str, bool]:
-    words = name_words(name)
+def _cased_words(name: str) -> list[str]:
+    return _WORD.findall(name.rsplit(":", 1)[-1])
+
+
+def _common_prefix(names: tuple[str, ...]) -> int:
+    """How many leading words every joint name shares (a rig's `Skeleton_`, `Bip01 `, `CC_Base_`),
+    at most two, and never a name's last word."""
+    words = [_cased_words(n) for n in names]
+    k = 0
+    while k < 2 and len(words) > 2 and all(len(w) > k + 1 for w in words) and len({w[k].lower() for w in words}) == 1:
+        k += 1
+    return k
+
+
+def _side_and_role(name: str, prefix: int = 0) -> tuple[str, str, bool]:
+    cased = _cased_words(name)[prefix:]
+    words = [w.lower() for w in cased]
     left, right = any(w in _LEFT for w in words), any(w in _RIGHT for w in words)
     side = "left" if left and not right else ("right" if right and not left else "")
+    if not left and not right and cased and len(cased[0]) >= 2 and cased[0].isupper() and cased[0][0] in "LR":
+        # OptiTrack Motive's `LFArm`, `RUArm`: a capital side letter run into an abbreviation.
+        side = "left" if cased[0][0] == "L" else "right"
+        words[0] = words[0][1:]
     role = "".join(w for w in words if w not in _LEFT | _RIGHT | _NOISE and not w.isdigit())
     return side, role, any(w in _HELPER for w in words)
 
@@ -93,7 +114,8 @@ def infer_joint_map(skeleton: Skeleton, source: str = "") -> JointMap:
     names, parents = skeleton.names, np.asarray(skeleton.parents)
     n = len(names)
     what = source or "this skeleton"
-    info = [_side_and_role(x) for x in names]
+    prefix = _common_prefix(names)
+    info = [_side_and_role(x, prefix) for x in names]
     end = [i > 0 and parents[i] >= 0 and names[i].startswith(names[parents[i]] + "_end") and not np.any(parents == i) for i in range(n)]
     helper = [info[i][2] for i in range(n)]
     children = [[c for c in range(n) if parents[c] == i] for i in range(n)]
