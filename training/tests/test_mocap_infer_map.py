@@ -127,18 +127,49 @@ def test_a_skeleton_without_sides_or_knees_is_refused_with_what_was_found(tmp_pa
         load_clip(renamed)
 
 
-def test_missing_clavicles_and_spine_become_points_on_the_bones():
-    # A hand-made skeleton: pelvis -> chest directly, arms straight on the chest, no toes but End Sites.
+def _skeleton(joints: list[tuple[str, str | None, tuple]]):
+    """A Skeleton from (name, parent name, offset) rows, parents first."""
     from manikin_train.mocap.motion import Skeleton
 
-    joints = [("Pelvis", -1, (0, 95, 0)), ("Chest", 0, (0, 40, 0)), ("Neck", 1, (0, 12, 0)), ("Head", 2, (0, 10, 0))]
+    names = [j[0] for j in joints]
+    return Skeleton(names=tuple(names), parents=np.array([names.index(j[1]) if j[1] else -1 for j in joints]), offsets=np.array([j[2] for j in joints], float))
+
+
+def _no_clavicles() -> list:
+    """Pelvis -> chest directly, arms straight on the chest, no toes but End Sites."""
+    joints = [("Pelvis", None, (0, 95, 0)), ("Chest", "Pelvis", (0, 40, 0)), ("Neck", "Chest", (0, 12, 0)), ("Head", "Neck", (0, 10, 0))]
     for side, x in (("Left", 1), ("Right", -1)):
-        base = len(joints)
-        joints += [(f"{side}UpperArm", 1, (x * 18, 8, 0)), (f"{side}ForeArm", base, (x * 28, 0, 0)), (f"{side}Hand", base + 1, (x * 25, 0, 0))]
-        base = len(joints)
-        joints += [(f"{side}Thigh", 0, (x * 9, -5, 0)), (f"{side}Knee", base, (0, -42, 0)), (f"{side}Ankle", base + 1, (0, -42, 0)), (f"{side}Ankle_end", base + 2, (0, -6, 12))]
-    skel = Skeleton(names=tuple(j[0] for j in joints), parents=np.array([j[1] for j in joints]), offsets=np.array([j[2] for j in joints], float))
-    jm = infer_joint_map(skel)
+        joints += [(f"{side}UpperArm", "Chest", (x * 18, 8, 0)), (f"{side}ForeArm", f"{side}UpperArm", (x * 28, 0, 0)), (f"{side}Hand", f"{side}ForeArm", (x * 25, 0, 0))]
+        joints += [(f"{side}Thigh", "Pelvis", (x * 9, -5, 0)), (f"{side}Knee", f"{side}Thigh", (0, -42, 0)), (f"{side}Ankle", f"{side}Knee", (0, -42, 0)),
+                   (f"{side}Ankle_end", f"{side}Ankle", (0, -6, 12))]
+    return joints
+
+
+def _ue4_mannequin() -> list:
+    """Unreal's UE4 mannequin: a root on the floor, twist bones beside the limbs' bones, IK bones
+    under the root, fingers, three spine joints (offsets roughly the mannequin's, in cm)."""
+    joints = [("root", None, (0, 0, 0)), ("pelvis", "root", (0, 97, 0)), ("spine_01", "pelvis", (0, 11, 1)), ("spine_02", "spine_01", (0, 19, 0)),
+              ("spine_03", "spine_02", (0, 16, 0)), ("neck_01", "spine_03", (0, 17, 2)), ("head", "neck_01", (0, 10, 1)),
+              ("ik_foot_root", "root", (0, 0, 0)), ("ik_hand_root", "root", (0, 0, 0)), ("ik_hand_gun", "ik_hand_root", (50, 130, 20))]
+    for sd, x in (("l", 1), ("r", -1)):
+        joints += [(f"clavicle_{sd}", "spine_03", (x * 4, 14, 4)), (f"upperarm_{sd}", f"clavicle_{sd}", (x * 15, 0, 0)), (f"lowerarm_{sd}", f"upperarm_{sd}", (x * 30, 0, 0)),
+                   (f"upperarm_twist_01_{sd}", f"upperarm_{sd}", (x * 15, 0, 0)), (f"hand_{sd}", f"lowerarm_{sd}", (x * 26, 0, 0)),
+                   (f"lowerarm_twist_01_{sd}", f"lowerarm_{sd}", (x * 13, 0, 0)), (f"index_01_{sd}", f"hand_{sd}", (x * 10, 0, 2)), (f"thumb_01_{sd}", f"hand_{sd}", (x * 3, 0, 3)),
+                   (f"thigh_{sd}", "pelvis", (x * 9, -2, 0)), (f"calf_{sd}", f"thigh_{sd}", (0, -43, 0)), (f"thigh_twist_01_{sd}", f"thigh_{sd}", (0, -20, 0)),
+                   (f"foot_{sd}", f"calf_{sd}", (0, -41, 0)), (f"calf_twist_01_{sd}", f"calf_{sd}", (0, -20, 0)), (f"ball_{sd}", f"foot_{sd}", (0, -8, 13)),
+                   (f"ik_foot_{sd}", "ik_foot_root", (x * 17, 8, 5)), (f"ik_hand_{sd}", "ik_hand_gun", (x * 30, 0, 0))]
+    return joints
+
+
+def test_ue4_mannequin_twist_and_ik_bones_are_passed_over():
+    jm = infer_joint_map(_skeleton(_ue4_mannequin()))
+    assert [jm[k] for k in ("pelvis", "spine1", "spine2", "spine3", "neck", "head")] == ["pelvis", "spine_01", "spine_02", "spine_03", "neck_01", "head"]
+    assert [jm[k] for k in ("left_collar", "left_shoulder", "left_elbow", "left_wrist")] == ["clavicle_l", "upperarm_l", "lowerarm_l", "hand_l"]
+    assert [jm[k] for k in ("right_hip", "right_knee", "right_ankle", "right_foot")] == ["thigh_r", "calf_r", "foot_r", "ball_r"]
+
+
+def test_missing_clavicles_and_spine_become_points_on_the_bones():
+    jm = infer_joint_map(_skeleton(_no_clavicles()))
     assert jm["spine1"] == Between("Pelvis", "Chest", 1 / 3) and jm["spine2"] == Between("Pelvis", "Chest", 2 / 3)
     assert jm["left_collar"] == Between("Chest", "LeftUpperArm", 0.25)
     assert jm["left_foot"] == "LeftAnkle_end" and jm["right_knee"] == "RightKnee" and jm["neck"] == "Neck"
@@ -152,10 +183,13 @@ RENAMINGS = {"bandai": (BANDAI, {}), "cmu-mb": (MB, {}), "cmu-daz": (DAZ, {}), "
              "two-left-elbows": (BANDAI, {"Hand_L": "L_Elbow"})}
 
 
+SYNTHETIC = {"ue4-mannequin": _ue4_mannequin, "no-clavicles": _no_clavicles}
+
+
 def _cases() -> list[dict]:
     out = []
-    for name, (path, names) in RENAMINGS.items():
-        sk = read_bvh(_renamed_text(path, names), end_sites=True).skeleton
+    skeletons = [(name, read_bvh(_renamed_text(path, names), end_sites=True).skeleton) for name, (path, names) in RENAMINGS.items()]
+    for name, sk in skeletons + [(name, _skeleton(make())) for name, make in SYNTHETIC.items()]:
         case = {"name": name, "names": list(sk.names), "parents": sk.parents.tolist(), "offsets": np.round(sk.offsets, 6).tolist(), "map": None, "error": None}
         try:
             case["map"] = _entries(infer_joint_map(sk))
@@ -177,7 +211,7 @@ def test_infer_joint_map_matches_the_vectors():
     from manikin_train.mocap.motion import Skeleton
 
     doc = json.loads(VECTORS.read_text())
-    assert [c["name"] for c in doc["cases"]] == list(RENAMINGS)
+    assert [c["name"] for c in doc["cases"]] == list(RENAMINGS) + list(SYNTHETIC)
     for c in doc["cases"]:
         sk = Skeleton(names=tuple(c["names"]), parents=np.array(c["parents"]), offsets=np.array(c["offsets"], float))
         if c["error"]:
