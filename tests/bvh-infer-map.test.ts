@@ -23,6 +23,7 @@ const FIXTURES = new URL('../training/tests/fixtures/mocap/', import.meta.url);
 const BANDAI = readFileSync(new URL('bandai_walk_normal_001_60f.bvh', FIXTURES), 'utf8');
 const DAZ = readFileSync(new URL('cmu_daz_10_04_60f.bvh', FIXTURES), 'utf8');
 const MB = readFileSync(new URL('cmu_mb_08_01_60f.bvh', FIXTURES), 'utf8');
+const DAZ_PYTHON = JSON.parse(readFileSync(new URL('./fixtures/tracks/cmu_daz_10_04_60f.python.track.json', import.meta.url), 'utf8'));
 const MB_PYTHON = JSON.parse(readFileSync(new URL('./fixtures/tracks/cmu_mb_08_01_60f.python.track.json', import.meta.url), 'utf8'));
 
 /** The Bandai joints under SMPL's names (as the Python test's SMPL_ON_BANDAI). */
@@ -141,10 +142,43 @@ describe('bvhToTrack without a preset', () => {
     expect(() => bvhToTrack(flipped, { name: 'down.bvh' })).toThrow(/down\.bvh: the body stands upright along -y in 100 % of its frames and never along y or z/);
   });
 
-  it('converts the Daz-rig clip, which no TypeScript preset has (its toes an End Site)', () => {
+  it('reads joint names with spaces whole (3ds Max Biped style), and refuses two joints of one name', () => {
+    const biped: Record<string, string> = { Hips: 'Bip01 Pelvis', LowerBack: 'Bip01 Spine', Spine: 'Bip01 Spine1', Spine1: 'Bip01 Spine2', Neck: 'Bip01 Neck', Neck1: 'Bip01 Neck1', Head: 'Bip01 Head' };
+    for (const [side, s] of [['Left', 'L'], ['Right', 'R']] as const) {
+      Object.assign(biped, {
+        [`${s}HipJoint`]: `Bip01 ${s} HipJoint`,
+        [`${side}UpLeg`]: `Bip01 ${s} Thigh`,
+        [`${side}Leg`]: `Bip01 ${s} Calf`,
+        [`${side}Foot`]: `Bip01 ${s} Foot`,
+        [`${side}ToeBase`]: `Bip01 ${s} Toe0`,
+        [`${side}Shoulder`]: `Bip01 ${s} Clavicle`,
+        [`${side}Arm`]: `Bip01 ${s} UpperArm`,
+        [`${side}ForeArm`]: `Bip01 ${s} Forearm`,
+        [`${side}Hand`]: `Bip01 ${s} Hand`,
+        [`${side}FingerBase`]: `Bip01 ${s} Finger0`,
+        [`${side}HandIndex1`]: `Bip01 ${s} Finger01`,
+        [`${s}Thumb`]: `Bip01 ${s} Finger1`,
+      });
+    }
+    const ref = bvhToTrack(MB, { name: 'mb.bvh' });
+    const got = bvhToTrack(renamed(MB, biped), { name: 'biped.bvh' });
+    expect(ref.source.name).toMatch(/joint map cmu-bvh/);
+    expect(got.source.name).toMatch(/joint map inferred/);
+    for (const k of ['head', 'left', 'right'] as const) {
+      expect(got[k].positions).toEqual(ref[k].positions);
+      expect(got[k].rotations).toEqual(ref[k].rotations);
+    }
+    expect(() => bvhToTrack(renamed(MB, { LeftHandIndex1: 'LThumb' }), { name: 'twice.bvh' })).toThrow(/twice\.bvh: two joints are named "LThumb"/);
+  });
+
+  it('converts the Daz-rig clip, which no TypeScript preset has (its toes an End Site), as the Python importer does with its preset', () => {
     const t = bvhToTrack(DAZ, { name: 'daz.bvh' });
     expect(t.source.name).toMatch(/joint map inferred/);
-    expect(t.body.height).toBeGreaterThan(1.4);
-    expect(t.body.height).toBeLessThan(2.0);
+    // Measured: trackers within 1e-6 m, rotations within 0.13 deg (the angle's own rounding), heights 3 mm apart.
+    for (const k of ['head', 'left', 'right'] as const) {
+      expect(worstDistance(t[k].positions, DAZ_PYTHON[k].positions)).toBeLessThan(1e-5);
+      expect(worstAngleDeg(t[k].rotations, DAZ_PYTHON[k].rotations)).toBeLessThan(0.3);
+    }
+    expect(Math.abs(t.body.height - DAZ_PYTHON.body.height)).toBeLessThan(0.01);
   });
 });

@@ -41,13 +41,15 @@ export const INFERRED = 'inferred';
 
 const LEFT = new Set(['l', 'left', 'lt', 'lft']);
 const RIGHT = new Set(['r', 'right', 'rt', 'rgt']);
-const NOISE = new Set(['joint', 'jnt', 'bip', 'bone', 'def', 'mixamorig', 'ctrl', 'j', 'b', 'end']);
+const NOISE = new Set(['joint', 'jnt', 'bip', 'bone', 'def', 'mixamorig', 'ctrl', 'j', 'b', 'end', 'c', 'center', 'centre', 'bend']);
 const HELPER = new Set(['twist', 'roll']);
 const KNEE = new Set(['leg', 'lowerleg', 'lowleg', 'loleg', 'shin', 'calf', 'knee', 'tibia', 'crus']);
 const ELBOW = new Set(['forearm', 'lowerarm', 'lowarm', 'loarm', 'elbow', 'radius', 'ulna', 'farm']);
 const TOE = new Set(['toe', 'toes', 'toebase', 'ball', 'foot']);
 const HAND = new Set(['hand', 'wrist']);
-const WORD = /[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+/g;
+const ANKLE = new Set(['foot', 'ankle']);
+const PELVIS = new Set(['pelvis', 'hips', 'hip']);
+const WORD = /[A-Z]+(?![a-z])|[A-Z]?[a-z]+|[0-9]+/g;
 
 /** A joint name as lower-case words: the namespace dropped, camelCase and separators split. */
 export function nameWords(name: string): string[] {
@@ -56,16 +58,31 @@ export function nameWords(name: string): string[] {
 
 const casedWords = (name: string): string[] => name.slice(name.lastIndexOf(':') + 1).match(WORD) ?? [];
 
-/** How many leading words every joint name shares (`Skeleton_`, `Bip01 `), at most two, never a name's last word. */
-function commonPrefix(names: readonly string[]): number {
-  const words = names.map(casedWords);
-  let k = 0;
-  while (k < 2 && words.length > 2 && words.every((w) => w.length > k + 1) && new Set(words.map((w) => w[k]!.toLowerCase())).size === 1) k++;
-  return k;
+/**
+ * The leading words (at most two, lower case) that at least 80 % of the joint names start with and
+ * that are never a whole name (`Skeleton_`, `Bip01 `, `CC_Base_`, `m_avg_`): Python `_common_prefix`.
+ */
+function commonPrefix(names: readonly string[]): string[] {
+  const words = names.map((n) => casedWords(n).map((w) => w.toLowerCase()));
+  const prefix: string[] = [];
+  while (prefix.length < 2 && words.length > 2) {
+    const k = prefix.length;
+    const firsts = words.filter((w) => w.length > k + 1 && prefix.every((p, i) => w[i] === p)).map((w) => w[k]!);
+    if (!firsts.length) break;
+    const count = (x: string) => firsts.filter((f) => f === x).length;
+    // The most frequent; among equals the first in sorted order, as Python's max over sorted().
+    const top = [...new Set(firsts)].sort().reduce((a, b) => (count(b) > count(a) ? b : a));
+    if (count(top) < 0.8 * words.length) break;
+    prefix.push(top);
+  }
+  return prefix;
 }
 
-function sideAndRole(name: string, prefix: number): { side: '' | 'left' | 'right'; role: string; helper: boolean } {
-  const cased = casedWords(name).slice(prefix);
+function sideAndRole(name: string, prefix: readonly string[]): { side: '' | 'left' | 'right'; role: string; helper: boolean } {
+  let cased = casedWords(name);
+  let k = 0;
+  while (k < prefix.length && k < cased.length - 1 && cased[k]!.toLowerCase() === prefix[k]) k++;
+  cased = cased.slice(k);
   const words = cased.map((w) => w.toLowerCase());
   const l = words.some((w) => LEFT.has(w));
   const r = words.some((w) => RIGHT.has(w));
@@ -169,7 +186,7 @@ export function inferJointMap(skeleton: SkeletonJoints): InferredJointMap {
   let legs = 0;
   for (const s of ['left', 'right'] as const) {
     const hip = up(knee[s]);
-    const ankle = down(knee[s], new Set(), 'ankle');
+    const ankle = down(knee[s], ANKLE, 'ankle');
     const toe = down(ankle, TOE, 'toe', true);
     const shoulder = up(elbow[s]);
     const wrist = down(elbow[s], HAND, 'wrist');
@@ -177,8 +194,14 @@ export function inferJointMap(skeleton: SkeletonJoints): InferredJointMap {
     legs += 0.5 * (dist(knee[s], hip) + dist(ankle, knee[s]));
   }
   const eps = 0.02 * legs;
-  const pelvis = meet(side.left.hip!, side.right.hip!);
-  const chest = meet(side.left.shoulder!, side.right.shoulder!);
+  let pelvis = meet(side.left.hip!, side.right.hip!);
+  let chest = meet(side.left.shoulder!, side.right.shoulder!);
+  // The clavicles on the neck (3ds Max Biped): the chest is below it.
+  if (info[chest]!.role.startsWith('neck') && parents[chest]! >= 0) chest = up(chest);
+  // The legs on a branch beside the spine (Reallusion's CC_Base_Pelvis), or on the first spine
+  // joint below a joint named pelvis (Biped).
+  if (!chain(chest).includes(pelvis)) pelvis = meet(pelvis, chest);
+  else if (!PELVIS.has(info[pelvis]!.role) && parents[pelvis]! >= 0 && PELVIS.has(info[up(pelvis)]!.role)) pelvis = up(pelvis);
   if (chest === pelvis || !chain(chest).includes(pelvis)) fail(`the shoulders' chains meet at ${names[chest]}, which is not above the hips' (${names[pelvis]})`);
   const collar = { left: -1, right: -1 };
   for (const s of ['left', 'right'] as const) {

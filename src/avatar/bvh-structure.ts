@@ -21,6 +21,12 @@ export interface BvhStructure {
    * without its ENDSITE bones), which of x, y, z it has a position channel for.
    */
   positionChannels: [boolean, boolean, boolean][];
+  /**
+   * Every node in file order (pre-order, as three's BVHLoader lists its bones, End Sites included):
+   * a joint's whole name (BVHLoader keeps only its first word: `Bip01 L Thigh` would be `Bip01`),
+   * or null for an End Site.
+   */
+  nodes: (string | null)[];
 }
 
 const NUMBER = /^[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?$/;
@@ -54,6 +60,7 @@ export function checkBvhStructure(text: string, fail: (message: string) => Error
 
   let channels = 0;
   const positionChannels: [boolean, boolean, boolean][] = [];
+  const nodes: (string | null)[] = [];
   let depth = 0;
   const open = (kind: 'joint' | 'end', name: string) => {
     if (++depth > MAX_BVH_DEPTH) throw fail(`joints nested deeper than ${MAX_BVH_DEPTH}`);
@@ -62,6 +69,7 @@ export function checkBvhStructure(text: string, fail: (message: string) => Error
     const offset = expect(`the OFFSET of ${name}`);
     if (offset.words[0] !== 'OFFSET' || offset.words.length !== 4) throw at(offset.line, `expected "OFFSET x y z" in ${name}, got "${offset.words.join(' ')}"`);
     numbers(offset.words.slice(1), offset.line, `OFFSET of ${name}`);
+    nodes.push(kind === 'end' ? null : name.slice(name.indexOf(' ') + 1));
     if (kind === 'end') {
       const close = expect(`"}" closing the End Site of ${name}`);
       if (close.words.join(' ') !== '}') throw at(close.line, `an End Site has only its OFFSET, then "}"; got "${close.words.join(' ')}"`);
@@ -79,13 +87,13 @@ export function checkBvhStructure(text: string, fail: (message: string) => Error
     positionChannels.push([names.includes('Xposition'), names.includes('Yposition'), names.includes('Zposition')]);
   };
 
-  open('joint', `ROOT ${root.words[1]}`);
-  let parent = `ROOT ${root.words[1]}`;
+  open('joint', `ROOT ${root.words.slice(1).join(' ')}`);
+  let parent = `ROOT ${root.words.slice(1).join(' ')}`;
   while (depth > 0) {
     const r = expect(`"}" (${depth} joint${depth === 1 ? '' : 's'} still open)`);
     const w = r.words;
     if (w[0] === 'JOINT' && w.length >= 2) {
-      parent = `JOINT ${w[1]}`;
+      parent = `JOINT ${w.slice(1).join(' ')}`;
       open('joint', parent);
     } else if (w[0] === 'End' && w[1] === 'Site' && w.length === 2) open('end', parent);
     else if (w.length === 1 && w[0] === '}') depth--;
@@ -108,5 +116,5 @@ export function checkBvhStructure(text: string, fail: (message: string) => Error
   }
   const extra = next();
   if (extra) throw at(extra.line, `more frame lines than "Frames: ${frames}" (or text after the motion)`);
-  return { frames, frameTime, channels, positionChannels };
+  return { frames, frameTime, channels, positionChannels, nodes };
 }

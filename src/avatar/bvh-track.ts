@@ -195,10 +195,10 @@ function resolver(bones: THREE.Bone[]): (name: string) => THREE.Bone | null {
 }
 
 /** End Sites (three's BVHLoader names them all `ENDSITE`) as the Python reader names them: `<parent>_end`. */
-function nameEndSites(bones: THREE.Bone[]): void {
-  const taken = new Set(bones.filter((b) => b.name !== 'ENDSITE').map((b) => b.name));
+function nameEndSites(bones: THREE.Bone[], ends: Set<THREE.Bone>): void {
+  const taken = new Set(bones.filter((b) => !ends.has(b)).map((b) => b.name));
   for (const b of bones) {
-    if (b.name !== 'ENDSITE' || !(b.parent instanceof THREE.Bone)) continue;
+    if (!ends.has(b) || !(b.parent instanceof THREE.Bone)) continue;
     const base = `${b.parent.name}_end`;
     let name = base;
     for (let k = 2; taken.has(name); k++) name = `${base}${k}`;
@@ -296,9 +296,23 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
     throw new BvhTrackError(`${source}: the BVH file could not be parsed (${(e as Error).message})`);
   }
   const bones = parsed.skeleton.bones;
-  const ends = new Set(bones.filter((b) => b.name === 'ENDSITE'));
-  if (bones.length - ends.size !== structure.positionChannels.length) throw new BvhTrackError(`${source}: three's BVHLoader read ${bones.length - ends.size} joints, the hierarchy has ${structure.positionChannels.length}`);
-  nameEndSites(bones);
+  if (bones.length !== structure.nodes.length) throw new BvhTrackError(`${source}: three's BVHLoader read ${bones.length} joints and End Sites, the hierarchy has ${structure.nodes.length}`);
+  const ends = new Set(bones.filter((_, k) => structure.nodes[k] === null));
+  // The clip's tracks by joint (BVHLoader: a position and a quaternion track per joint, in bone
+  // order, End Sites left out), taken before the bones get their whole names.
+  const jointBones = bones.filter((b) => !ends.has(b));
+  if (parsed.clip.tracks.length !== 2 * jointBones.length) throw new BvhTrackError(`${source}: three's BVHLoader made ${parsed.clip.tracks.length} tracks for ${jointBones.length} joints`);
+  const tracks = new Map(jointBones.map((b, j) => [b, { p: parsed.clip.tracks[2 * j]!, q: parsed.clip.tracks[2 * j + 1]! }]));
+  const seen = new Set<string>();
+  let nodeAt = 0;
+  for (const b of bones) {
+    const name = structure.nodes[nodeAt++];
+    if (name === null || name === undefined) continue;
+    if (seen.has(name)) throw new BvhTrackError(`${source}: two joints are named "${name}": a joint map could not tell them apart`);
+    seen.add(name);
+    b.name = name;
+  }
+  nameEndSites(bones, ends);
   const find = resolver(bones);
   const want = options.jointMap ?? 'auto';
   let map: BvhJointMap | undefined;
@@ -321,8 +335,6 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
   const bone = (n: string) => find(n)!;
 
   // Per-frame local poses straight from the clip's tracks.
-  const tracks = new Map<string, THREE.KeyframeTrack>();
-  for (const t of parsed.clip.tracks) tracks.set(t.name, t);
   const frames = parsed.clip.tracks[0]?.times.length ?? 0;
   if (frames < 2) throw new BvhTrackError(`${source}: the BVH file has no frames`);
   for (const t of parsed.clip.tracks) {
@@ -342,12 +354,10 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
     if (axes) channelled.set(b, new THREE.Vector3(axes[0] ? b.position.x : 0, axes[1] ? b.position.y : 0, axes[2] ? b.position.z : 0));
   }
   const pose = (i: number) => {
-    for (const b of bones) {
-      const p = tracks.get(`${b.name}.position`);
-      const q = tracks.get(`${b.name}.quaternion`);
+    for (const [b, t] of tracks) {
       const off = channelled.get(b);
-      if (p && off) b.position.fromArray(p.values, 3 * i).sub(off);
-      if (q) b.quaternion.fromArray(q.values, 4 * i);
+      if (off) b.position.fromArray(t.p.values, 3 * i).sub(off);
+      b.quaternion.fromArray(t.q.values, 4 * i);
     }
     root.updateMatrixWorld(true);
   };

@@ -22,7 +22,7 @@ import numpy as np
 from .body import DEFAULT_ANKLE_HEIGHT, DEFAULT_HEAD_TOP, DEFAULT_OFFSETS, JOINT_NAMES, Body, Joint
 from .correction import CorrectionReport, correct
 from .mocap.asf_amc import CMU_LICENCE, read_amc, read_asf
-from .mocap.bvh import read_bvh
+from .mocap.bvh import read_bvh, unit_for_hips_height
 from .mocap.infer_map import INFERRED, detect_or_infer_joint_map
 from .mocap.joint_maps import JointMap, apply_joint_map, load_joint_map
 from .crate_solver import LimbSolverError
@@ -97,9 +97,14 @@ def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str
     if path.suffix.lower() == ".bvh":
         motion = read_bvh(path, end_sites=True)
         jm = load_joint_map(joint_map) if joint_map else detect_or_infer_joint_map(motion.skeleton, motion.source)
-        up = guess_up_axis(apply_joint_map(motion, jm)[0], path.name)
-        if up != motion.up:  # read again: the length unit is guessed from the hips' height along the up axis
-            motion = read_bvh(path, end_sites=True, up=up)
+        # The up axis and the unit from the mapped pelvis (the reader's guess takes the first joint
+        # with two children for the hips, which on a rig with a root on the floor is that root).
+        mapped = apply_joint_map(motion, jm)[0]
+        up = guess_up_axis(mapped, path.name)
+        axis = "xyz".index(up)
+        unit = unit_for_hips_height(float(np.max(mapped[:, 0, axis] - motion.positions[:, :, axis].min(axis=1))) if motion.frames else 0.0)
+        if up != motion.up or unit != motion.unit_to_metres:
+            motion = read_bvh(path, end_sites=True, up=up, unit_to_metres=unit)
         licence = BANDAI_LICENCE if jm.name == "bandai" else ("unknown", "")
         labels = bandai_labels(path) if jm.name == "bandai" else {}
     elif path.suffix.lower() == ".amc":

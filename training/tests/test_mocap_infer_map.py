@@ -161,6 +161,84 @@ def _ue4_mannequin() -> list:
     return joints
 
 
+def _chain_rig(root: list, spine: list[str], neck: list[str], head: str, arms_on: str, legs_on: str, arm: list[str], leg: list[str], side_of, extra: list = ()) -> list:
+    """A humanoid from name lists: `root` rows first, then the spine chain (each 12 cm above the
+    last), neck joints and head, and per side the arm chain on `arms_on` and the leg chain on
+    `legs_on` (`side_of(name, side)` gives a side's name); `extra` rows last."""
+    joints = list(root)
+    parent = root[-1][0]
+    for k, name in enumerate(spine + neck + [head]):
+        joints.append((name, parent, (0, 12 if k else 8, 0)))
+        parent = name
+    for sd, x in (("l", 1), ("r", -1)):
+        p = arms_on
+        for k, name in enumerate(arm):
+            joints.append((side_of(name, sd), p, (x * (6, 12, 28, 25)[min(k, 3)], 0, 0)))
+            p = side_of(name, sd)
+        p = legs_on
+        for k, name in enumerate(leg):
+            joints.append((side_of(name, sd), p, ((x * 9, -6, 0), (0, -43, 0), (0, -41, 0), (0, -6, 12))[min(k, 3)]))
+            p = side_of(name, sd)
+    return joints + list(extra)
+
+
+def _vroid() -> list:
+    c = lambda n, sd: n.replace("{s}", sd.upper())  # noqa: E731
+    return _chain_rig([("Root", None, (0, 0, 0)), ("J_Bip_C_Hips", "Root", (0, 95, 0))], ["J_Bip_C_Spine", "J_Bip_C_Chest", "J_Bip_C_UpperChest"], ["J_Bip_C_Neck"],
+                      "J_Bip_C_Head", "J_Bip_C_UpperChest", "J_Bip_C_Hips", ["J_Bip_{s}_Shoulder", "J_Bip_{s}_UpperArm", "J_Bip_{s}_LowerArm", "J_Bip_{s}_Hand"],
+                      ["J_Bip_{s}_UpperLeg", "J_Bip_{s}_LowerLeg", "J_Bip_{s}_Foot", "J_Bip_{s}_ToeBase"], c)
+
+
+def _genesis8() -> list:
+    c = lambda n, sd: sd + n  # noqa: E731
+    rows = _chain_rig([("hip", None, (0, 100, 0))], ["abdomenLower", "abdomenUpper", "chestLower", "chestUpper"], ["neckLower", "neckUpper"], "head",
+                      "chestUpper", "pelvis", ["Collar", "ShldrBend", "ShldrTwist", "ForearmBend", "ForearmTwist", "Hand"],
+                      ["ThighBend", "ThighTwist", "Shin", "Foot", "Toe"], c)
+    return rows[:1] + [("pelvis", "hip", (0, -3, 0))] + rows[1:]
+
+
+def _biped() -> list:
+    c = lambda n, sd: n.replace("{s}", sd.upper())  # noqa: E731
+    return _chain_rig([("Bip01", None, (0, 0, 0)), ("Bip01 Pelvis", "Bip01", (0, 95, 0))], ["Bip01 Spine", "Bip01 Spine1", "Bip01 Spine2"], ["Bip01 Neck"], "Bip01 Head",
+                      "Bip01 Neck", "Bip01 Spine", ["Bip01 {s} Clavicle", "Bip01 {s} UpperArm", "Bip01 {s} Forearm", "Bip01 {s} Hand"],
+                      ["Bip01 {s} Thigh", "Bip01 {s} Calf", "Bip01 {s} Foot", "Bip01 {s} Toe0"], c)
+
+
+def _aist_smpl() -> list:
+    c = lambda n, sd: n.replace("{s}", sd.upper())  # noqa: E731
+    return _chain_rig([("root", None, (0, 0, 0)), ("m_avg_Pelvis", "root", (0, 95, 0))], ["m_avg_Spine1", "m_avg_Spine2", "m_avg_Spine3"], ["m_avg_Neck"], "m_avg_Head",
+                      "m_avg_Spine3", "m_avg_Pelvis", ["m_avg_{s}_Collar", "m_avg_{s}_Shoulder", "m_avg_{s}_Elbow", "m_avg_{s}_Wrist", "m_avg_{s}_Hand"],
+                      ["m_avg_{s}_Hip", "m_avg_{s}_Knee", "m_avg_{s}_Ankle", "m_avg_{s}_Foot"], c)
+
+
+def _cc_base() -> list:
+    c = lambda n, sd: n.replace("{s}", sd.upper())  # noqa: E731
+    rows = _chain_rig([("RL_BoneRoot", None, (0, 0, 0)), ("CC_Base_BoneRoot", "RL_BoneRoot", (0, 0, 0)), ("CC_Base_Hip", "CC_Base_BoneRoot", (0, 98, 0))],
+                      ["CC_Base_Waist", "CC_Base_Spine01", "CC_Base_Spine02"], ["CC_Base_NeckTwist01", "CC_Base_NeckTwist02"], "CC_Base_Head", "CC_Base_Spine02",
+                      "CC_Base_Pelvis", ["CC_Base_{s}_Clavicle", "CC_Base_{s}_Upperarm", "CC_Base_{s}_Forearm", "CC_Base_{s}_Hand"],
+                      ["CC_Base_{s}_Thigh", "CC_Base_{s}_Calf", "CC_Base_{s}_Foot", "CC_Base_{s}_ToeBase"], c)
+    extra = [(f"CC_Base_{sd}_{n}", f"CC_Base_{sd}_{p}", (0, -10, 0)) for sd in "LR" for n, p in
+             (("KneeShareBone", "Calf"), ("CalfTwist01", "Calf"), ("UpperarmTwist01", "Upperarm"), ("ForearmTwist01", "Forearm"))]
+    return rows[:3] + [("CC_Base_Pelvis", "CC_Base_Hip", (0, -2, 0))] + rows[3:] + extra
+
+
+@pytest.mark.parametrize("rig,expect", [
+    (_vroid, {"pelvis": "J_Bip_C_Hips", "spine1": "J_Bip_C_Spine", "spine3": "J_Bip_C_UpperChest", "head": "J_Bip_C_Head", "left_knee": "J_Bip_L_LowerLeg",
+              "left_collar": "J_Bip_L_Shoulder", "left_elbow": "J_Bip_L_LowerArm"}),
+    (_genesis8, {"pelvis": "hip", "spine1": "abdomenLower", "spine2": "chestLower", "spine3": "chestUpper", "neck": "neckUpper", "left_hip": "lThighBend",
+                 "left_shoulder": "lShldrBend", "left_elbow": "lForearmBend", "left_wrist": "lHand", "right_knee": "rShin"}),
+    (_biped, {"pelvis": "Bip01 Pelvis", "spine1": "Bip01 Spine", "spine2": "Bip01 Spine1", "spine3": "Bip01 Spine2", "neck": "Bip01 Neck",
+              "left_collar": "Bip01 L Clavicle", "left_knee": "Bip01 L Calf", "right_foot": "Bip01 R Toe0"}),
+    (_aist_smpl, {"pelvis": "m_avg_Pelvis", "spine3": "m_avg_Spine3", "left_shoulder": "m_avg_L_Shoulder", "left_wrist": "m_avg_L_Wrist", "left_ankle": "m_avg_L_Ankle",
+                  "left_foot": "m_avg_L_Foot"}),
+    (_cc_base, {"pelvis": "CC_Base_Hip", "spine1": "CC_Base_Waist", "spine2": "CC_Base_Spine01", "spine3": "CC_Base_Spine02",
+                "neck": Between("CC_Base_Spine02", "CC_Base_Head", 0.5), "left_ankle": "CC_Base_L_Foot", "left_hip": "CC_Base_L_Thigh", "left_wrist": "CC_Base_L_Hand"}),
+], ids=["vroid", "genesis8", "biped", "aist-smpl", "cc-base"])
+def test_common_rigs_names_are_read(rig, expect):
+    jm = infer_joint_map(_skeleton(rig()))
+    assert {k: jm[k] for k in expect} == expect
+
+
 def test_ue4_mannequin_twist_and_ik_bones_are_passed_over():
     jm = infer_joint_map(_skeleton(_ue4_mannequin()))
     assert [jm[k] for k in ("pelvis", "spine1", "spine2", "spine3", "neck", "head")] == ["pelvis", "spine_01", "spine_02", "spine_03", "neck_01", "head"]
@@ -183,7 +261,8 @@ RENAMINGS = {"bandai": (BANDAI, {}), "cmu-mb": (MB, {}), "cmu-daz": (DAZ, {}), "
              "two-left-elbows": (BANDAI, {"Hand_L": "L_Elbow"})}
 
 
-SYNTHETIC = {"ue4-mannequin": _ue4_mannequin, "no-clavicles": _no_clavicles}
+SYNTHETIC = {"ue4-mannequin": _ue4_mannequin, "no-clavicles": _no_clavicles, "vroid": _vroid, "genesis8": _genesis8, "biped": _biped, "aist-smpl": _aist_smpl,
+             "cc-base": _cc_base}
 
 
 def _cases() -> list[dict]:
@@ -252,6 +331,8 @@ def test_a_z_up_source_is_read_as_z_up_and_gives_the_same_track(tmp_path, path):
     a, b = clip_to_track(ref, ("unknown", "")), clip_to_track(got, ("unknown", ""))
     for k in ("head", "left", "right"):
         np.testing.assert_allclose(b[k]["positions"], a[k]["positions"], atol=1e-6)
+        qa, qb = np.asarray(a[k]["rotations"]).reshape(-1, 4), np.asarray(b[k]["rotations"]).reshape(-1, 4)
+        assert np.abs(np.sum(qa * qb, axis=-1)).min() > 1 - 1e-9  # the same rotation (or its negative)
     np.testing.assert_allclose(b["groundTruth"]["positions"], a["groundTruth"]["positions"], atol=1e-6)
     # Upside down: refused with the reason.
     p = np.zeros((10, 22, 3))
@@ -262,3 +343,42 @@ def test_a_z_up_source_is_read_as_z_up_and_gives_the_same_track(tmp_path, path):
     assert guess_up_axis(p) == "z"
     p[:2, 15] = (0.0, 0.6, 0.0)  # upright along y in 20 % of the frames: a y-up actor lying down the rest
     assert guess_up_axis(p) == "y"
+
+
+def _bvh_text(joints: list, frames: int = 12) -> str:
+    """A BVH of a hand-made skeleton standing in its rest pose: six channels on the root, three on
+    every other joint, End Sites left out, all values zero."""
+    kids: dict = {}
+    for name, parent, _ in joints:
+        kids.setdefault(parent, []).append(name)
+    offsets = {name: off for name, _, off in joints}
+    out, channels = ["HIERARCHY"], 0
+
+    def emit(name: str, depth: int, root: bool) -> None:
+        nonlocal channels
+        pad = "  " * depth
+        out.append(f"{pad}{'ROOT' if root else 'JOINT'} {name}")
+        out.append(pad + "{")
+        out.append(f"{pad}  OFFSET {' '.join(str(float(v)) for v in offsets[name])}")
+        out.append(f"{pad}  CHANNELS {6 if root else 3} " + ("Xposition Yposition Zposition " if root else "") + "Zrotation Xrotation Yrotation")
+        channels += 6 if root else 3
+        for c in kids.get(name, []):
+            emit(c, depth + 1, False)
+        if not kids.get(name):
+            out.extend([f"{pad}  End Site", pad + "  {", f"{pad}    OFFSET 0 1 0", pad + "  }"])
+        out.append(pad + "}")
+
+    emit(kids[None][0], 0, True)
+    out += ["MOTION", f"Frames: {frames}", "Frame Time: 0.0333333"] + [" ".join(["0"] * channels)] * frames
+    return "\n".join(out) + "\n"
+
+
+def test_a_rig_whose_root_is_on_the_floor_gets_its_unit_from_the_mapped_pelvis(tmp_path):
+    # The UE4 mannequin in centimetres: the reader's own guess takes `root` (on the floor, the first
+    # joint with two children) for the hips and would read metres, a 97 m tall pelvis.
+    path = tmp_path / "ue4.bvh"
+    path.write_text(_bvh_text(_ue4_mannequin()))
+    assert read_bvh(path).unit_to_metres == 1.0
+    clip, report = load_clip(path, accept_correction=True)
+    assert report.calibration["joint_map"] == INFERRED and report.calibration["unit_to_metres"] == 0.01
+    assert 1.4 < float(clip.positions[:, 15, 1].max()) < 1.8  # the head joint stands 1.5 m high

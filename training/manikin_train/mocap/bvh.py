@@ -58,7 +58,7 @@ import numpy as np
 from .motion import MocapFileError, read_text, Motion, Skeleton
 from .euler import intrinsic
 
-__all__ = ["BvhError", "read_bvh", "guess_unit_to_metres", "UNIT_CANDIDATES"]
+__all__ = ["BvhError", "read_bvh", "guess_unit_to_metres", "unit_for_hips_height", "UNIT_CANDIDATES"]
 
 _CHANNEL = re.compile(r"^([xyz])(position|rotation)$", re.IGNORECASE)
 _FPS_SNAP = 1e-4
@@ -320,7 +320,12 @@ def guess_unit_to_metres(positions: np.ndarray, parents: np.ndarray, up: str = "
     hips = int(branching[0]) if branching.size else 0
     axis = "xyz".index(up)
     heights = positions[:, hips, axis] - positions[:, :, axis].min(axis=1)
-    height = float(np.max(heights)) if heights.size else 0.0
+    return unit_for_hips_height(float(np.max(heights)) if heights.size else 0.0)
+
+
+def unit_for_hips_height(height: float) -> float:
+    """The unit of `UNIT_CANDIDATES` that makes hips standing `height` file units high (at their
+    highest over a clip) nearest `TYPICAL_HIPS_HEIGHT`, by ratio; metres for no height."""
     if not (height > 0 and np.isfinite(height)):
         return 1.0
     return min(UNIT_CANDIDATES.values(), key=lambda u: abs(np.log(height * u / TYPICAL_HIPS_HEIGHT)))

@@ -20,12 +20,15 @@ are looked up by name, one per side:
 Everything else follows from the hierarchy, skipping joints whose words include `twist` or `roll`
 (helper bones) and End Sites (`<parent>_end`):
 
-- hip = the knee's parent; ankle = the knee's one child; toe = the ankle's child (one named
-  `toe`/`toes`/`toebase`/`ball` if it has several), or its End Site (the Daz rig);
+- hip = the knee's parent; ankle = the knee's one child (the one named `foot`/`ankle` if it has
+  several); toe = the ankle's child (one named `toe`/`toes`/`toebase`/`ball` if it has several),
+  or its End Site (the Daz rig);
 - shoulder = the elbow's parent, wrist = the elbow's one child (the one named `hand`/`wrist` if
   several); collar = the shoulder's parent unless that is the chest;
-- pelvis = the joint where the two hips' chains meet; chest (SMPL spine3) = where the two
-  shoulders' chains meet; head = the joint named `head` nearest below the chest; neck = the
+- pelvis = the joint where the two hips' chains meet (or, when that is a branch beside the
+  spine, where it meets the chest's chain; or the joint named `pelvis`/`hips` just above it);
+  chest (SMPL spine3) = where the two shoulders' chains meet (its parent when that is a neck: the
+  clavicles of 3ds Max's Biped hang on the neck); head = the joint named `head` nearest below the chest; neck = the
   head's parent (CMU's upper neck, as the presets choose), or halfway from the chest when the
   head hangs on the chest;
 - spine1 / spine2 from the joints between pelvis and chest, by the presets' spine rule
@@ -59,13 +62,15 @@ INFERRED = "inferred"
 
 _LEFT = {"l", "left", "lt", "lft"}
 _RIGHT = {"r", "right", "rt", "rgt"}
-_NOISE = {"joint", "jnt", "bip", "bone", "def", "mixamorig", "ctrl", "j", "b", "end"}
+_NOISE = {"joint", "jnt", "bip", "bone", "def", "mixamorig", "ctrl", "j", "b", "end", "c", "center", "centre", "bend"}
 _HELPER = {"twist", "roll"}
 _KNEE = {"leg", "lowerleg", "lowleg", "loleg", "shin", "calf", "knee", "tibia", "crus"}
 _ELBOW = {"forearm", "lowerarm", "lowarm", "loarm", "elbow", "radius", "ulna", "farm"}
 _TOE = {"toe", "toes", "toebase", "ball", "foot"}
 _HAND = {"hand", "wrist"}
-_WORD = re.compile(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+")
+_ANKLE = {"foot", "ankle"}
+_PELVIS = {"pelvis", "hips", "hip"}
+_WORD = re.compile(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|[0-9]+", re.ASCII)
 
 
 def name_words(name: str) -> list[str]:
@@ -77,18 +82,31 @@ def _cased_words(name: str) -> list[str]:
     return _WORD.findall(name.rsplit(":", 1)[-1])
 
 
-def _common_prefix(names: tuple[str, ...]) -> int:
-    """How many leading words every joint name shares (a rig's `Skeleton_`, `Bip01 `, `CC_Base_`),
-    at most two, and never a name's last word."""
-    words = [_cased_words(n) for n in names]
+def _common_prefix(names: tuple[str, ...]) -> tuple[str, ...]:
+    """The leading words (at most two, lower case) that at least 80 % of the joint names start
+    with and that are never a whole name: a rig's `Skeleton_`, `Bip01 `, `CC_Base_`, `m_avg_`,
+    shared by every joint but perhaps a root of another name."""
+    words = [[w.lower() for w in _cased_words(n)] for n in names]
+    prefix: list[str] = []
+    while len(prefix) < 2 and len(words) > 2:
+        k = len(prefix)
+        having = [w for w in words if w[:k] == prefix and len(w) > k + 1]
+        firsts = [w[k] for w in having]
+        if not firsts:
+            break
+        top = max(sorted(set(firsts)), key=firsts.count)
+        if firsts.count(top) < 0.8 * len(words):
+            break
+        prefix.append(top)
+    return tuple(prefix)
+
+
+def _side_and_role(name: str, prefix: tuple[str, ...] = ()) -> tuple[str, str, bool]:
+    cased = _cased_words(name)
     k = 0
-    while k < 2 and len(words) > 2 and all(len(w) > k + 1 for w in words) and len({w[k].lower() for w in words}) == 1:
+    while k < len(prefix) and k < len(cased) - 1 and cased[k].lower() == prefix[k]:
         k += 1
-    return k
-
-
-def _side_and_role(name: str, prefix: int = 0) -> tuple[str, str, bool]:
-    cased = _cased_words(name)[prefix:]
+    cased = cased[k:]
     words = [w.lower() for w in cased]
     left, right = any(w in _LEFT for w in words), any(w in _RIGHT for w in words)
     side = "left" if left and not right else ("right" if right and not left else "")
@@ -187,7 +205,7 @@ def infer_joint_map(skeleton: Skeleton, source: str = "") -> JointMap:
     side: dict[str, dict[str, Source]] = {}
     legs = 0.0
     for s in ("left", "right"):
-        hip, ankle = up(knee[s]), down(knee[s], set(), "ankle")
+        hip, ankle = up(knee[s]), down(knee[s], _ANKLE, "ankle")
         toe = down(ankle, _TOE, "toe", end_ok=True)
         shoulder, wrist = up(elbow[s]), down(elbow[s], _HAND, "wrist")
         side[s] = {"hip": names[hip], "knee": names[knee[s]], "ankle": names[ankle], "foot": names[toe], "shoulder": names[shoulder], "elbow": names[elbow[s]],
@@ -196,6 +214,12 @@ def infer_joint_map(skeleton: Skeleton, source: str = "") -> JointMap:
     eps = 0.02 * legs  # ~1.6 cm on an adult: "at the same point"
     pelvis = meet(side["left"]["_hip"], side["right"]["_hip"])
     chest = meet(side["left"]["_shoulder"], side["right"]["_shoulder"])
+    if info[chest][1].startswith("neck") and parents[chest] >= 0:
+        chest = up(chest)  # the clavicles on the neck (3ds Max Biped): the chest is below it
+    if pelvis not in chain(chest):
+        pelvis = meet(pelvis, chest)  # the legs on a branch of their own beside the spine (Reallusion's CC_Base_Pelvis)
+    elif info[pelvis][1] not in _PELVIS and parents[pelvis] >= 0 and info[up(pelvis)][1] in _PELVIS:
+        pelvis = up(pelvis)  # the legs on the first spine joint, below a joint named pelvis (Biped)
     if chest == pelvis or pelvis not in chain(chest):
         fail(f"the shoulders' chains meet at {names[chest]}, which is not above the hips' ({names[pelvis]})")
     for s in ("left", "right"):
