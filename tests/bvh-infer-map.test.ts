@@ -75,7 +75,7 @@ describe('inferJointMap', () => {
   });
 
   it('reads the shared vectors map for map and reason for reason', () => {
-    expect(VECTORS.cases.length).toBeGreaterThanOrEqual(12);
+    expect(VECTORS.cases.length).toBeGreaterThanOrEqual(19);
     for (const c of VECTORS.cases) {
       const skeleton = { names: c.names, parents: c.parents, offsets: c.offsets };
       if (c.error) {

@@ -5,7 +5,7 @@
  * tests/vectors/bvh-joint-maps.json. Written here because no library maps a bare BVH hierarchy.
  *
  * In short: names split into lower-case words (less the words every name starts with) give each
- * joint a side (`l`, `left`, `r`, `right`, ..., or Motive's `LFArm`) and a role; only the knee
+ * joint a side (`l`, `left`, `r`, `right`, ..., Motive's `LFArm`, ASF's `ltibia`) and a role; only the knee
  * (`leg`, `lowerleg`, `shin`, `calf`, `knee`, ...) and the elbow (`forearm`, `lowerarm`, `elbow`,
  * ...) are found by name, one per side; hip, ankle and toe, shoulder, wrist and collar are their
  * neighbours in the hierarchy (twist and roll helpers and End Sites skipped), the pelvis and the
@@ -49,6 +49,8 @@ const TOE = new Set(['toe', 'toes', 'toebase', 'ball', 'foot']);
 const HAND = new Set(['hand', 'wrist']);
 const ANKLE = new Set(['foot', 'ankle']);
 const PELVIS = new Set(['pelvis', 'hips', 'hip']);
+/** Parts that a lower-case side letter may run into (`ltibia`, `rhumerus`). */
+const SIDED_PARTS = new Set([...KNEE, ...ELBOW, ...TOE, ...HAND, 'femur', 'humerus', 'clavicle', 'hipjoint', 'fingers', 'thumb', 'collar', 'shoulder', 'thigh', 'hip', 'upperarm', 'arm', 'upleg']);
 const WORD = /[A-Z]+(?![a-z])|[A-Z]?[a-z]+|[0-9]+/g;
 
 /** A joint name as lower-case words: the namespace dropped, camelCase and separators split. */
@@ -91,6 +93,10 @@ function sideAndRole(name: string, prefix: readonly string[]): { side: '' | 'lef
   if (!l && !r && first && first.length >= 2 && first === first.toUpperCase() && /^[LR]/.test(first)) {
     // OptiTrack Motive's `LFArm`, `RUArm`: a capital side letter run into an abbreviation.
     side = first[0] === 'L' ? 'left' : 'right';
+    words[0] = words[0]!.slice(1);
+  } else if (!l && !r && words.length === 1 && /^[lr]/.test(words[0]!) && SIDED_PARTS.has(words[0]!.slice(1))) {
+    // Vicon's and CMU's ASF names, `ltibia`, `rradius`: a lower-case side letter run into a part.
+    side = words[0]![0] === 'l' ? 'left' : 'right';
     words[0] = words[0]!.slice(1);
   }
   const role = words.filter((w) => !LEFT.has(w) && !RIGHT.has(w) && !NOISE.has(w) && !/^\d+$/.test(w)).join('');

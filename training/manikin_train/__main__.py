@@ -30,7 +30,7 @@ def _track(a: argparse.Namespace) -> int:
     if a.write_map:  # before the conversion, so that a map that fails the correction can be read and fixed
         from .dataset import joint_map_of
 
-        Path(a.write_map).write_text(json.dumps(joint_map_of(a.file, a.map).to_json(), indent=1) + "\n")
+        Path(a.write_map).write_text(json.dumps(joint_map_of(a.file, a.map, a.asf).to_json(), indent=1) + "\n")
     clip, report = load_clip(a.file, asf=a.asf, joint_map=a.map, accept_correction=a.accept_correction)
     if a.licence:
         licence = (a.licence, a.attribution or "")

@@ -23,7 +23,7 @@ from .body import DEFAULT_ANKLE_HEIGHT, DEFAULT_HEAD_TOP, DEFAULT_OFFSETS, JOINT
 from .correction import CorrectionReport, correct
 from .mocap.asf_amc import CMU_LICENCE, read_amc, read_asf
 from .mocap.bvh import read_bvh, unit_for_hips_height
-from .mocap.infer_map import INFERRED, detect_or_infer_joint_map
+from .mocap.infer_map import INFERRED, detect_or_infer_joint_map, infer_joint_map
 from .mocap.joint_maps import JointMap, apply_joint_map, load_joint_map
 from .crate_solver import LimbSolverError
 from .mocap.motion import MocapFileError
@@ -74,14 +74,28 @@ def _check_pose(source: str, positions: np.ndarray, rotations: np.ndarray, unit_
         raise MocapFileError(source, None, f"frame {frame}: a joint is {worst:.3g} m from the origin (beyond {MAX_POSITION:g} m: a corrupt frame or a wrong unit)")
 
 
-def joint_map_of(path: str | Path, joint_map: str | None = None) -> JointMap:
+def joint_map_of(path: str | Path, joint_map: str | None = None, asf: str | Path | None = None) -> JointMap:
     """The joint map `load_clip` uses for this file: `joint_map` if given, else for a BVH the
-    preset its joints fit or the map read off its names and hierarchy, for an AMC `cmu-asf`."""
+    preset its joints fit or the map read off its names and hierarchy, for an AMC (with its ASF)
+    `cmu-asf` when its bones have CMU's names, else the map read off them."""
     path = Path(path)
-    if joint_map or path.suffix.lower() != ".bvh":
-        return load_joint_map(joint_map or "cmu-asf")
+    if joint_map:
+        return load_joint_map(joint_map)
+    if path.suffix.lower() == ".amc":
+        if asf is None:
+            return load_joint_map("cmu-asf")
+        return asf_joint_map(read_amc(path, read_asf(asf)).skeleton, path.name)
     motion = read_bvh(path, end_sites=True)
     return detect_or_infer_joint_map(motion.skeleton, motion.source)
+
+
+def asf_joint_map(skeleton, source: str = "") -> JointMap:
+    """`cmu-asf` when the ASF skeleton has all its bones (CMU's and HDM05's names), else the map
+    read off its names and hierarchy (`infer_map.infer_joint_map`)."""
+    preset = load_joint_map("cmu-asf")
+    if all(n in skeleton.names for n in preset.source_joints()):
+        return preset
+    return infer_joint_map(skeleton, source)
 
 
 def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str | None = None, accept_correction: bool = False) -> tuple[CanonicalMotion, CorrectionReport]:
@@ -90,7 +104,7 @@ def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str
     joint names it has (`joint_maps.detect_joint_map`), else a map read off its joint names and
     hierarchy (`infer_map.infer_joint_map`, kept in `report.calibration["inferred_map"]`), and
     its up axis, y or z, from where its body stands upright (`calibration.guess_up_axis`); AMC needs its ASF skeleton and uses
-    `cmu-asf`. Constants the map lacks are measured from the clip (`calibration`). Raises
+    `cmu-asf` (or, for bones not named as CMU's, the map read off them). Constants the map lacks are measured from the clip (`calibration`). Raises
     `calibration.CorrectionError` when the correction moved the body past its limits, unless
     `accept_correction`."""
     path = Path(path)
@@ -111,8 +125,8 @@ def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str
         if asf is None:
             raise ValueError(f"load_clip: {path.name} is an AMC motion: give its skeleton with --asf <file.asf>")
         motion = read_amc(path, read_asf(asf))
-        jm = load_joint_map(joint_map or "cmu-asf")
-        licence, labels = CMU_TRACK_LICENCE, {}
+        jm = load_joint_map(joint_map) if joint_map else asf_joint_map(motion.skeleton, path.name)
+        licence, labels = (CMU_TRACK_LICENCE if jm.name != INFERRED else ("unknown", "")), {}
     else:
         raise ValueError(f"load_clip: {path.name}: unsupported file type {path.suffix!r} (expected .bvh or .amc)")
     if motion.positions.shape[0] == 0:

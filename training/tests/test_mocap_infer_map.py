@@ -23,6 +23,8 @@ FIXTURES = Path(__file__).parent / "fixtures" / "mocap"
 BANDAI = FIXTURES / "bandai_walk_normal_001_60f.bvh"
 MB = FIXTURES / "cmu_mb_08_01_60f.bvh"
 DAZ = FIXTURES / "cmu_daz_10_04_60f.bvh"
+CMU_AMC, CMU_ASF = FIXTURES / "02_01_60f.amc", FIXTURES / "02.asf"
+HDM_AMC, HDM_ASF = FIXTURES / "HDM_bd_sneak_60f.amc", FIXTURES / "HDM_bd.asf"
 
 
 def _sided(left: dict[str, str], right_of) -> dict[str, str]:
@@ -261,6 +263,7 @@ RENAMINGS = {"bandai": (BANDAI, {}), "cmu-mb": (MB, {}), "cmu-daz": (DAZ, {}), "
              "two-left-elbows": (BANDAI, {"Hand_L": "L_Elbow"})}
 
 
+ASF = {"cmu-asf": (CMU_AMC, CMU_ASF), "hdm05-asf": (HDM_AMC, HDM_ASF)}
 SYNTHETIC = {"ue4-mannequin": _ue4_mannequin, "no-clavicles": _no_clavicles, "vroid": _vroid, "genesis8": _genesis8, "biped": _biped, "aist-smpl": _aist_smpl,
              "cc-base": _cc_base}
 
@@ -268,7 +271,10 @@ SYNTHETIC = {"ue4-mannequin": _ue4_mannequin, "no-clavicles": _no_clavicles, "vr
 def _cases() -> list[dict]:
     out = []
     skeletons = [(name, read_bvh(_renamed_text(path, names), end_sites=True).skeleton) for name, (path, names) in RENAMINGS.items()]
-    for name, sk in skeletons + [(name, _skeleton(make())) for name, make in SYNTHETIC.items()]:
+    from manikin_train.mocap.asf_amc import read_amc, read_asf
+
+    asf = [(name, read_amc(amc, read_asf(skel)).skeleton) for name, (amc, skel) in ASF.items()]
+    for name, sk in skeletons + [(name, _skeleton(make())) for name, make in SYNTHETIC.items()] + asf:
         case = {"name": name, "names": list(sk.names), "parents": sk.parents.tolist(), "offsets": np.round(sk.offsets, 6).tolist(), "map": None, "error": None}
         try:
             case["map"] = _entries(infer_joint_map(sk))
@@ -290,7 +296,7 @@ def test_infer_joint_map_matches_the_vectors():
     from manikin_train.mocap.motion import Skeleton
 
     doc = json.loads(VECTORS.read_text())
-    assert [c["name"] for c in doc["cases"]] == list(RENAMINGS) + list(SYNTHETIC)
+    assert [c["name"] for c in doc["cases"]] == list(RENAMINGS) + list(SYNTHETIC) + list(ASF)
     for c in doc["cases"]:
         sk = Skeleton(names=tuple(c["names"]), parents=np.array(c["parents"]), offsets=np.array(c["offsets"], float))
         if c["error"]:
@@ -382,3 +388,26 @@ def test_a_rig_whose_root_is_on_the_floor_gets_its_unit_from_the_mapped_pelvis(t
     clip, report = load_clip(path, accept_correction=True)
     assert report.calibration["joint_map"] == INFERRED and report.calibration["unit_to_metres"] == 0.01
     assert 1.4 < float(clip.positions[:, 15, 1].max()) < 1.8  # the head joint stands 1.5 m high
+
+
+def test_asf_skeletons_read_as_their_presets_and_a_renamed_one_converts_without_a_map(tmp_path):
+    from manikin_train.mocap.asf_amc import read_amc, read_asf
+
+    for amc, asf, preset in ((CMU_AMC, CMU_ASF, "cmu-asf"), (HDM_AMC, HDM_ASF, "hdm05")):
+        jm = infer_joint_map(read_amc(amc, read_asf(asf)).skeleton)
+        assert _entries(jm) == _entries(PRESETS[preset])
+    # CMU's bones under other (Vicon-style, run-together side letter) names, in both files.
+    names = {"ltibia": "lshin", "rtibia": "rshin", "lradius": "lforearm", "rradius": "rforearm", "thorax": "chest"}
+    out = {}
+    for src in (CMU_ASF, CMU_AMC):
+        text = src.read_text()
+        for a, b in names.items():
+            text = re.sub(rf"\b{a}\b", b, text)
+        out[src.suffix] = tmp_path / src.name
+        out[src.suffix].write_text(text)
+    ref, _ = load_clip(CMU_AMC, asf=CMU_ASF)
+    got, report = load_clip(out[".amc"], asf=out[".asf"])
+    assert report.calibration["joint_map"] == INFERRED
+    a, b = clip_to_track(ref, ("unknown", "")), clip_to_track(got, ("unknown", ""))
+    for k in ("head", "left", "right"):  # the preset's constants against the clip's own: the hands' positions agree
+        np.testing.assert_allclose(b[k]["positions"], a[k]["positions"], atol=0.01)

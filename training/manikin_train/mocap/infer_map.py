@@ -10,7 +10,8 @@ maps a bare BVH hierarchy, and the rule is small and ours to test.
 The rule. Names are split into lower-case words (camelCase, `_`, `.`, spaces and digits split;
 a `prefix:` namespace and words every joint's name starts with, like `Skeleton_` or `Bip01 `,
 dropped); `l`/`left`/`lt` and `r`/`right`/`rt` give a joint's side (or a capital L or R run into
-an abbreviation: OptiTrack Motive's `LFArm`), and what is left, joined, its role. Only two roles
+an abbreviation: OptiTrack Motive's `LFArm`; or a lower-case l or r run into a body part: the
+ASF names of Vicon and CMU, `ltibia`), and what is left, joined, its role. Only two roles
 are looked up by name, one per side:
 
 - the **knee**: `leg`, `lowerleg`, `shin`, `calf`, `knee`, `tibia`, `crus` (so `LeftUpLeg`,
@@ -70,6 +71,9 @@ _TOE = {"toe", "toes", "toebase", "ball", "foot"}
 _HAND = {"hand", "wrist"}
 _ANKLE = {"foot", "ankle"}
 _PELVIS = {"pelvis", "hips", "hip"}
+#: Parts that a lower-case side letter may run into (`ltibia`, `rhumerus`).
+_SIDED_PARTS = _KNEE | _ELBOW | _TOE | _HAND | {"femur", "humerus", "clavicle", "hipjoint", "fingers", "thumb", "collar", "shoulder", "thigh", "hip", "upperarm",
+                                              "arm", "upleg"}
 _WORD = re.compile(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|[0-9]+", re.ASCII)
 
 
@@ -113,6 +117,10 @@ def _side_and_role(name: str, prefix: tuple[str, ...] = ()) -> tuple[str, str, b
     if not left and not right and cased and len(cased[0]) >= 2 and cased[0].isupper() and cased[0][0] in "LR":
         # OptiTrack Motive's `LFArm`, `RUArm`: a capital side letter run into an abbreviation.
         side = "left" if cased[0][0] == "L" else "right"
+        words[0] = words[0][1:]
+    elif not left and not right and len(words) == 1 and words[0][:1] in ("l", "r") and words[0][1:] in _SIDED_PARTS:
+        # Vicon's and CMU's ASF names, `ltibia`, `rradius`: a lower-case side letter run into a part.
+        side = "left" if words[0][0] == "l" else "right"
         words[0] = words[0][1:]
     role = "".join(w for w in words if w not in _LEFT | _RIGHT | _NOISE and not w.isdigit())
     return side, role, any(w in _HELPER for w in words)
