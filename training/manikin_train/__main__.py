@@ -34,7 +34,7 @@ def _track(a: argparse.Namespace) -> int:
     clip, report = load_clip(a.file, asf=a.asf, joint_map=a.map, accept_correction=a.accept_correction)
     if a.licence:
         licence = (a.licence, a.attribution or "")
-    elif Path(a.file).suffix.lower() == ".amc":
+    elif Path(a.file).suffix.lower() == ".amc" and report.calibration["joint_map"] != "inferred":  # CMU's bone names: CMU's data
         licence = CMU_TRACK_LICENCE
     elif report.calibration["joint_map"] == "bandai":
         licence = BANDAI_LICENCE
