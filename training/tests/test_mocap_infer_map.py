@@ -411,3 +411,10 @@ def test_asf_skeletons_read_as_their_presets_and_a_renamed_one_converts_without_
     a, b = clip_to_track(ref, ("unknown", "")), clip_to_track(got, ("unknown", ""))
     for k in ("head", "left", "right"):  # the preset's constants against the clip's own: the hands' positions agree
         np.testing.assert_allclose(b[k]["positions"], a[k]["positions"], atol=0.01)
+    # `track`: CMU's bone names are CMU's data; other names are not labelled so.
+    from manikin_train.__main__ import main
+
+    for amc, asf, licence in ((CMU_AMC, CMU_ASF, "CMU-mocap"), (out[".amc"], out[".asf"], "unknown")):
+        assert main(["track", str(amc), "--asf", str(asf), "--out", str(tmp_path / "t.json"), "--write-map", str(tmp_path / "m.json")]) == 0
+        assert json.loads((tmp_path / "t.json").read_text())["licence"]["id"] == licence
+    assert json.loads((tmp_path / "m.json").read_text())["left_knee"] == "lshin"
