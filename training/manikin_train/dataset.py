@@ -14,7 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -23,10 +23,10 @@ from .body import DEFAULT_ANKLE_HEIGHT, DEFAULT_HEAD_TOP, DEFAULT_OFFSETS, JOINT
 from .correction import CorrectionReport, correct
 from .mocap.asf_amc import CMU_LICENCE, read_amc, read_asf
 from .mocap.bvh import read_bvh, unit_for_hips_height
-from .mocap.infer_map import INFERRED, detect_or_infer_joint_map, infer_joint_map
-from .mocap.joint_maps import JointMap, apply_joint_map, load_joint_map
+from .mocap.infer_map import INFERRED, detect_or_infer_joint_map
+from .mocap.joint_maps import DETECT_ORDER, JointMap, apply_joint_map, load_joint_map
 from .crate_solver import LimbSolverError
-from .mocap.motion import MocapFileError
+from .mocap.motion import MocapFileError, Motion
 from .calibration import CorrectionError, calibrated_retarget, check_correction, guess_up_axis, level_head
 from .retarget import CanonicalMotion, forward_kinematics
 from .rotations import matrix_to_quat
@@ -75,63 +75,58 @@ def _check_pose(source: str, positions: np.ndarray, rotations: np.ndarray, unit_
 
 
 def joint_map_of(path: str | Path, joint_map: str | None = None, asf: str | Path | None = None) -> JointMap:
-    """The joint map `load_clip` uses for this file: `joint_map` if given, else for a BVH the
-    preset its joints fit or the map read off its names and hierarchy, for an AMC (with its ASF)
-    `cmu-asf` when its bones have CMU's names, else the map read off them."""
-    path = Path(path)
+    """The joint map `load_clip` uses for this file (see `_motion_and_map`)."""
     if joint_map:
         return load_joint_map(joint_map)
-    if path.suffix.lower() == ".amc":
+    return _motion_and_map(Path(path), asf, None)[1]
+
+
+#: Presets an AMC's ASF skeleton is tried against (HDM05's bones have CMU's names).
+ASF_PRESETS = ("cmu-asf",)
+
+
+def _motion_and_map(path: Path, asf: str | Path | None, joint_map: str | None) -> tuple[Motion, JointMap]:
+    """The file's motion and joint map: `joint_map` if given, else the first preset its joints fit
+    (the BVH presets, or `cmu-asf` for an AMC with its ASF), else the map read off its names and
+    hierarchy (`infer_map.detect_or_infer_joint_map`)."""
+    if path.suffix.lower() == ".bvh":
+        motion, presets = read_bvh(path, end_sites=True), DETECT_ORDER
+    elif path.suffix.lower() == ".amc":
         if asf is None:
-            return load_joint_map("cmu-asf")
-        return asf_joint_map(read_amc(path, read_asf(asf)).skeleton, path.name)
-    motion = read_bvh(path, end_sites=True)
-    return detect_or_infer_joint_map(motion.skeleton, motion.source)
-
-
-def asf_joint_map(skeleton, source: str = "") -> JointMap:
-    """`cmu-asf` when the ASF skeleton has all its bones (CMU's and HDM05's names), else the map
-    read off its names and hierarchy (`infer_map.infer_joint_map`)."""
-    preset = load_joint_map("cmu-asf")
-    if all(n in skeleton.names for n in preset.source_joints()):
-        return preset
-    return infer_joint_map(skeleton, source)
+            raise ValueError(f"load_clip: {path.name} is an AMC motion: give its skeleton with --asf <file.asf>")
+        motion, presets = read_amc(path, read_asf(asf)), ASF_PRESETS
+    else:
+        raise ValueError(f"load_clip: {path.name}: unsupported file type {path.suffix!r} (expected .bvh or .amc)")
+    jm = load_joint_map(joint_map) if joint_map else detect_or_infer_joint_map(motion.skeleton, motion.source or path.name, presets)
+    return motion, jm
 
 
 def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str | None = None, accept_correction: bool = False) -> tuple[CanonicalMotion, CorrectionReport]:
     """One mocap file as a corrected canonical clip, and the correction report (with the
-    calibration used, `report.calibration`). A BVH without `joint_map` gets the preset whose
-    joint names it has (`joint_maps.detect_joint_map`), else a map read off its joint names and
-    hierarchy (`infer_map.infer_joint_map`, kept in `report.calibration["inferred_map"]`), and
-    its up axis, y or z, from where its body stands upright (`calibration.guess_up_axis`); AMC needs its ASF skeleton and uses
-    `cmu-asf` (or, for bones not named as CMU's, the map read off them). Constants the map lacks are measured from the clip (`calibration`). Raises
-    `calibration.CorrectionError` when the correction moved the body past its limits, unless
-    `accept_correction`."""
+    calibration used, `report.calibration`). Without `joint_map` a BVH gets the preset whose
+    joint names it has, an AMC (which needs its ASF skeleton) `cmu-asf`, else either gets a map
+    read off its joint names and hierarchy (`_motion_and_map`; kept in
+    `report.calibration["inferred_map"]`); a BVH's up axis, y or z, is read from where its body
+    stands upright (`calibration.guess_up_axis`). Constants the map lacks are measured from the
+    clip (`calibration`). Raises `calibration.CorrectionError` when the correction moved the body
+    past its limits, unless `accept_correction`."""
     path = Path(path)
-    if path.suffix.lower() == ".bvh":
-        motion = read_bvh(path, end_sites=True)
-        jm = load_joint_map(joint_map) if joint_map else detect_or_infer_joint_map(motion.skeleton, motion.source)
-        # The up axis and the unit from the mapped pelvis (the reader's guess takes the first joint
-        # with two children for the hips, which on a rig with a root on the floor is that root).
-        mapped = apply_joint_map(motion, jm)[0]
-        up = guess_up_axis(mapped, path.name)
-        axis = "xyz".index(up)
-        unit = unit_for_hips_height(float(np.max(mapped[:, 0, axis] - motion.positions[:, :, axis].min(axis=1))) if motion.frames else 0.0)
-        if up != motion.up or unit != motion.unit_to_metres:
-            motion = read_bvh(path, end_sites=True, up=up, unit_to_metres=unit)
-        licence = BANDAI_LICENCE if jm.name == "bandai" else ("unknown", "")
-        labels = bandai_labels(path) if jm.name == "bandai" else {}
-    elif path.suffix.lower() == ".amc":
-        if asf is None:
-            raise ValueError(f"load_clip: {path.name} is an AMC motion: give its skeleton with --asf <file.asf>")
-        motion = read_amc(path, read_asf(asf))
-        jm = load_joint_map(joint_map) if joint_map else asf_joint_map(motion.skeleton, path.name)
-        licence, labels = (CMU_TRACK_LICENCE if jm.name != INFERRED else ("unknown", "")), {}
-    else:
-        raise ValueError(f"load_clip: {path.name}: unsupported file type {path.suffix!r} (expected .bvh or .amc)")
+    motion, jm = _motion_and_map(path, asf, joint_map)
     if motion.positions.shape[0] == 0:
         raise MocapFileError(path.name, None, "has no frames (a header and no motion): nothing to convert")
     p, r = apply_joint_map(motion, jm)
+    if path.suffix.lower() == ".bvh":
+        # The up axis and the unit from the mapped pelvis (the reader's guess takes the first joint
+        # with two children for the hips, which on a rig with a root on the floor is that root);
+        # neither moves a position, both are the Motion's labels for the retargeting.
+        up = guess_up_axis(p, path.name)
+        axis = "xyz".index(up)
+        unit = unit_for_hips_height(float(np.max(p[:, 0, axis] - motion.positions[:, :, axis].min(axis=1))))
+        motion = replace(motion, up=up, unit_to_metres=unit)
+        licence = BANDAI_LICENCE if jm.name == "bandai" else ("unknown", "")
+        labels = bandai_labels(path) if jm.name == "bandai" else {}
+    else:
+        licence, labels = (CMU_TRACK_LICENCE if jm.name != INFERRED else ("unknown", "")), {}
     _check_pose(path.name, p, r, motion.unit_to_metres)
     c, calibration = calibrated_retarget(p, r, fps=motion.fps, unit_to_metres=motion.unit_to_metres, up=motion.up, right_side_roll=jm.right_side_roll,
                                          torso_neutral=jm.torso_neutral, source=path.name, licence=licence[1], labels=labels)

@@ -280,11 +280,12 @@ def infer_joint_map(skeleton: Skeleton, source: str = "") -> JointMap:
     return JointMap(INFERRED, tuple(entries[k] for k in JOINT_NAMES))
 
 
-def detect_or_infer_joint_map(skeleton: Skeleton, source: str = "") -> JointMap:
-    """The preset whose joints the skeleton has (`joint_maps.detect_joint_map`), else the map
-    read off its names and hierarchy (`infer_joint_map`); the error says why neither fits."""
+def detect_or_infer_joint_map(skeleton: Skeleton, source: str = "", presets: tuple[str, ...] = DETECT_ORDER) -> JointMap:
+    """The first of `presets` whose joints the skeleton has (`joint_maps.detect_joint_map`; the
+    BVH presets unless given), else the map read off its names and hierarchy (`infer_joint_map`);
+    the error says why neither fits."""
     try:
-        return detect_joint_map(skeleton.names, source)
+        return detect_joint_map(skeleton.names, source, presets)
     except JointMapError:
         pass
     try:
@@ -293,6 +294,6 @@ def detect_or_infer_joint_map(skeleton: Skeleton, source: str = "") -> JointMap:
         names = skeleton.names
         raise JointMapError(
             f"{source or 'this motion'}: no joint map preset fits its joints ({', '.join(names[:12])}{', ...' if len(names) > 12 else ''}; "
-            f"presets: {', '.join(DETECT_ORDER)}), and none could be read off its names and hierarchy: {e.reason}; "
+            f"presets: {', '.join(presets)}), and none could be read off its names and hierarchy: {e.reason}; "
             f"give a JSON joint map with --map (docs/data-pipeline.md)"
         ) from None

@@ -355,15 +355,16 @@ PRESETS: dict[str, JointMap] = {
 DETECT_ORDER = ("bandai", "cmu-bvh", "cmu-daz", "cmu-asf-bvh", "mixamo")
 
 
-def detect_joint_map(names: tuple[str, ...], source: str = "") -> JointMap:
-    """The first preset of DETECT_ORDER whose every source joint the skeleton has."""
+def detect_joint_map(names: tuple[str, ...], source: str = "", order: tuple[str, ...] = DETECT_ORDER) -> JointMap:
+    """The first preset of `order` (DETECT_ORDER, the BVH presets) whose every source joint the
+    skeleton has."""
     find = _resolver(tuple(names))
-    for key in DETECT_ORDER:
+    for key in order:
         if all(find(n) is not None for n in PRESETS[key].source_joints()):
             return PRESETS[key]
     raise JointMapError(
         f"{source or 'this motion'}: no joint map preset fits its joints ({', '.join(names[:12])}{', ...' if len(names) > 12 else ''}); "
-        f"presets: {', '.join(DETECT_ORDER)}; give a JSON joint map with --map (docs/data-pipeline.md)"
+        f"presets: {', '.join(order)}; give a JSON joint map with --map (docs/data-pipeline.md)"
     )
 
 
