@@ -298,20 +298,27 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
   const bones = parsed.skeleton.bones;
   if (bones.length !== structure.nodes.length) throw new BvhTrackError(`${source}: three's BVHLoader read ${bones.length} joints and End Sites, the hierarchy has ${structure.nodes.length}`);
   const ends = new Set(bones.filter((_, k) => structure.nodes[k] === null));
-  // The clip's tracks by joint (BVHLoader: a position and a quaternion track per joint, in bone
-  // order, End Sites left out), taken before the bones get their whole names.
+  // Per joint (BVHLoader: a position and a quaternion track per joint, in bone order, End Sites
+  // left out) its tracks, and what comes off its position track: BVHLoader's position tracks are
+  // offset + channels (a joint without position channels gets its offset) and its bones start at
+  // their offsets, while a position channel replaces the offset's component, so the offset comes
+  // off where the joint has the channel.
   const jointBones = bones.filter((b) => !ends.has(b));
   if (parsed.clip.tracks.length !== 2 * jointBones.length) throw new BvhTrackError(`${source}: three's BVHLoader made ${parsed.clip.tracks.length} tracks for ${jointBones.length} joints`);
-  const tracks = new Map(jointBones.map((b, j) => [b, { p: parsed.clip.tracks[2 * j]!, q: parsed.clip.tracks[2 * j + 1]! }]));
+  const joints = jointBones.map((b, j) => {
+    const axes = structure.positionChannels[j]!;
+    const off = new THREE.Vector3(axes[0] ? b.position.x : 0, axes[1] ? b.position.y : 0, axes[2] ? b.position.z : 0);
+    return { b, p: parsed.clip.tracks[2 * j]!, q: parsed.clip.tracks[2 * j + 1]!, off };
+  });
+  // The whole names from the file (BVHLoader keeps a name's first word).
   const seen = new Set<string>();
-  let nodeAt = 0;
-  for (const b of bones) {
-    const name = structure.nodes[nodeAt++];
-    if (name === null || name === undefined) continue;
+  bones.forEach((b, k) => {
+    const name = structure.nodes[k];
+    if (name === null || name === undefined) return;
     if (seen.has(name)) throw new BvhTrackError(`${source}: two joints are named "${name}": a joint map could not tell them apart`);
     seen.add(name);
     b.name = name;
-  }
+  });
   nameEndSites(bones, ends);
   const find = resolver(bones);
   const want = options.jointMap ?? 'auto';
@@ -343,21 +350,10 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
   }
   const times = Array.from({ length: frames }, (_, i) => i / fps);
   const root = bones[0]!;
-  // BVHLoader's position tracks are offset + channels (a joint without position channels gets its
-  // offset), and its bones start at their offsets; a position channel replaces the offset's
-  // component instead, so the offset comes off where the joint has the channel.
-  const channelled = new Map<THREE.Bone, THREE.Vector3>();
-  let joint = 0;
-  for (const b of bones) {
-    if (ends.has(b)) continue;
-    const axes = structure.positionChannels[joint++];
-    if (axes) channelled.set(b, new THREE.Vector3(axes[0] ? b.position.x : 0, axes[1] ? b.position.y : 0, axes[2] ? b.position.z : 0));
-  }
   const pose = (i: number) => {
-    for (const [b, t] of tracks) {
-      const off = channelled.get(b);
-      if (off) b.position.fromArray(t.p.values, 3 * i).sub(off);
-      b.quaternion.fromArray(t.q.values, 4 * i);
+    for (const j of joints) {
+      j.b.position.fromArray(j.p.values, 3 * i).sub(j.off);
+      j.b.quaternion.fromArray(j.q.values, 4 * i);
     }
     root.updateMatrixWorld(true);
   };
