@@ -172,6 +172,9 @@ def _training_data(run_config: dict) -> list[str]:
     if run_config.get("init_from"):
         out.append(f"- started from `{run_config['init_from']}` (the Bandai-only recipe `configs/{run_config.get('name', '')}-bandai.json`); "
                    "its training minutes are counted in the time below")
+    if run_config.get("ema"):
+        out.append(f"- weights: the exponential moving average of the training steps' weights (decay {run_config['ema']:g} a step), "
+                   "validated and exported in place of the last step's")
     return out
 
 

@@ -103,6 +103,10 @@ class TrainConfig:
     #: frames a second of the plain step at batch 64 x 60, after about 10 minutes of compiling
     #: that count into the run's minutes (docs/RESULTS.md, profile-step --compile).
     compile: bool = False
+    #: Decay per step of an exponential moving average of the weights (torch's AveragedModel;
+    #: 0 = none). With it, validation, best.pt and so the export are the average's weights;
+    #: the optimiser still steps the model's own. 0.998 averages over about the last 500 steps.
+    ema: float = 0.0
 
     @classmethod
     def load(cls, path: Path, **overrides) -> "TrainConfig":
@@ -419,6 +423,18 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
             with torch.no_grad():
                 mean_cs = torch.as_tensor(train_set.arrays["swivel_cos_sin"].reshape(-1, 8).mean(0))
                 model.head[-1].bias[cfg.model.output_slice("swivel_cos_sin")] = mean_cs * 2.0
+    averaged = None
+    if cfg.ema:
+        if not 0.0 < cfg.ema < 1.0:
+            raise ValueError(f"TrainConfig: ema must be in (0, 1), got {cfg.ema}")
+        from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+        averaged = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema), use_buffers=True)
+        if ckpt.exists():
+            if "ema" not in state:
+                raise ValueError(f"train: {ckpt} was trained without `ema`; resume it with the config it was started with")
+            averaged.load_state_dict(state["ema"])
+    judged = averaged.module if averaged is not None else model  # what is validated and saved as best.pt
     log(f"{cfg.name}: {parameter_count(model):,} parameters, {train_set.clips} training clips ({int(train_set.lengths.sum()):,} frames)")
     stages = [cfg]
     for ft in finetune_stages(cfg.finetune):
@@ -433,7 +449,8 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
         """Everything a resume needs, at the current epoch, stage and stage progress."""
         return {"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "epoch": epoch, "elapsed": elapsed,
                 "stage": stage, "stage_elapsed": stage_elapsed, "stage_step": stage_step,
-                "history": history, "numpy_rng": rng.bit_generator.state, "torch_rng": gen.get_state(), "config": cfg.as_dict()}
+                "history": history, "numpy_rng": rng.bit_generator.state, "torch_rng": gen.get_state(), "config": cfg.as_dict(),
+                **({"ema": averaged.state_dict()} if averaged is not None else {})}
 
     step_terms = torch.compile(forward_terms) if cfg.compile else forward_terms
 
@@ -468,6 +485,8 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                 ls["total"].backward()
                 torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
                 opt.step()
+                if averaged is not None:
+                    averaged.update_parameters(model)
                 step += 1
                 stage_step += 1
                 for k, v in ls.items():
@@ -475,7 +494,7 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
                 bar.set_postfix(loss=f"{float(ls['total'].detach()):.3f}", pos=f"{float(ls['position']):.2f}cm")
             epoch += 1
             stage_epochs += 1
-            val = validate(model, val_set, val_specs, sc.validation_clips)
+            val = validate(judged, val_set, val_specs, sc.validation_clips)
             dt = time.time() - t0
             last_dt = dt
             elapsed += dt
@@ -489,7 +508,7 @@ def train(cfg: TrainConfig, *, train_set: FrameSet | None = None, val_set: Frame
             _save(run / "checkpoint.pt", snapshot())
             if val["MPJPE"] < best:
                 best = val["MPJPE"]
-                torch.save({"model": model.state_dict(), "config": cfg.as_dict(), "epoch": epoch, "elapsed": elapsed, "val": val}, run / "best.pt")
+                torch.save({"model": judged.state_dict(), "config": cfg.as_dict(), "epoch": epoch, "elapsed": elapsed, "val": val}, run / "best.pt")
         stage_stopped = "epochs" if stage_epochs >= sc.epochs else "time"
         stage += 1
         if stage < len(stages):

@@ -171,6 +171,38 @@ def test_a_finetune_stage_continues_the_run_with_its_own_weights(tmp_path, clip)
         train(TrainConfig(**{**cfg.__dict__, "run_dir": str(tmp_path / "bad"), "finetune": {"speed": 1}}), train_set=fs, val_set=fs, progress=False, log=lambda *_: None)
 
 
+def test_ema_validates_and_keeps_the_averaged_weights_and_resumes_them(tmp_path, clip):
+    """With `ema`, best.pt holds the moving average of the steps' weights (not the last step's),
+    the checkpoint carries the average so a resumed run goes on from it, and the validation figure
+    logged is the average's."""
+    from manikin_train.train import validate
+    from manikin_train.training_data import limb_specs
+
+    fs = frame_set([clip, clip], 1.6715)
+    cfg = TrainConfig(name="ema", model=ModelConfig(kind="manikin", hidden=16, layers=1), run_dir=str(tmp_path), window=12, batch=2,
+                      steps_per_epoch=5, epochs=2, validation_clips=1, seed=5, ema=0.9)
+    train(cfg, train_set=fs, val_set=fs, progress=False, log=lambda *_: None)
+    ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    best = torch.load(tmp_path / "best.pt", weights_only=False)
+    assert ckpt["ema"]["n_averaged"].item() == 10
+    averaged = {k[len("module."):]: v for k, v in ckpt["ema"].items() if k.startswith("module.")}
+    assert averaged.keys() == ckpt["model"].keys() == best["model"].keys()
+    name = "gru.weight_hh_l0"
+    assert not torch.equal(averaged[name], ckpt["model"][name])  # the average is not the last step
+    model = StreamingModel(cfg.model)
+    model.load_state_dict(averaged)
+    log = [json.loads(line) for line in (tmp_path / "log.jsonl").read_text().splitlines()]
+    assert validate(model, fs, limb_specs(fs.offsets), 1)["MPJPE"] == pytest.approx(log[-1]["val"]["MPJPE"], rel=1e-6)
+    if best["epoch"] == 2:
+        assert torch.equal(best["model"][name], averaged[name])
+    # One more epoch resumes the average (11..15 steps averaged), not a fresh copy of the model.
+    longer = TrainConfig(**{**cfg.__dict__, "epochs": 3})
+    train(longer, train_set=fs, val_set=fs, progress=False, log=lambda *_: None)
+    assert torch.load(tmp_path / "checkpoint.pt", weights_only=False)["ema"]["n_averaged"].item() == 15
+    with pytest.raises(ValueError, match="ema"):
+        train(TrainConfig(**{**cfg.__dict__, "run_dir": str(tmp_path / "bad"), "ema": 1.5}), train_set=fs, val_set=fs, progress=False, log=lambda *_: None)
+
+
 def test_the_pop_hinge_counts_a_mid_joint_step_beyond_the_ground_truths():
     import torch
 
