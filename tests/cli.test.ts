@@ -195,7 +195,7 @@ describe('manikin eval', () => {
   it.each(['python-eval.json', 'python-eval-5p.json'])('prints the Python eval JSON shape and agrees with the Python eval within 0.1 cm (%s)', (fixture) => {
     const expected = JSON.parse(readFileSync(new URL(`./fixtures/eval/${fixture}`, import.meta.url), 'utf8'));
     const tracks = expected.tracks.map((t: string) => join(ROOT, t));
-    const got = JSON.parse(manikin('eval', ...tracks, '--models', expected.models.join(','), '--json'));
+    const got = JSON.parse(manikin('eval', ...tracks, '--models', expected.models.join(','), '--json', ...(expected.mirror_ensemble === false ? ['--no-mirror-ensemble'] : [])));
     expect(got.sequences).toBe(expected.result.sequences);
     expect(got.frames).toBe(expected.result.frames);
     for (const name of expected.models) {

@@ -93,11 +93,13 @@ describe('five-point mode', () => {
           }
         }
         // An ankle leaves its point only where the leg cannot reach it: within the model's knee
-        // softness (2 mm) of full reach, or beyond it where the torso put the hip too far.
+        // softness (2 mm) of full reach, or beyond it where the torso put the hip too far, or
+        // nearer the hip than the knee's full bend allows (3 frames of CMU 02_06 with the mirror ensemble).
         for (const [l, side, j, hip] of [[2, 'left', Joint.left_ankle, Joint.left_hip], [3, 'right', Joint.right_ankle, Joint.right_hip]] as const) {
           const e = dist(solved.worldPositions, 66 * i + 3 * j, track.feet![side].positions, 3 * i);
           ankleMean += e / (2 * track.frames);
-          if (dist(solved.worldPositions, 66 * i + 3 * hip, track.feet![side].positions, 3 * i) < m.solver.reach(l).maxDistance - m.network.info.kneeSoftness) {
+          const d = dist(solved.worldPositions, 66 * i + 3 * hip, track.feet![side].positions, 3 * i);
+          if (d < m.solver.reach(l).maxDistance - m.network.info.kneeSoftness && d > m.solver.reach(l).minDistance * (1 + 1e-5)) {
             feet = Math.max(feet, e);
             reached++;
           }

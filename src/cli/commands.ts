@@ -46,6 +46,8 @@ export interface SolveOptions {
   model?: string;
   /** 'five-point': solve from the track's head, wrist and feet positions (default model manikin-l5p, the offline five-point model). */
   mode?: ManikinMode;
+  /** false: run the network once per step, without the mirror ensemble (NetworkModelOptions.mirrorEnsemble). */
+  mirrorEnsemble?: boolean;
   onProgress?: (done: number, total: number) => void;
 }
 
@@ -85,6 +87,7 @@ export async function solveTrackFile(trackPath: string, outPath: string, options
   const mopts: ManikinOptions = { body, outputTiming: 'latest' };
   mopts.model = modelUrl(options.model ?? (options.mode === 'five-point' ? 'manikin-l5p' : 'manikin-l'), '--model');
   if (options.mode) mopts.mode = options.mode;
+  if (options.mirrorEnsemble === false) mopts.network = { mirrorEnsemble: false };
   const m = await createManikin(mopts);
   if (m.mode === 'five-point' && !track.feet) {
     await m.dispose();
@@ -121,7 +124,7 @@ export function modelUrl(name: string, flag: string): URL {
   return bundledUrl(name);
 }
 
-export async function evalTrackFiles(paths: readonly string[], models: readonly string[], modelDir?: string): Promise<EvalResult> {
+export async function evalTrackFiles(paths: readonly string[], models: readonly string[], modelDir?: string, mirrorEnsemble = true): Promise<EvalResult> {
   const sources: Record<string, URL | null> = {};
   const known = `the bundled ${BUNDLED_MODELS.join(', ')}, the baselines ${HEURISTICS.join(', ')}, or a path to an .onnx file`;
   for (const name of models) {
@@ -137,5 +140,5 @@ export async function evalTrackFiles(paths: readonly string[], models: readonly 
     }
   }
   const tracks = await Promise.all(paths.map(readTrackFile));
-  return evaluateTracks(tracks, sources);
+  return evaluateTracks(tracks, sources, mirrorEnsemble ? {} : { network: { mirrorEnsemble: false } });
 }

@@ -98,7 +98,7 @@ export const HEURISTICS: readonly string[] = Object.freeze(['heuristic', 'heuris
  * Metrics of each model over the tracks (models: name -> ManikinOptions.model source; the names
  * `heuristic` and `heuristic-5p` with any value are the heuristic baselines).
  */
-export async function evaluateTracks(tracks: readonly Track[], models: Record<string, NonNullable<ManikinOptions['model']> | null>, options: Pick<ManikinOptions, 'solver'> = {}): Promise<EvalResult> {
+export async function evaluateTracks(tracks: readonly Track[], models: Record<string, NonNullable<ManikinOptions['model']> | null>, options: Pick<ManikinOptions, 'solver' | 'network'> = {}): Promise<EvalResult> {
   const result: EvalResult = { models: {}, sequences: tracks.length, frames: 0 };
   for (const [name, model] of Object.entries(models)) {
     if (HEURISTICS.includes(name) || model === null) {

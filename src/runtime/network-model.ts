@@ -15,6 +15,10 @@
  *
  * Rotations come out as row-major 3 x 3 matrices; `NetworkOutput` turns them into quaternions
  * with gl-matrix, once per network step.
+ *
+ * The solver kinds run with the mirror ensemble unless `mirrorEnsemble: false`: each step (each
+ * window) also runs on the trackers (points) reflected left-right, in the same onnxruntime
+ * call (batch 2), and the two runs' outputs are averaged (mirror-ensemble.ts).
  */
 import { mat3, quat } from 'gl-matrix';
 import { JOINT_NAMES, Joint } from '../body/skeleton.js';
@@ -23,6 +27,7 @@ import type * as OrtNamespace from 'onnxruntime-web';
 import { onnxMetadata } from './onnx-metadata.js';
 import { readUrl } from '../io/read-url.js';
 import { emptySequence, WindowBlend, windowPlan } from './offline-windows.js';
+import { ensembleInto, MIRROR_ENSEMBLE_KINDS, mirrorTrackers } from './mirror-ensemble.js';
 
 export type Ort = typeof OrtNamespace;
 export type ModelKind = 'manikin' | 'direct' | 'manikin-5p' | 'direct-5p' | 'manikin-l' | 'manikin-l5p';
@@ -100,6 +105,12 @@ export interface NetworkModelOptions {
    * a long track's windows run in groups so memory stays bounded; offline_windows.py MAX_BATCH).
    */
   windowBatch?: number;
+  /**
+   * Run the solver kinds (manikin, manikin-l, their five-point twins) with the mirror ensemble
+   * (default true): each step also on the trackers (points) reflected left-right, the outputs averaged (mirror-ensemble.ts). Lower error on
+   * every evaluation set for twice the network's arithmetic; false runs the network once.
+   */
+  mirrorEnsemble?: boolean;
 }
 
 const INPUTS = ['tracker_positions', 'tracker_rotations', 'prev_positions', 'prev_rotations', 'scale', 'state'] as const;
@@ -257,20 +268,28 @@ export class NetworkModel {
   private readonly _scale: Float32Array;
   private _state: Float32Array;
   private _disposed = false;
+  /** Runs with the mirror ensemble (the option, for the kinds it applies to). */
+  readonly mirrorEnsemble: boolean;
+  /** Sequences a streaming step runs: 2 with the mirror ensemble (the track, its mirror), else 1. */
+  private readonly _batch: number;
+  private readonly _mirrored = new NetworkOutput();
 
   private constructor(
     private readonly _ort: Ort,
     private readonly _session: OrtNamespace.InferenceSession,
     readonly info: ModelInfo,
     private readonly _windowBatch = 32,
+    mirrorEnsemble = true,
   ) {
-    this._pos = new Float32Array(3 * info.points);
-    this._rot = new Float32Array(12);
-    this._prevPos = new Float32Array(3 * info.points);
-    this._prevRot = new Float32Array(12);
-    this._scale = new Float32Array(1);
-    this._state = new Float32Array(info.layers * info.hidden);
-    this._feeds = makeFeeds(_ort, info, 1, this._pos, this._rot, this._prevPos, this._prevRot, this._scale, info.offline ? null : this._state);
+    this.mirrorEnsemble = mirrorEnsemble && MIRROR_ENSEMBLE_KINDS.includes(info.kind);
+    const b = (this._batch = this.mirrorEnsemble ? 2 : 1);
+    this._pos = new Float32Array(3 * info.points * b);
+    this._rot = new Float32Array(12 * b);
+    this._prevPos = new Float32Array(3 * info.points * b);
+    this._prevRot = new Float32Array(12 * b);
+    this._scale = new Float32Array(b);
+    this._state = new Float32Array(info.layers * info.hidden * b);
+    this._feeds = makeFeeds(_ort, info, 1, this._pos, this._rot, this._prevPos, this._prevRot, this._scale, info.offline ? null : this._state, b);
   }
 
   /** Load and check a model; any problem is a ModelLoadError naming the file. */
@@ -290,7 +309,7 @@ export class NetworkModel {
     }
     const wb = options.windowBatch ?? 32;
     if (!(Number.isInteger(wb) && wb >= 1)) throw new RangeError(`NetworkModel: windowBatch must be a positive integer, got ${String(options.windowBatch)}`);
-    const model = new NetworkModel(ort, session, info, wb);
+    const model = new NetworkModel(ort, session, info, wb, options.mirrorEnsemble ?? true);
     const missing = (info.fivePoint ? POINT_INPUTS : INPUTS).filter((n) => !(info.offline && n === 'state') && !session.inputNames.includes(n));
     const outs = OUTPUTS[info.kind].filter((n) => !session.outputNames.includes(n));
     if (missing.length || outs.length) {
@@ -299,7 +318,10 @@ export class NetworkModel {
     try {
       // One trial step so shape or operator problems show here, not on the first frame.
       model._setIdentityInput();
-      if (info.offline) await model.runSequence(2, new Float32Array([...model._pos, ...model._pos]), new Float32Array([...model._rot, ...model._rot]), 1);
+      const np = 3 * info.points;
+      const pos = model._pos.subarray(0, np);
+      const rot = model._rot.subarray(0, 12);
+      if (info.offline) await model.runSequence(2, new Float32Array([...pos, ...pos]), new Float32Array([...rot, ...rot]), 1);
       else await model._runStep();
       model.reset();
     } catch (e) {
@@ -382,6 +404,16 @@ export class NetworkModel {
     }
     for (let i = 0; i < this.info.points; i++) this._pos[3 * i + 1] = this._prevPos[3 * i + 1] = i < 3 ? 1.5 : 0.1;
     this._scale[0] = 1;
+    this._fillMirror();
+  }
+
+  /** With the mirror ensemble, the step's second sequence: the first's trackers reflected. */
+  private _fillMirror(): void {
+    if (!this.mirrorEnsemble) return;
+    const n = this.info.points;
+    mirrorTrackers(this._pos, this._rot, 0, this._pos, this._rot, 1, n);
+    mirrorTrackers(this._prevPos, this._prevRot, 0, this._prevPos, this._prevRot, 1, n);
+    this._scale[1] = this._scale[0]!;
   }
 
   private async _runStep(): Promise<OrtNamespace.InferenceSession.OnnxValueMapType> {
@@ -397,7 +429,7 @@ export class NetworkModel {
    * Writes `out` and advances the recurrent state.
    */
   async step(positions: ArrayLike<number>, rotations: ArrayLike<number>, prevPositions: ArrayLike<number>, prevRotations: ArrayLike<number>, scale: number, out: NetworkOutput): Promise<NetworkOutput> {
-    const n = this._pos.length;
+    const n = 3 * this.info.points;
     if (positions.length < n || prevPositions.length < n) throw new RangeError(`NetworkModel.step: a ${this.info.kind} model takes ${n} position numbers (${this.info.points} points), got ${positions.length}`);
     for (let i = 0; i < n; i++) {
       this._pos[i] = positions[i]!;
@@ -406,9 +438,11 @@ export class NetworkModel {
     this._rot.set(rotations);
     this._prevRot.set(prevRotations);
     this._scale[0] = scale;
+    this._fillMirror();
     const r = await this._runStep();
     this._state.set(r.state_out!.data as Float32Array);
     this._decode(r, 0, out);
+    if (this.mirrorEnsemble) ensembleInto(out, this._decode(r, 1, this._mirrored));
     return out;
   }
 
@@ -422,13 +456,13 @@ export class NetworkModel {
 
   private readonly _scratch = new NetworkOutput();
 
-  private _decode(r: OrtNamespace.InferenceSession.OnnxValueMapType, t: number, out: NetworkOutput): void {
+  private _decode(r: OrtNamespace.InferenceSession.OnnxValueMapType, t: number, out: NetworkOutput): NetworkOutput {
     const root = r.root_rotation!.data as Float32Array;
     matrixToQuat(root, 9 * t, out.rootRotation, 0);
     if (!this.info.solver) {
       const loc = r.local_rotations!.data as Float32Array;
       for (let j = 0; j < DIRECT_JOINTS; j++) matrixToQuat(loc, 9 * (DIRECT_JOINTS * t + j), out.localRotations, 4 * j);
-      return;
+      return out;
     }
     const torso = r.torso_rotations!.data as Float32Array;
     for (let j = 0; j < TORSO_COUNT; j++) matrixToQuat(torso, 9 * (TORSO_COUNT * t + j), out.torsoRotations, 4 * j);
@@ -441,6 +475,7 @@ export class NetworkModel {
     }
     copyAt(out.toeDirections, r.toe_directions!.data as Float32Array, 6 * t, 6);
     copyAt(out.contacts, r.contacts!.data as Float32Array, 2 * t, 2);
+    return out;
   }
 
   /**
@@ -456,20 +491,30 @@ export class NetworkModel {
     const p = this.info.primeSteps;
     const n = frames + p;
     const np = 3 * this.info.points;
-    const pos = new Float32Array(np * n);
-    const rot = new Float32Array(12 * n);
+    const b = this._batch;
+    const pos = new Float32Array(np * n * b);
+    const rot = new Float32Array(12 * n * b);
     for (let i = 0; i < p; i++) {
       pos.set(positions.subarray(0, np), np * i);
       rot.set(rotations.subarray(0, 12), 12 * i);
     }
     pos.set(positions.subarray(0, np * frames), np * p);
     rot.set(rotations.subarray(0, 12 * frames), 12 * p);
-    const feeds = makeFeeds(this._ort, this.info, n, pos, rot, positions.slice(0, np), rotations.slice(0, 12), new Float32Array([scale]), new Float32Array(this.info.layers * this.info.hidden));
+    const prevPos = new Float32Array(np * b);
+    const prevRot = new Float32Array(12 * b);
+    prevPos.set(positions.subarray(0, np));
+    prevRot.set(rotations.subarray(0, 12));
+    if (this.mirrorEnsemble) {
+      for (let t = 0; t < n; t++) mirrorTrackers(pos, rot, t, pos, rot, n + t, this.info.points);
+      mirrorTrackers(prevPos, prevRot, 0, prevPos, prevRot, 1, this.info.points);
+    }
+    const feeds = makeFeeds(this._ort, this.info, n, pos, rot, prevPos, prevRot, new Float32Array(b).fill(scale), new Float32Array(this.info.layers * this.info.hidden * b), b);
     const r = await runInTurn(() => this._session.run(feeds));
     const out = emptySequence(frames, !this.info.solver);
     const step = new NetworkOutput();
     for (let t = 0; t < frames; t++) {
       this._decode(r, t + p, step);
+      if (this.mirrorEnsemble) ensembleInto(step, this._decode(r, n + t + p, this._mirrored));
       out.rootRotations.set(step.rootRotation, 4 * t);
       if (!this.info.solver) {
         out.localRotations.set(step.localRotations, 4 * DIRECT_JOINTS * t);
@@ -495,12 +540,14 @@ export class NetworkModel {
     const np = 3 * this.info.points;
     const blend = new WindowBlend(frames, !this.info.solver);
     const step = new NetworkOutput();
+    // With the mirror ensemble each group's windows are followed by their mirrors in the batch.
+    const copies = this._batch;
     for (let g = 0; g < starts.length; g += this._windowBatch) {
       const b = Math.min(this._windowBatch, starts.length - g);
-      const pos = new Float32Array(np * length * b);
-      const rot = new Float32Array(12 * length * b);
-      const prevPos = new Float32Array(np * b);
-      const prevRot = new Float32Array(12 * b);
+      const pos = new Float32Array(np * length * b * copies);
+      const rot = new Float32Array(12 * length * b * copies);
+      const prevPos = new Float32Array(np * b * copies);
+      const prevRot = new Float32Array(12 * b * copies);
       for (let k = 0; k < b; k++) {
         const s = starts[g + k]!;
         pos.set(positions.subarray(np * s, np * (s + length)), np * length * k);
@@ -509,11 +556,16 @@ export class NetworkModel {
         prevPos.set(positions.subarray(np * p, np * (p + 1)), np * k);
         prevRot.set(rotations.subarray(12 * p, 12 * (p + 1)), 12 * k);
       }
-      const feeds = makeFeeds(this._ort, this.info, length, pos, rot, prevPos, prevRot, new Float32Array(b).fill(scale), null, b);
+      if (this.mirrorEnsemble) {
+        for (let t = 0; t < length * b; t++) mirrorTrackers(pos, rot, t, pos, rot, length * b + t, this.info.points);
+        for (let k = 0; k < b; k++) mirrorTrackers(prevPos, prevRot, k, prevPos, prevRot, b + k, this.info.points);
+      }
+      const feeds = makeFeeds(this._ort, this.info, length, pos, rot, prevPos, prevRot, new Float32Array(b * copies).fill(scale), null, b * copies);
       const r = await runInTurn(() => this._session.run(feeds));
       for (let k = 0; k < b; k++) {
         for (let i = 0; i < length; i++) {
           this._decode(r, k * length + i, step);
+          if (this.mirrorEnsemble) ensembleInto(step, this._decode(r, (b + k) * length + i, this._mirrored));
           blend.add(starts[g + k]! + i, weights[(g + k) * length + i]!, step);
         }
       }

@@ -328,7 +328,8 @@ class TickCollector {
   }
 }
 
-function sequenceStep(r: SequenceOutputs, k: number, time: number, solver: boolean): NetworkOutput {
+/** Frame k of a sequence's outputs as one network step's (a new NetworkOutput). */
+export function sequenceStep(r: SequenceOutputs, k: number, time: number, solver: boolean): NetworkOutput {
   const o = new NetworkOutput();
   o.time = time;
   o.rootRotation.set(r.rootRotations.subarray(4 * k, 4 * k + 4));

@@ -137,7 +137,7 @@ def _eval(a: argparse.Namespace) -> int:
     from .evaluate import evaluate, evaluation_set
 
     fs = evaluation_set(a.target, a.cache, people=[x for x in a.people.split(",") if x] if a.people else None)
-    result = evaluate(a.models.split(","), fs, progress=not a.json, reach_assist=a.reach_assist)
+    result = evaluate(a.models.split(","), fs, progress=not a.json, reach_assist=a.reach_assist, mirror_ensemble=a.mirror_ensemble)
     if not a.by_content:
         result.pop("by_content")
     if a.save:
@@ -148,7 +148,7 @@ def _eval(a: argparse.Namespace) -> int:
 
         rel = [t if t in SPLITS else str(Path(t).resolve().relative_to(repo)) for t in a.target]
         a.save.parent.mkdir(parents=True, exist_ok=True)
-        a.save.write_text(json.dumps({"tracks": rel, "models": a.models.split(","), "result": result}, indent=1) + "\n")
+        a.save.write_text(json.dumps({"tracks": rel, "models": a.models.split(","), "mirror_ensemble": a.mirror_ensemble, "result": result}, indent=1) + "\n")
     if a.json:
         print(json.dumps(result, indent=1))
     else:
@@ -245,6 +245,8 @@ def main(argv: list[str] | None = None) -> int:
     ev.add_argument("--json", action="store_true")
     ev.add_argument("--save", type=Path, help="also write {tracks, models, result} to this file (tests/fixtures/eval/python-eval.json)")
     ev.add_argument("--reach-assist", choices=["none", "collars", "torso"], help="the solver models' reach assist (default: the runtime's, torso in three-point mode, collars in five-point)")
+    ev.add_argument("--no-mirror-ensemble", dest="mirror_ensemble", action="store_false",
+                    help="run manikin and manikin-l once, without the mirror ensemble (the runtime's `mirrorEnsemble: false`)")
     ev.set_defaults(run=_eval)
     pf = sub.add_parser("profile-step", help="where a training step's time goes (one thread), frames a second")
     pf.add_argument("--config", type=Path, default=Path("configs/manikin-s.json"))

@@ -30,7 +30,9 @@ from .abi import BODY_INPUT, BODY_OUTPUT, REACH
 from .crate_solver import new_state, solve_body
 from .examples import TORSO_JOINTS
 from .heuristic import heuristic_pose, heuristic_pose_5p
+from . import mirror_ensemble
 from .metrics import sequence_metrics, summarize
+from .mirror_ensemble import applies as mirror_ensemble_kind
 from .model import ModelConfig, load_model, matrix_to_quat
 from .offline_windows import run_windowed
 from .pose_assembly import predict_pose
@@ -46,7 +48,7 @@ SPLITS = {"bandai-test": ("bandai", "test"), "bandai-validation": ("bandai", "va
 class OnnxModel:
     """A shipped model run by onnxruntime (one thread, as in the browser)."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, mirror_ensemble: bool = True) -> None:
         import onnxruntime as ort
 
         if not Path(path).exists():
@@ -61,6 +63,7 @@ class OnnxModel:
         self.model_config = ModelConfig(**self.config)
         self.outputs = json.loads(meta["manikin.outputs"])
         self.inputs = json.loads(meta["manikin.inputs"])
+        self.mirror_ensemble = mirror_ensemble and mirror_ensemble_kind(self.kind)
 
     def run(self, frames: list[np.ndarray], scale: float) -> dict:
         """Outputs over a whole sequence of `frames` ([positions, rotations] or [points], each
@@ -72,30 +75,49 @@ class OnnxModel:
                 arrays = windows + prev + [np.full(len(windows[0]), scale)]
                 got = self.session.run(None, {n: a.astype(np.float32) for n, a in zip(self.inputs, arrays)})
                 return dict(zip(self.outputs, got))
-            return _as_torch(run_windowed(batch, frames, self.model_config.offline_window, self.model_config.offline_overlap))
+            run = mirror_ensemble.ensemble_batch(batch) if self.mirror_ensemble else batch
+            return _as_torch(run_windowed(run, frames, self.model_config.offline_window, self.model_config.offline_overlap))
         p = int(c.get("prime_steps", 0))
-        frames = _prime_inputs(frames, p)
-        arrays = [f[None] for f in frames] + [f[None, 0] for f in frames] + [np.array([scale]), np.zeros((c["layers"], 1, c["hidden"]))]
+        seqs = _streams(frames, self.mirror_ensemble)
+        seqs = [_prime_inputs(f, p) for f in seqs]
+        arrays = [np.stack(k) for k in zip(*seqs)]
+        arrays = arrays + [a[:, 0] for a in arrays] + [np.full(len(seqs), scale), np.zeros((c["layers"], len(seqs), c["hidden"]))]
         got = self.session.run(None, {n: a.astype(np.float32) for n, a in zip(self.inputs, arrays)})
-        return {n: torch.as_tensor(v[:, p:], dtype=torch.float64) for n, v in zip(self.outputs, got) if n != "state_out"}
+        return _joined({n: torch.as_tensor(v[:, p:], dtype=torch.float64) for n, v in zip(self.outputs, got) if n != "state_out"})
 
 
 class TorchModel:
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, mirror_ensemble: bool = True) -> None:
         self.model = load_model(path)
         self.config = self.model.config.as_dict()
         self.kind = self.config["kind"]
         self.model_config = self.model.config
+        self.mirror_ensemble = mirror_ensemble and mirror_ensemble_kind(self.kind)
 
     @torch.no_grad()
     def run(self, frames: list[np.ndarray], scale: float) -> dict:
         cfg = self.model_config
         if cfg.offline:
-            return _as_torch(self.model.run_offline(frames, scale, cfg.offline_window, cfg.offline_overlap))
+            return _as_torch(self.model.run_offline(frames, scale, cfg.offline_window, cfg.offline_overlap, mirror_ensemble=self.mirror_ensemble))
         steps = int(self.config.get("prime_steps", 0))
-        t = [torch.as_tensor(f, dtype=torch.float32)[None] for f in _prime_inputs(frames, steps)]
-        out, _ = self.model(*t, *[f[:, 0] for f in t], torch.tensor([scale], dtype=torch.float32), self.model.initial_state(1))
-        return {k: v[:, steps:].double() for k, v in out.items()}
+        seqs = [_prime_inputs(f, steps) for f in _streams(frames, self.mirror_ensemble)]
+        t = [torch.as_tensor(np.stack(k), dtype=torch.float32) for k in zip(*seqs)]
+        out, _ = self.model(*t, *[f[:, 0] for f in t], torch.full((len(seqs),), scale, dtype=torch.float32), self.model.initial_state(len(seqs)))
+        return _joined({k: v[:, steps:].double() for k, v in out.items()})
+
+
+def _streams(frames: list[np.ndarray], mirrored: bool) -> list[list[np.ndarray]]:
+    """The sequences a streaming model runs as one batch: the track, and with the mirror ensemble
+    the track reflected (`mirror_ensemble.mirror_trackers`)."""
+    frames = [np.asarray(f) for f in frames]
+    return [frames, mirror_ensemble.mirror_frames(frames)] if mirrored else [frames]
+
+
+def _joined(out: dict) -> dict:
+    """A batch of one as it is; of two (the track and its mirror), their ensemble, as a batch of one."""
+    if next(iter(out.values())).shape[0] == 1:
+        return out
+    return {k: v[None] for k, v in mirror_ensemble.average({k: v[0] for k, v in out.items()}, {k: v[1] for k, v in out.items()}).items()}
 
 
 def _as_torch(outputs: dict) -> dict:
@@ -114,15 +136,17 @@ def _prime_inputs(frames: list[np.ndarray], steps: int) -> list[np.ndarray]:
 HEURISTICS = ("heuristic", "heuristic-5p")
 
 
-def resolve_model(name: str):
+def resolve_model(name: str, mirror_ensemble: bool = True):
+    """A model by name (a shipped one), ONNX file or run checkpoint (.pt); `mirror_ensemble`
+    (the runtime's default) runs the kinds it applies to with it (`mirror_ensemble.py`)."""
     if name in HEURISTICS:
         return name
     p = Path(name)
     if p.suffix == ".pt":
-        return TorchModel(p)
+        return TorchModel(p, mirror_ensemble)
     if p.suffix == ".onnx":
-        return OnnxModel(p)
-    return OnnxModel(MODELS_DIR / f"{name}.onnx")
+        return OnnxModel(p, mirror_ensemble)
+    return OnnxModel(MODELS_DIR / f"{name}.onnx", mirror_ensemble)
 
 
 def predict_sequence(model, ex: dict, offsets: np.ndarray, scale: float, reach_assist: str | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -275,10 +299,10 @@ def tracks_frame_set(paths: list[Path], fps: float, reference_height: float) -> 
                     np.array([reference_height / rest_head_height(o) for o in offs]), names, content, fps)
 
 
-def evaluate(models: list[str], fs: FrameSet, *, progress: bool = False, reach_assist: str | None = None) -> dict:
+def evaluate(models: list[str], fs: FrameSet, *, progress: bool = False, reach_assist: str | None = None, mirror_ensemble: bool = True) -> dict:
     from tqdm import tqdm
 
-    resolved = {name: resolve_model(name) for name in models}
+    resolved = {name: resolve_model(name, mirror_ensemble) for name in models}
     result: dict = {"models": {}, "sequences": fs.clips, "frames": int(fs.lengths.sum()), "by_content": {}}
     # Sets of several datasets or people (people-test) are also broken down by each.
     breakdowns = {out: getattr(fs, key) for key, out in (("datasets", "by_dataset"), ("people", "by_person")) if len(set(getattr(fs, key))) > 1}

@@ -187,7 +187,7 @@ def _backbone(cfg: ModelConfig) -> str:
 
 
 def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | None, onnx_path: Path, finetune: dict | list | None = None,
-               run_config: dict | None = None) -> str:
+               run_config: dict | None = None, mirror_ensemble: bool = False) -> str:
     cfg = model.config
     run_config = run_config or {}
     tuned = "; then ".join(", ".join(f"{k} {v:g}" for k, v in st.get("weights", {}).items()) or "the main weights" for st in finetune_stages(finetune)) or "the main weights"
@@ -231,11 +231,23 @@ def model_card(name: str, model: StreamingModel, summary: dict, metrics: dict | 
                         "B. Eberhardt, B. Krueger, A. Weber: Documentation Mocap Database HDM05, Universitaet Bonn, CG-2007-2): "
                         "for research and non-commercial use."]
     if metrics:
-        lines += ["## Metrics", "", "`python -m manikin_train eval` (cm; MPJVE cm/s; Jitter 10^2 m/s^3; FootSkate cm/s; Pops per 100,000 frames). "
-                  "bandai-test is of the actors the model trained on (seen actors); cmu-02 and people-test are people it never saw."
-                  + (" Scored as it is used: offline, each whole sequence in the windows above (the real-time models stream online)." if cfg.offline else ""), ""]
+        lines += ["## Metrics", "", metrics_note(cfg, mirror_ensemble), ""]
         lines += metrics_table(metrics) + [""]
     return "\n".join(lines)
+
+
+def metrics_note(cfg: ModelConfig, mirror_ensemble: bool) -> str:
+    """The line above a card's metrics table: units, sets, and how the model was run for them."""
+    from .mirror_ensemble import applies
+
+    note = ("`python -m manikin_train eval` (cm; MPJVE cm/s; Jitter 10^2 m/s^3; FootSkate cm/s; Pops per 100,000 frames). "
+            "bandai-test is of the actors the model trained on (seen actors); cmu-02 and people-test are people it never saw.")
+    if cfg.offline:
+        note += " Scored as it is used: offline, each whole sequence in the windows above (the real-time models stream online)."
+    if applies(cfg.kind) and mirror_ensemble:
+        note += (" With the mirror ensemble, as the runtime runs it by default: each step (window) also on the trackers reflected "
+                 "left-right, the two runs' outputs averaged (docs/runtime.md).")
+    return note
 
 
 def metrics_table(metrics: dict) -> list[str]:
@@ -257,8 +269,21 @@ def refresh_card_metrics(name: str, out_dir: Path, results_dir: Path) -> Path:
     if head is None:
         raise ValueError(f"export --cards-only: {card} has no metrics table to rewrite")
     end = next((i for i in range(head, len(lines)) if not lines[i].startswith("|")), len(lines))
+    onnx_file = Path(out_dir) / f"{name}.onnx"
+    if onnx_file.exists():  # the note above the table says how the model was scored
+        import onnx
+
+        meta = {p.key: p.value for p in onnx.load(str(onnx_file), load_external_data=False).metadata_props}
+        note = next((i for i in range(head) if lines[i].startswith("`python -m manikin_train eval`")), None)
+        if note is not None and "manikin.config" in meta:
+            lines[note] = metrics_note(ModelConfig(**json.loads(meta["manikin.config"])), scored_with_mirror_ensemble(results_dir))
     card.write_text("\n".join(lines[:head] + metrics_table(metrics) + lines[end:]))
     return card
+
+
+def scored_with_mirror_ensemble(results_dir: Path) -> bool:
+    """Whether the `eval-<set>.json` tables were made with the mirror ensemble (eval's default)."""
+    return any(json.loads(f.read_text()).get("mirror_ensemble", False) for f in Path(results_dir).glob("eval-*.json"))
 
 
 def card_metrics(name: str, results_dir: Path) -> dict | None:
@@ -298,7 +323,8 @@ def export_run(name: str, run_dir: Path, out_dir: Path, *, results_dir: Path | N
                            "training_minutes": summary.get("minutes"), "parameters": parameter_count(model), "flops_per_frame": flops_per_frame(model.config)})
         worst = check_parity(model, path)
     metrics = card_metrics(name, results_dir) if results_dir else None
-    (Path(out_dir) / f"{name}.md").write_text(model_card(name, model, summary, metrics, path, run_config.get("finetune"), run_config))
+    mirrored = scored_with_mirror_ensemble(results_dir) if results_dir else False
+    (Path(out_dir) / f"{name}.md").write_text(model_card(name, model, summary, metrics, path, run_config.get("finetune"), run_config, mirrored))
     return {"name": name, "onnx": str(path), "parity_max_abs": worst, "parameters": parameter_count(model)}
 
 

@@ -350,10 +350,11 @@ class StreamingModel(nn.Module):
         return self.decode(raw, h, origin, scale), state
 
     @torch.no_grad()
-    def run_offline(self, frames: list, scale: float, window: int | None = None, overlap: int | None = None) -> dict:
+    def run_offline(self, frames: list, scale: float, window: int | None = None, overlap: int | None = None, mirror_ensemble: bool = False) -> dict:
         """The offline kind over a whole sequence as it ships: `frames` ([positions, rotations]
         or [points], each (T, ...), numpy) in blended windows (offline_windows.py; the config's
-        windows unless given); {output: (T, ...)} numpy."""
+        windows unless given); {output: (T, ...)} numpy. `mirror_ensemble`: each window and its
+        mirror in one batch, their ensemble blended (mirror_ensemble.py, as the runtime)."""
 
         def batch(windows, prev):
             t = [torch.as_tensor(np.asarray(f), dtype=torch.float32) for f in windows + prev]
@@ -361,6 +362,10 @@ class StreamingModel(nn.Module):
             return {k: v.numpy() for k, v in out.items()}
 
         cfg = self.config
+        if mirror_ensemble:
+            from .mirror_ensemble import ensemble_batch
+
+            batch = ensemble_batch(batch)
         return run_windowed(batch, frames, window or cfg.offline_window, cfg.offline_overlap if overlap is None else overlap)
 
     def decode(self, raw, h, origin, scale) -> dict:

@@ -388,23 +388,26 @@ def test_hands_are_on_the_trackers_for_manikin(trained):
     fs, runs = trained
     from manikin_train.evaluate import TorchModel
 
-    model = TorchModel(runs["manikin"][2] / "best.pt")
-    ex = fs.clip(0)
-    wp, _ = predict_sequence(model, ex, fs.offsets[0], float(fs.scale[0]))
-    # Wherever the predicted shoulder leaves the wrist tracker in reach, the hand is on it.
     from manikin_train.limb_spec import limb_spec
 
-    checked = 0
-    for k, shoulder in enumerate((int(Joint.LEFT_SHOULDER), int(Joint.RIGHT_SHOULDER))):
-        d_max = limb_spec(fs.offsets[0], k).d_max
-        reach = np.linalg.norm(ex["tracker_positions"][:, 1 + k] - wp[:, shoulder], axis=-1)
-        # (The reach assist brings a shoulder to 1e-4 inside full reach.)
-        ok = reach < d_max * (1 - 1e-5)
-        miss = np.linalg.norm(wp[:, 20 + k] - ex["tracker_positions"][:, 1 + k], axis=-1)
-        if ok.any():
-            assert miss[ok].max() < 1e-5
-        checked += int(ok.sum())
-    assert checked > 20
+    # With the mirror ensemble (the default) and without: the tiny model's torso differs, and so
+    # how many frames leave the hands in reach; wherever they are in reach, they are reached.
+    for mirror, least in ((False, 20), (True, 1)):
+        model = TorchModel(runs["manikin"][2] / "best.pt", mirror_ensemble=mirror)
+        ex = fs.clip(0)
+        wp, _ = predict_sequence(model, ex, fs.offsets[0], float(fs.scale[0]))
+        # Wherever the predicted shoulder leaves the wrist tracker in reach, the hand is on it.
+        checked = 0
+        for k, shoulder in enumerate((int(Joint.LEFT_SHOULDER), int(Joint.RIGHT_SHOULDER))):
+            d_max = limb_spec(fs.offsets[0], k).d_max
+            reach = np.linalg.norm(ex["tracker_positions"][:, 1 + k] - wp[:, shoulder], axis=-1)
+            # (The reach assist brings a shoulder to 1e-4 inside full reach.)
+            ok = reach < d_max * (1 - 1e-5)
+            miss = np.linalg.norm(wp[:, 20 + k] - ex["tracker_positions"][:, 1 + k], axis=-1)
+            if ok.any():
+                assert miss[ok].max() < 1e-5
+            checked += int(ok.sum())
+        assert checked >= least, mirror
 
 
 def test_hands_and_feet_are_on_their_points_for_manikin_5p(trained):
@@ -572,7 +575,7 @@ def test_the_committed_eval_fixture_is_what_the_python_eval_prints_today(name):
     repo = Path(__file__).resolve().parents[2]
     fixture = json.loads((repo / "tests" / "fixtures" / "eval" / name).read_text())
     fs = tracks_frame_set([repo / t for t in fixture["tracks"]], 30.0, 1.6715)
-    got = evaluate(fixture["models"], fs)
+    got = evaluate(fixture["models"], fs, mirror_ensemble=fixture.get("mirror_ensemble", True))
     assert got["sequences"] == fixture["result"]["sequences"] and got["frames"] == fixture["result"]["frames"]
     for name in fixture["models"]:
         for k, v in fixture["result"]["models"][name].items():
