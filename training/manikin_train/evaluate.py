@@ -4,7 +4,9 @@ Runs the shipped ONNX models (`public/models/<name>.onnx`, through onnxruntime, 
 browser runs) or a checkpoint (`path/to/best.pt`), and the `heuristic` baseline, each as it is
 used: the real-time models online (each sequence streamed from a zero recurrent state, so every
 frame sees only the past), the offline `manikin-l` over the whole sequence in blended windows
-(offline_windows.py), as `manikin solve` and the demo's playback run it. The body
+(offline_windows.py), as `manikin solve` and the demo's playback run it; the solver models with
+the mirror ensemble, as the runtime runs them by default (mirror_ensemble.py;
+`--no-mirror-ensemble` runs them once). The body
 is each sequence's own (the solver uses it; the network sees inputs scaled to its reference
 body). Sequences at a rate that is a whole multiple of the model's (CMU's 120 fps) are taken
 every k-th frame; other rates are resampled (positions linearly, rotations by normalized lerp).
