@@ -76,7 +76,7 @@ export function manikinProgram(io: ProgramIO = STDIO): Command {
     .requiredOption('--out <file>', 'motion.json (joint rotations and positions per frame), motion.bvh, or motion.glb (the avatar with the motion as its animation)')
     .option('--model <name|file.onnx>', 'the network: a bundled one (manikin-l, manikin-s, direct, manikin-l5p, manikin-5p, direct-5p) or an .onnx file (default: manikin-l, the offline model that sees the whole recording; manikin-l5p, its five-point twin, with --mode five-point)')
     .addOption(new Option('--mode <mode>', "three-point: headset and hands (6-DoF); five-point: the head, wrist and feet positions only (the track's feet entries)").choices(['three-point', 'five-point']))
-    .option('--no-mirror-ensemble', 'run manikin-l and manikin-s once, without the mirror ensemble (each frame also solved on the trackers reflected left-right and averaged: docs/runtime.md)')
+    .option('--no-mirror-ensemble', 'run the network once a step, without the mirror ensemble (the solver models also run on the trackers reflected left-right, the two averaged: docs/runtime.md)')
     .option('--quiet', 'no progress on stderr')
     .action(async (track: string, o: { out: string; model?: string; mode?: 'three-point' | 'five-point'; quiet?: boolean; mirrorEnsemble: boolean }) => {
       let last = 0;
@@ -106,7 +106,7 @@ export function manikinProgram(io: ProgramIO = STDIO): Command {
     .option('--models <names>', 'comma-separated: manikin-l, manikin-s, direct, manikin-l5p, manikin-5p, direct-5p, heuristic, heuristic-5p, or .onnx paths', 'manikin-s')
     .option('--model-dir <dir>', 'where named models are (default: the bundled ones)')
     .option('--json', 'print JSON (the same shape as the Python eval)')
-    .option('--no-mirror-ensemble', 'run manikin-l and manikin-s once, without the mirror ensemble (as the Python eval\'s --no-mirror-ensemble)')
+    .option('--no-mirror-ensemble', 'run the solver models once a step, without the mirror ensemble (as the Python eval\'s --no-mirror-ensemble)')
     .action(async (tracks: string[], o: { models: string; modelDir?: string; json?: boolean; mirrorEnsemble: boolean }) => {
       const r = await evalTrackFiles(tracks, o.models.split(','), o.modelDir, o.mirrorEnsemble);
       if (o.json) io.print(JSON.stringify(r, null, 1));

@@ -24,7 +24,7 @@ DEFAULT_CACHE = Path(__file__).resolve().parent.parent.parent / ".cache" / "mani
 
 
 def _track(a: argparse.Namespace) -> int:
-    from .dataset import BANDAI_LICENCE, CMU_TRACK_LICENCE, clip_to_track, load_clip
+    from .dataset import clip_to_track, file_licence, load_clip
     from .track_format import write_track
 
     if a.write_map:  # before the conversion, so that a map that fails the correction can be read and fixed
@@ -32,13 +32,8 @@ def _track(a: argparse.Namespace) -> int:
 
         Path(a.write_map).write_text(json.dumps(joint_map_of(a.file, a.map, a.asf).to_json(), indent=1) + "\n")
     clip, report = load_clip(a.file, asf=a.asf, joint_map=a.map, accept_correction=a.accept_correction)
-    if a.licence:
-        licence = (a.licence, a.attribution or "")
-    elif Path(a.file).suffix.lower() == ".amc" and report.calibration["joint_map"] != "inferred":  # CMU's bone names: CMU's data
-        licence = CMU_TRACK_LICENCE
-    elif report.calibration["joint_map"] == "bandai":
-        licence = BANDAI_LICENCE
-    else:
+    licence = (a.licence, a.attribution or "") if a.licence else file_licence(a.file, report.calibration["joint_map"])
+    if licence[0] == "unknown":
         licence = ("unknown", a.attribution or "")
     write_track(a.out, clip_to_track(clip, licence))
     print(json.dumps({"out": str(a.out), "frames": clip.frames, "fps": clip.fps, "correction": report.as_dict()}))
@@ -246,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
     ev.add_argument("--save", type=Path, help="also write {tracks, models, result} to this file (tests/fixtures/eval/python-eval.json)")
     ev.add_argument("--reach-assist", choices=["none", "collars", "torso"], help="the solver models' reach assist (default: the runtime's, torso in three-point mode, collars in five-point)")
     ev.add_argument("--no-mirror-ensemble", dest="mirror_ensemble", action="store_false",
-                    help="run manikin and manikin-l once, without the mirror ensemble (the runtime's `mirrorEnsemble: false`)")
+                    help="run the solver models (manikin, manikin-l, manikin-5p, manikin-l5p) once, without the mirror ensemble (the runtime's `mirrorEnsemble: false`)")
     ev.set_defaults(run=_eval)
     pf = sub.add_parser("profile-step", help="where a training step's time goes (one thread), frames a second")
     pf.add_argument("--config", type=Path, default=Path("configs/manikin-s.json"))

@@ -101,6 +101,15 @@ def _motion_and_map(path: Path, asf: str | Path | None, joint_map: str | None) -
     return motion, jm
 
 
+def file_licence(path: str | Path, joint_map_name: str) -> tuple[str, str]:
+    """(licence, attribution) of a mocap file's motion, from its type and the joint map it was
+    read with: an AMC whose bones are CMU's (and HDM05's, the same names) is CMU's data, a BVH on
+    Bandai's rig Bandai's; anything else is unknown."""
+    if Path(path).suffix.lower() == ".amc":
+        return CMU_TRACK_LICENCE if joint_map_name != INFERRED else ("unknown", "")
+    return BANDAI_LICENCE if joint_map_name == "bandai" else ("unknown", "")
+
+
 def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str | None = None, accept_correction: bool = False) -> tuple[CanonicalMotion, CorrectionReport]:
     """One mocap file as a corrected canonical clip, and the correction report (with the
     calibration used, `report.calibration`). Without `joint_map` a BVH gets the preset whose
@@ -123,10 +132,8 @@ def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str
         axis = "xyz".index(up)
         unit = unit_for_hips_height(float(np.max(p[:, 0, axis] - motion.positions[:, :, axis].min(axis=1))))
         motion = replace(motion, up=up, unit_to_metres=unit)
-        licence = BANDAI_LICENCE if jm.name == "bandai" else ("unknown", "")
-        labels = bandai_labels(path) if jm.name == "bandai" else {}
-    else:
-        licence, labels = (CMU_TRACK_LICENCE if jm.name != INFERRED else ("unknown", "")), {}
+    licence = file_licence(path, jm.name)
+    labels = bandai_labels(path) if path.suffix.lower() == ".bvh" and jm.name == "bandai" else {}
     _check_pose(path.name, p, r, motion.unit_to_metres)
     c, calibration = calibrated_retarget(p, r, fps=motion.fps, unit_to_metres=motion.unit_to_metres, up=motion.up, right_side_roll=jm.right_side_roll,
                                          torso_neutral=jm.torso_neutral, source=path.name, licence=licence[1], labels=labels)

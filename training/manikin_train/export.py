@@ -271,9 +271,7 @@ def refresh_card_metrics(name: str, out_dir: Path, results_dir: Path) -> Path:
     end = next((i for i in range(head, len(lines)) if not lines[i].startswith("|")), len(lines))
     onnx_file = Path(out_dir) / f"{name}.onnx"
     if onnx_file.exists():  # the note above the table says how the model was scored
-        import onnx
-
-        meta = {p.key: p.value for p in onnx.load(str(onnx_file), load_external_data=False).metadata_props}
+        meta = onnx_metadata(onnx_file)
         note = next((i for i in range(head) if lines[i].startswith("`python -m manikin_train eval`")), None)
         if note is not None and "manikin.config" in meta:
             lines[note] = metrics_note(ModelConfig(**json.loads(meta["manikin.config"])), scored_with_mirror_ensemble(results_dir))
@@ -328,12 +326,16 @@ def export_run(name: str, run_dir: Path, out_dir: Path, *, results_dir: Path | N
     return {"name": name, "onnx": str(path), "parity_max_abs": worst, "parameters": parameter_count(model)}
 
 
-def onnx_training_minutes(path: Path) -> float:
-    """The training minutes an exported model's metadata records (0 if none)."""
+def onnx_metadata(path: Path) -> dict[str, str]:
+    """An exported model's metadata (`manikin.*` keys), read without its weights' external data."""
     import onnx
 
-    meta = {p.key: p.value for p in onnx.load(str(path), load_external_data=False).metadata_props}
-    return float(meta.get("manikin.training_minutes", 0.0))
+    return {p.key: p.value for p in onnx.load(str(path), load_external_data=False).metadata_props}
+
+
+def onnx_training_minutes(path: Path) -> float:
+    """The training minutes an exported model's metadata records (0 if none)."""
+    return float(onnx_metadata(path).get("manikin.training_minutes", 0.0))
 
 
 def model_from_onnx(path: Path) -> StreamingModel:

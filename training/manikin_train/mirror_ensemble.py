@@ -67,12 +67,17 @@ def mirror_frames(frames: list[np.ndarray]) -> list[np.ndarray]:
     return list(mirror_trackers(*frames)) if len(frames) == 2 else [mirror_points(frames[0])]
 
 
+def _tensors(out: dict) -> dict:
+    """Outputs (numpy arrays or tensors) as float64 tensors."""
+    return {k: (v if isinstance(v, torch.Tensor) else torch.as_tensor(np.asarray(v))).double() for k, v in out.items()}
+
+
 def mirror_outputs(out: dict) -> dict:
-    """A three-point solver model's outputs (rotations as (..., 3, 3) matrices; the frames axis
-    before the per-joint ones) of a mirrored track, reflected back."""
+    """A solver model's outputs (rotations as (..., 3, 3) matrices; the frames axis before the
+    per-joint ones) of a mirrored track, reflected back."""
     m = torch.as_tensor(_M, dtype=torch.float64)
     x = torch.as_tensor(_X, dtype=torch.float64)
-    f = {k: torch.as_tensor(np.asarray(v) if not isinstance(v, torch.Tensor) else v).double() for k, v in out.items()}
+    f = _tensors(out)
     got = {
         "root_rotation": m @ f["root_rotation"] @ m,
         "torso_rotations": m @ f["torso_rotations"][..., TORSO_SWAP, :, :] @ m,
@@ -95,7 +100,7 @@ def _mean_rotation(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 
 def average(plain: dict, mirrored: dict) -> dict:
     """The ensemble of a track's outputs and its mirrored track's (as the model gave them)."""
-    a = {k: torch.as_tensor(np.asarray(v) if not isinstance(v, torch.Tensor) else v).double() for k, v in plain.items()}
+    a = _tensors(plain)
     b = mirror_outputs(mirrored)
     out = {k: 0.5 * (a[k] + b[k]) for k in ("swivel_cos_sin", "ankle_targets", "toe_directions", "contacts") if k in b}
     for k in ("root_rotation", "torso_rotations", "wrist_rotations"):
