@@ -2,7 +2,7 @@
 
   track <mocap file> [--asf skeleton.asf] [--map preset|file.json] [--write-map map.json] [--accept-correction] --out track.json
   calibrate <clips...> --map file.json [--asf skeleton.asf] --out calibrated.json
-  data build [--bandai DIR] [--cmu DIR] [--extra DIR] [--cache DIR] [--accept-correction | --skip-rejected]
+  data build [--bandai DIR] [--cmu DIR] [--extra DIR] [--cache DIR] [--accept-correction | --skip-rejected] [--accept-correction-in train]
   data stats [--cache DIR] [--json]
   data splits [--bandai DIR] [--cmu DIR] [--extra DIR]
   train --config configs/<name>.json [--cache DIR] [--run-dir DIR] [--epochs N] [--max-minutes M]
@@ -64,8 +64,9 @@ def _calibrate(a: argparse.Namespace) -> int:
 def _build(a: argparse.Namespace) -> int:
     from .dataset import build_cache
 
-    m = build_cache(a.bandai, a.cmu, a.cache, extra=a.extra, accept_correction=a.accept_correction, skip_rejected=a.skip_rejected)
-    print(json.dumps({**{k: m[k] for k in ("files", "frames", "build_seconds", "reused")}, "rejected": len(m.get("rejected", []))}))
+    accept_in = tuple(x for x in (a.accept_correction_in or "").split(",") if x)
+    m = build_cache(a.bandai, a.cmu, a.cache, extra=a.extra, accept_correction=a.accept_correction, skip_rejected=a.skip_rejected, accept_correction_in=accept_in)
+    print(json.dumps({**{k: m[k] for k in ("files", "frames", "build_seconds", "reused")}, "rejected": len(m.get("rejected", [])), "accepted": len(m.get("accepted", []))}))
     return 0
 
 
@@ -206,6 +207,7 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
     b.add_argument("--accept-correction", action="store_true", help="keep clips whose correction moved the body past the limits")
     b.add_argument("--skip-rejected", action="store_true", help="leave out clips whose correction moved the body past the limits (listed in the manifest)")
+    b.add_argument("--accept-correction-in", metavar="SPLITS", help="keep such clips as corrected in these splits only (comma-separated, e.g. train; listed in the manifest's accepted)")
     b.set_defaults(run=_build)
     s = dsub.add_parser("stats", help="frames and hours per split and content, correction figures")
     s.add_argument("--cache", type=Path, default=DEFAULT_CACHE)

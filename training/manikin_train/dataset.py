@@ -293,13 +293,16 @@ def cmu_skeleton(amc: Path) -> Path:
 
 
 def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, extra: Path | None = None, accept_correction: bool = False,
-                skip_rejected: bool = False, progress: bool = True) -> dict:
+                skip_rejected: bool = False, accept_correction_in: tuple[str, ...] = (), progress: bool = True) -> dict:
     """Build (or reuse) the cache: per (dataset, split) an npz of all clips concatenated along
     time with clip boundaries, plus manifest.json with the figures. Returns the manifest.
 
     A clip whose correction moves the body past the limits (`calibration.check_correction`)
     fails the build, unless `accept_correction` (kept as corrected) or `skip_rejected` (left
-    out, and listed in the manifest's `rejected` with the reason)."""
+    out, and listed in the manifest's `rejected` with the reason). `accept_correction_in` keeps
+    such clips of the named splits only (e.g. "train": the corrected body is a pose the solver
+    can reach, a fair training target, while the evaluation splits keep only the actors' own
+    postures), listed in the manifest's `accepted` with the reason."""
     from tqdm import tqdm
 
     from .examples import FEATURE_LAYOUT, layout_json, make_example  # examples uses foot_contacts from here
@@ -310,7 +313,8 @@ def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, extra: Pa
     cache = Path(cache)
     cache.mkdir(parents=True, exist_ok=True)
     manifest_path = cache / "manifest.json"
-    fingerprint = _fingerprint(files, f"accept={accept_correction}:skip={skip_rejected}")
+    accept_in = tuple(sorted(set(accept_correction_in)))
+    fingerprint = _fingerprint(files, f"accept={accept_correction}:skip={skip_rejected}" + (f":accept_in={','.join(accept_in)}" if accept_in else ""))
     if manifest_path.exists():
         manifest = json.loads(manifest_path.read_text())
         present = all((cache / f"{e['dataset']}-{e['split']}{suffix}.npz").exists() for e in manifest.get("splits", []) for suffix in ("", "-examples"))
@@ -326,15 +330,20 @@ def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, extra: Pa
     moved_max = np.zeros(len(JOINT_NAMES))
     limit_frames: dict[str, dict[str, int]] = {}
     frames_total = 0
-    rejected = []
+    rejected, accepted = [], []
     for f in tqdm(files, desc="clips", unit="file", disable=not progress):
         try:
             clip, report = load_clip(f.path, asf=f.skeleton, joint_map=f.joint_map, accept_correction=accept_correction)
         except CorrectionError as e:
-            if not skip_rejected:
+            entry = {"file": _clip_name(f), "dataset": f.dataset, "split": f.split, "reason": str(e).split(": the converted")[0]}
+            if f.split in accept_in:
+                clip, report = load_clip(f.path, asf=f.skeleton, joint_map=f.joint_map, accept_correction=True)
+                accepted.append(entry)
+            elif not skip_rejected:
                 raise CorrectionError(f"build_cache: {e} (or pass --skip-rejected to leave such clips out)") from None
-            rejected.append({"file": _clip_name(f), "dataset": f.dataset, "split": f.split, "reason": str(e).split(": the converted")[0]})
-            continue
+            else:
+                rejected.append(entry)
+                continue
         groups.setdefault((f.dataset, f.split), []).append((f, clip))
         moved_sum += np.array([report.moved_mean[n] for n in JOINT_NAMES]) * clip.frames
         moved_max = np.maximum(moved_max, [report.moved_max[n] for n in JOINT_NAMES])
@@ -343,6 +352,9 @@ def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, extra: Pa
             acc = limit_frames.setdefault(limb, {})
             for k, v in counts.items():
                 acc[k] = acc.get(k, 0) + v
+    if not groups:
+        raise CorrectionError(f"build_cache: the correction check rejected every clip ({len(rejected)}; the first: {rejected[0]['reason']}): "
+                              "nothing to cache. Check the joint maps and units, or pass --accept-correction")
     entries = []
     for (dataset, split), clips in sorted(groups.items()):
         lengths = np.array([c.frames for _, c in clips])
@@ -384,6 +396,7 @@ def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, extra: Pa
             "limit_frames": limit_frames,
         },
         "rejected": rejected,
+        "accepted": accepted,
         "reused": False,
     }
     manifest_path.write_text(json.dumps(manifest, indent=1) + "\n")

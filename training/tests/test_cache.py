@@ -5,6 +5,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from manikin_train.dataset import build_cache, cache_stats
 from manikin_train.examples import FEATURE_LAYOUT
@@ -45,3 +46,35 @@ def test_build_then_reuse(tmp_path):
         (FIX / "bandai_walk_normal_001_60f.bvh").read_text() + "\n"
     )
     assert not build_cache(bandai, cmu, cache, progress=False)["reused"]
+
+
+def test_rejected_clips_kept_in_the_named_splits_only(tmp_path, monkeypatch):
+    """`accept_correction_in` keeps a clip the correction check rejects when its split is named
+    (listed as accepted, as corrected), and leaves it out elsewhere (listed as rejected)."""
+    import manikin_train.dataset as dataset
+    from manikin_train.calibration import CorrectionError
+
+    real = dataset.load_clip
+
+    def strict(path, *, accept_correction=False, **kw):
+        if not accept_correction:
+            raise CorrectionError(f"{Path(path).name}: the biomechanical correction moved left_knee 7.0 cm on average")
+        return real(path, accept_correction=True, **kw)
+
+    monkeypatch.setattr(dataset, "load_clip", strict)
+    bandai, cmu = data_folders(tmp_path)
+    splits = {f.dataset: f.split for f in dataset.source_files(bandai, cmu)}
+    assert splits["cmu-02"] == "test" and splits["bandai"] != "test"
+    m = build_cache(bandai, cmu, tmp_path / "cache", skip_rejected=True, accept_correction_in=(splits["bandai"],), progress=False)
+    assert [(e["dataset"], e["split"]) for e in m["accepted"]] == [("bandai", splits["bandai"])]
+    assert [(e["dataset"], e["split"]) for e in m["rejected"]] == [("cmu-02", "test")]
+    assert "left_knee 7.0 cm" in m["accepted"][0]["reason"]
+    assert [(e["dataset"], e["split"], e["frames"]) for e in m["splits"]] == [("bandai", splits["bandai"], 60)]
+    assert build_cache(bandai, cmu, tmp_path / "cache", skip_rejected=True, accept_correction_in=(splits["bandai"],), progress=False)["reused"]
+    # Without it the same build (a changed fingerprint, so not reused) leaves both out, and a
+    # cache with no clip is refused with the first reason.
+    with pytest.raises(CorrectionError, match="rejected every clip .2; the first: .*left_knee 7.0 cm"):
+        build_cache(bandai, cmu, tmp_path / "cache", skip_rejected=True, progress=False)
+    # Naming only a split nothing is in, without skip_rejected, still fails the build.
+    with pytest.raises(CorrectionError, match="--skip-rejected"):
+        build_cache(bandai, cmu, tmp_path / "cache2", accept_correction_in=("validation",) if splits["bandai"] != "validation" else ("train",), progress=False)
