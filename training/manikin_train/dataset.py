@@ -307,6 +307,9 @@ def build_cache(bandai: Path | None, cmu: Path | None, cache: Path, *, extra: Pa
 
     from .examples import FEATURE_LAYOUT, layout_json, make_example  # examples uses foot_contacts from here
 
+    unknown = sorted(set(accept_correction_in) - set(SPLIT_NAMES))
+    if unknown:
+        raise ValueError(f"build_cache: accept_correction_in names no split: {', '.join(unknown)} (the splits: {', '.join(SPLIT_NAMES)})")
     files = source_files(bandai, cmu, extra)
     if not files:
         raise FileNotFoundError("build_cache: no mocap files found (give --bandai, --cmu and/or --extra folders)")

@@ -78,3 +78,5 @@ def test_rejected_clips_kept_in_the_named_splits_only(tmp_path, monkeypatch):
     # Naming only a split nothing is in, without skip_rejected, still fails the build.
     with pytest.raises(CorrectionError, match="--skip-rejected"):
         build_cache(bandai, cmu, tmp_path / "cache2", accept_correction_in=("validation",) if splits["bandai"] != "validation" else ("train",), progress=False)
+    with pytest.raises(ValueError, match="names no split: tarin"):
+        build_cache(bandai, cmu, tmp_path / "cache3", accept_correction_in=("tarin",), progress=False)
