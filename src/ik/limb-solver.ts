@@ -53,7 +53,8 @@ const ASSEMBLY_FIELDS = ['rootFromHead', 'reachAssist', 'kneeSoftness'] as const
 
 /**
  * The body assembly's help for wrist targets the torso leaves out of reach: 'none'; 'collars'
- * (a collar turns, at most REACH_MAX_TURN); 'torso' (the torso bends about the head joint within
+ * (a collar turns, at most REACH_MAX_TURN, toward a wrist beyond reach or away from one nearer than
+ * full elbow flexion allows); 'torso' (the torso bends about the head joint within
  * the spine's ranges, at most BEND_MAX, then the collars turn; needs rootFromHead).
  */
 export type ReachAssist = 'none' | 'collars' | 'torso';

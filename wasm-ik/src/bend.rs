@@ -1,7 +1,8 @@
 //! Torso bend for reach: where the torso given to the whole-body solve leaves a wrist target out
 //! of the arm's reach even with the collar turned (`skeleton::reach_collar`), or nearer the
-//! shoulder than the elbow's full flexion allows, the upper body turns about the head joint,
-//! which stays on its target, and the neck turns, until each shoulder is within reach.
+//! shoulder than the elbow's full flexion allows even with the collar turned back, the upper
+//! body turns about the head joint, which stays on its target, and the neck turns, until each
+//! shoulder is within reach.
 //!
 //! - The upper body's turn `B` (world frame, at most BEND_MAX) and the neck's are found by damped
 //!   Gauss-Newton steps on the shoulders' excess distance beyond reach (or short of the nearest
@@ -120,7 +121,7 @@ fn shoulders(offsets: &[DVec3; JOINT_COUNT], wr: &[DQuat; JOINT_COUNT], wp: &[DV
         let c = joint::LEFT_COLLAR + arm;
         let collar = wp[c] - h;
         let s = wp[c] + wr[c] * offsets[LIMB_JOINTS[arm][0]] - h;
-        let s = match reach_collar(collar, s, t.target[arm], t.d_max[arm]) {
+        let s = match reach_collar(collar, s, t.target[arm], t.d_min[arm], t.d_max[arm]) {
             Some(turn) => collar + turn * (s - collar),
             None => s,
         };

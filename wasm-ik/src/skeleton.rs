@@ -21,8 +21,8 @@ pub mod body_input {
     /// 1: ROOT_POSITION is the head joint's target, and the root goes where the torso's forward
     /// kinematics puts the head on it; 0: ROOT_POSITION is the root's.
     pub const ROOT_FROM_HEAD: usize = 135;
-    /// The reach assist for wrist targets the torso leaves out of reach: 0 none; 1 the collars
-    /// turn (`reach_collar`); 2 the torso bends about the head joint (`bend`), then the collars
+    /// The reach assist for wrist targets the torso leaves out of reach (or nearer than full elbow
+    /// flexion allows): 0 none; 1 the collars turn (`reach_collar`); 2 the torso bends about the head joint (`bend`), then the collars
     /// turn (needs ROOT_FROM_HEAD).
     pub const REACH_ASSIST: usize = 136;
     /// Soft knees (`soften_reach`): the distance s (m) from full reach where the legs' targets
@@ -81,23 +81,30 @@ pub(crate) fn in_torso(j: usize) -> bool {
 
 /// Reach assist: where the torso leaves a wrist target beyond the arm's reach `d_max`, the
 /// collar turns (about its joint, at most REACH_MAX_TURN) in the plane of collar, shoulder and
-/// target until the shoulder is within reach, as a reaching person's shoulder girdle does.
+/// target until the shoulder is within reach, as a reaching person's shoulder girdle does; where
+/// it leaves the target nearer the shoulder than the elbow's full flexion allows (`d_min`: a hand
+/// at the mouth or the chest), the collar turns the other way, drawing the shoulder back from it.
 /// Returns the turn (world frame, to put in front of the collar's world rotation), or None where
 /// no turn is needed. Positions in any one frame.
-pub fn reach_collar(collar: DVec3, shoulder: DVec3, target: DVec3, d_max: f64) -> Option<DQuat> {
+pub fn reach_collar(collar: DVec3, shoulder: DVec3, target: DVec3, d_min: f64, d_max: f64) -> Option<DQuat> {
     let a = shoulder - collar;
     let b = target - collar;
-    let want = d_max * (1.0 - REACH_MARGIN);
+    let (far, near) = (d_max * (1.0 - REACH_MARGIN), d_min * (1.0 + REACH_MARGIN));
     let (r, big_l) = (a.length(), b.length());
     let n = a.cross(b);
     let sin_n = n.length();
-    if !((target - shoulder).length() > want && sin_n > 1e-9 && r > 1e-6 && big_l > 1e-6) {
+    let dist = (target - shoulder).length();
+    let want = if dist > far { far } else if dist < near { near } else { return None };
+    if !(sin_n > 1e-9 && r > 1e-6 && big_l > 1e-6) {
         return None;
     }
+    // The angle at the collar between shoulder and target now, and where |target - shoulder| is `want`.
     let phi0 = sin_n.atan2(a.dot(b));
     let cos_phi = ((big_l * big_l + r * r - want * want) / (2.0 * r * big_l)).clamp(-1.0 + 1e-7, 1.0 - 1e-7);
-    let theta = (phi0 - cos_phi.acos()).clamp(0.0, REACH_MAX_TURN);
-    (theta > 0.0).then(|| DQuat::from_axis_angle(n / sin_n, theta))
+    // Positive turns the shoulder toward the target (far), negative away from it (near).
+    let theta = (phi0 - cos_phi.acos()).clamp(-REACH_MAX_TURN, REACH_MAX_TURN);
+    let theta = if dist > far { theta.max(0.0) } else { theta.min(0.0) };
+    (theta != 0.0).then(|| DQuat::from_axis_angle(n / sin_n, theta))
 }
 
 /// Soft knees: a target within `softness` (m) of the leg's full reach `d_max` from its hip
@@ -264,8 +271,8 @@ impl Rig {
             for arm in 0..2 {
                 let c = joint::LEFT_COLLAR + arm;
                 let shoulder = world_pos[c] + world_rot[c] * self.offsets[LIMB_JOINTS[arm][0]];
-                let d_max = self.limbs[arm].reach().1;
-                if let Some(turn) = reach_collar(world_pos[c], shoulder, target_of(arm) - root, d_max) {
+                let (d_min, d_max) = self.limbs[arm].reach();
+                if let Some(turn) = reach_collar(world_pos[c], shoulder, target_of(arm) - root, d_min, d_max) {
                     let p = PARENTS[c] as usize;
                     let q = (world_rot[p].conjugate() * (turn * world_rot[c])).normalize();
                     local[c] = if q.w < 0.0 { -q } else { q };

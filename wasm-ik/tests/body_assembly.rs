@@ -35,6 +35,18 @@ fn collar_local(out: &[f64; body_output::LEN], c: usize) -> DQuat {
     DQuat::from_xyzw(out[a], out[a + 1], out[a + 2], out[a + 3])
 }
 
+/// A standing body with the right wrist's target in reach, and where its left collar and shoulder
+/// are without any reach assist.
+fn standing_left_arm(rig: &Rig, head: DVec3) -> ([f64; body_input::LEN], DVec3, DVec3) {
+    let mut inp = standing(head);
+    set_target(&mut inp, 1, head + DVec3::new(-0.3, -0.6, 0.15));
+    let mut plain = inp;
+    plain[body_input::REACH_ASSIST] = 0.0;
+    let mut out = [0.0; body_output::LEN];
+    rig.solve(&plain, &mut out, None);
+    (inp, joint_at(&out, LIMB_JOINTS[0][0]), joint_at(&out, joint::LEFT_COLLAR))
+}
+
 #[test]
 fn the_root_goes_where_the_torso_puts_the_head_on_its_target() {
     let body = Body::default_adult();
@@ -69,18 +81,11 @@ fn a_collar_turns_at_most_its_limit_toward_a_wrist_out_of_reach_and_not_at_all_w
     let reach = rig.limbs[0].reach().1;
     let mut out = [0.0; body_output::LEN];
     for extra in [-0.02, 0.03, 0.08, 0.5] {
-        let mut inp = standing(head);
-        set_target(&mut inp, 1, head + DVec3::new(-0.3, -0.6, 0.15));
-        let mut plain = inp;
-        plain[body_input::REACH_ASSIST] = 0.0;
-        let mut sh = [0.0; body_output::LEN];
-        rig.solve(&plain, &mut sh, None);
-        let shoulder = joint_at(&sh, LIMB_JOINTS[0][0]);
+        let (mut inp, shoulder, _) = standing_left_arm(&rig, head);
         // Straight up and forward from the shoulder, `extra` beyond full reach.
         let dir = DVec3::new(0.2, 1.0, 0.4).normalize();
         let target = shoulder + dir * (reach + extra);
         set_target(&mut inp, 0, target);
-        set_target(&mut plain, 0, target);
         rig.solve(&inp, &mut out, None);
         let turn = collar_local(&out, joint::LEFT_COLLAR).angle_between(DQuat::IDENTITY);
         let wrist = joint_at(&out, LIMB_JOINTS[0][2]);
@@ -98,9 +103,48 @@ fn a_collar_turns_at_most_its_limit_toward_a_wrist_out_of_reach_and_not_at_all_w
     // The rule itself: nothing where the shoulder reaches, a turn capped at the limit.
     let c = DVec3::ZERO;
     let s = DVec3::new(0.15, 0.0, 0.0);
-    assert!(reach_collar(c, s, DVec3::new(0.5, 0.1, 0.0), 0.55).is_none());
-    let far = reach_collar(c, s, DVec3::new(0.0, 5.0, 0.0), 0.55).unwrap();
+    assert!(reach_collar(c, s, DVec3::new(0.5, 0.1, 0.0), 0.15, 0.55).is_none());
+    let far = reach_collar(c, s, DVec3::new(0.0, 5.0, 0.0), 0.15, 0.55).unwrap();
     assert!((far.angle_between(DQuat::IDENTITY) - REACH_MAX_TURN).abs() < 1e-9);
+}
+
+#[test]
+fn a_collar_turns_the_shoulder_back_from_a_wrist_target_nearer_than_full_flexion_allows() {
+    let body = Body::default_adult();
+    let rig = Rig::from_offsets(&body.offsets).unwrap();
+    let head = DVec3::new(0.0, 1.6, 0.0);
+    let d_min = rig.limbs[0].reach().0;
+    let mut out = [0.0; body_output::LEN];
+    // The last: the target 2 mm from the shoulder, farther than 35 degrees of collar can take it.
+    for (short, reached) in [(-0.01, true), (0.02, true), (0.06, true), (d_min - 0.002, false)] {
+        let (mut inp, shoulder, collar) = standing_left_arm(&rig, head);
+        // In front of the shoulder and toward the body's middle (a hand at the chest), `short`
+        // nearer than the elbow's full flexion allows.
+        let dir = (DVec3::new(0.0, 0.0, 1.0) + (collar - shoulder).normalize() * 0.5).normalize();
+        let target = shoulder + dir * (d_min - short);
+        set_target(&mut inp, 0, target);
+        rig.solve(&inp, &mut out, None);
+        let turn = collar_local(&out, joint::LEFT_COLLAR).angle_between(DQuat::IDENTITY);
+        let wrist = joint_at(&out, LIMB_JOINTS[0][2]);
+        let turned_shoulder = joint_at(&out, LIMB_JOINTS[0][0]);
+        if short < 0.0 {
+            assert!(turn < 1e-9, "no turn within reach, got {turn}");
+        } else {
+            assert!(turn > 1e-3 && turn <= REACH_MAX_TURN + 1e-9, "turn {turn} for {short} m too near");
+            assert!((turned_shoulder - target).length() > (shoulder - target).length(), "the shoulder moves away from the target");
+        }
+        if reached {
+            assert!((wrist - target).length() < 1e-6, "the wrist reaches a target {short} m too near: {}", (wrist - target).length());
+        } else {
+            assert!((turn - REACH_MAX_TURN).abs() < 1e-9, "the turn stops at its limit");
+        }
+        assert!(collar_local(&out, joint::RIGHT_COLLAR).angle_between(DQuat::IDENTITY) < 1e-12);
+    }
+    // The rule itself: a target on the shoulder turns the collar as far as it may.
+    let (c, s) = (DVec3::ZERO, DVec3::new(0.15, 0.0, 0.0));
+    let near = reach_collar(c, s, DVec3::new(0.16, 0.01, 0.0), 0.15, 0.55).unwrap();
+    assert!((near.angle_between(DQuat::IDENTITY) - REACH_MAX_TURN).abs() < 1e-9);
+    assert!(reach_collar(c, s, DVec3::new(0.35, 0.1, 0.0), 0.15, 0.55).is_none());
 }
 
 #[test]
