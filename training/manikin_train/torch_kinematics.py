@@ -474,7 +474,9 @@ class BodySolver:
     kinematics, each arm solved to its wrist target, each leg to its ankle target aimed along the
     toe direction. Built once per batch of bodies (`offsets` (B, 22, 3)); rows are (B, T).
     With `reach_assist` (the default, as the runtime) a collar turns toward a wrist target the
-    torso left out of the arm's reach (`reach_collar`); with `knee_softness` (default
+    torso left out of the arm's reach, or away from one it left nearer the shoulder than full
+    elbow flexion allows (`reach_collar`; since 2026-12-24, so the runs trained before learnt
+    with the far turn only); with `knee_softness` (default
     KNEE_SOFTNESS, as the runtime) leg targets are softened (`soften_reach`)."""
 
     reach_assist = True
