@@ -41,6 +41,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .body import JOINT_NAMES, Joint
+from .mocap.motion import MocapFileError
 from .retarget import CanonicalMotion, forward_kinematics, measure_torso_neutral, retarget
 from .rotations import matrix_to_quat, mean_quaternion, quat_multiply
 
@@ -177,8 +178,8 @@ def guess_up_axis(positions: np.ndarray, source: str = "") -> str:
     """The source's up axis, "y" (BVH's convention) or "z", from the SMPL-mapped joints
     (T, 22, 3): "z" where the pelvis-to-head line stands upright along z in most frames and
     hardly ever along y, else "y" (a clip lying down throughout stays "y": the correction check
-    guards it). Raises ValueError for a body upright along -y, -z or x in most frames and never
-    along y or z (an upside-down or x-up export, which no reader convention gives)."""
+    guards it). Raises MocapFileError (a ValueError) for a body upright along -y, -z or x in most
+    frames and never along y or z (an upside-down or x-up export, which no reader convention gives)."""
     d = positions[:, Joint.HEAD] - positions[:, Joint.PELVIS]
     size = np.linalg.norm(d, axis=-1)
     ok = size > 0
@@ -193,8 +194,8 @@ def guess_up_axis(positions: np.ndarray, source: str = "") -> str:
         return "z"
     other = max(("-y", "-z", "x", "-x"), key=share.get)
     if share[other] > _UP_MOST and share["z"] < _UP_FEW:
-        raise ValueError(f"{source or 'this motion'}: the body stands upright along {other} in {100 * share[other]:.0f} % of its frames and never along y or z: "
-                         "only y-up and z-up sources are read (re-export it with y or z up)")
+        raise MocapFileError(source or "this motion", None, f"the body stands upright along {other} in {100 * share[other]:.0f} % of its frames and never "
+                             "along y or z: only y-up and z-up sources are read (re-export it with y or z up)")
     return "y"
 
 

@@ -18,6 +18,7 @@ from manikin_train.dataset import clip_to_track, load_clip
 from manikin_train.mocap.bvh import read_bvh
 from manikin_train.mocap.infer_map import INFERRED, infer_joint_map, name_words
 from manikin_train.mocap.joint_maps import PRESETS, Between, JointMapError
+from manikin_train.mocap.motion import MocapFileError
 
 FIXTURES = Path(__file__).parent / "fixtures" / "mocap"
 BANDAI = FIXTURES / "bandai_walk_normal_001_60f.bvh"
@@ -343,7 +344,7 @@ def test_a_z_up_source_is_read_as_z_up_and_gives_the_same_track(tmp_path, path):
     # Upside down: refused with the reason.
     p = np.zeros((10, 22, 3))
     p[:, 15, 1] = -0.6
-    with pytest.raises(ValueError, match="upright along -y in 100 % of its frames"):
+    with pytest.raises(MocapFileError, match="x.bvh: the body stands upright along -y in 100 % of its frames"):
         guess_up_axis(p, "x.bvh")
     p[:, 15] = (0.0, 0.1, 0.6)  # upright along z, never along y
     assert guess_up_axis(p) == "z"
