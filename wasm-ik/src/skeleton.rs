@@ -22,8 +22,8 @@ pub mod body_input {
     /// kinematics puts the head on it; 0: ROOT_POSITION is the root's.
     pub const ROOT_FROM_HEAD: usize = 135;
     /// The reach assist for wrist targets the torso leaves out of reach (or nearer than full elbow
-    /// flexion allows): 0 none; 1 the collars turn (`reach_collar`); 2 the torso bends about the head joint (`bend`), then the collars
-    /// turn (needs ROOT_FROM_HEAD).
+    /// flexion allows): 0 none; 1 the collars turn (`reach_collar`); 2 the torso bends about the
+    /// head joint (`bend`), then the collars turn (needs ROOT_FROM_HEAD).
     pub const REACH_ASSIST: usize = 136;
     /// Soft knees (`soften_reach`): the distance s (m) from full reach where the legs' targets
     /// start being drawn in; 0 turns it off.
