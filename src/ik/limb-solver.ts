@@ -53,9 +53,9 @@ const ASSEMBLY_FIELDS = ['rootFromHead', 'reachAssist', 'kneeSoftness'] as const
 
 /**
  * The body assembly's help for wrist targets the torso leaves out of reach: 'none'; 'collars'
- * (a collar turns, at most REACH_MAX_TURN, toward a wrist beyond reach or away from one nearer than
- * full elbow flexion allows); 'torso' (the torso bends about the head joint within
- * the spine's ranges, at most BEND_MAX, then the collars turn; needs rootFromHead).
+ * (a collar turns toward a wrist beyond reach, at most REACH_MAX_TURN); 'torso' (the torso bends
+ * about the head joint within the spine's ranges, at most BEND_MAX, then the collars turn, toward a
+ * wrist beyond reach or back from one nearer than full elbow flexion allows; needs rootFromHead).
  */
 export type ReachAssist = 'none' | 'collars' | 'torso';
 const REACH_VALUES: Readonly<Record<ReachAssist, number>> = { none: REACH.NONE, collars: REACH.COLLARS, torso: REACH.TORSO };

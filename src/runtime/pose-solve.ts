@@ -5,8 +5,8 @@
  * - Solver models (manikin-s, manikin-5p): the root rotation and torso from the network, then one
  *   call into the crate's whole-body solve (`LimbSolver.solveBody`), which places the root so the
  *   head joint is on the head tracker, bends the torso (about the head joint, within the spine's
- *   ranges) and turns a collar toward a wrist the torso leaves out of reach (away from one it leaves
- *   nearer than full elbow flexion allows), softens the legs'
+ *   ranges) and turns a collar toward a wrist the torso leaves out of reach (in three-point mode
+ *   also back from one it leaves nearer than full elbow flexion allows), softens the legs'
  *   targets near full reach (the model's knee softness) and solves the four limbs: one forward
  *   kinematics, all in Rust. The arms go to the wrist trackers (five points: with the network's
  *   wrist rotations), the legs to the network's ankle targets aimed along its toe directions

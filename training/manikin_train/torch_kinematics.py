@@ -412,30 +412,27 @@ REACH_MARGIN = 1e-4
 COLLARS = (13, 14)  # left_collar, right_collar (body.Joint)
 
 
-def reach_collar(collar_pos, collar_rot, parent_rot, collar_local, shoulder_pos, target, d_min, d_max):
+def reach_collar(collar_pos, collar_rot, parent_rot, collar_local, shoulder_pos, target, d_max):
     """The collar's local rotation turned (about the collar joint, at most REACH_MAX_TURN) so that
-    the shoulder comes within the arm's reach of the wrist target, where it is not; the rest
-    unchanged. The turn is in the plane of collar, shoulder and target: toward the target where it
-    is beyond full reach `d_max` (the shoulder girdle protracting or elevating toward the hand, as
-    a person's does when reaching), away from it where it is nearer than the elbow's full flexion
-    allows, `d_min` (a hand at the mouth or the chest: the shoulder drawn back)."""
+    the shoulder comes within the arm's reach `d_max` of the wrist target, where it is not; the
+    rest unchanged. The turn is in the plane of collar, shoulder and target: the shoulder girdle
+    protracting or elevating toward the hand, as a person's does when reaching. This is the
+    crate's collars mode; its torso mode (the three-point runtime's default) also turns the collar
+    back from a wrist nearer than full elbow flexion allows, after the bend, which the twin does
+    not have either (docs/runtime.md)."""
     a = shoulder_pos - collar_pos
     b = target - collar_pos
     r = safe_sqrt(dot(a, a))
     big_l = safe_sqrt(dot(b, b))
     d = safe_sqrt(dot(target - shoulder_pos, target - shoulder_pos))
-    far, near = d_max * (1.0 - REACH_MARGIN), d_min * (1.0 + REACH_MARGIN)
-    too_far = d > far
-    want = near + (far - near) * too_far.to(d.dtype)
+    want = d_max * (1.0 - REACH_MARGIN)
     axb = cross(a, b)
     sin_n = safe_sqrt(dot(axb, axb))
-    need = (too_far | (d < near)) & (sin_n > 1e-9) & (r > 1e-6) & (big_l > 1e-6)
+    need = (d > want) & (sin_n > 1e-9) & (r > 1e-6) & (big_l > 1e-6)
     phi0 = safe_atan2(sin_n, dot(a, b))
     denom = torch.where(need, 2.0 * r * big_l, torch.ones_like(r))
     cos_phi = ((big_l * big_l + r * r - want * want) / denom).clamp(-1.0 + 1e-7, 1.0 - 1e-7)
-    # Positive turns the shoulder toward the target (too far), negative away from it (too near).
-    theta = torch.clamp(phi0 - torch.acos(cos_phi), min=-REACH_MAX_TURN, max=REACH_MAX_TURN)
-    theta = torch.where(too_far, theta.clamp(min=0.0), theta.clamp(max=0.0))
+    theta = torch.clamp(phi0 - torch.acos(cos_phi), min=0.0, max=REACH_MAX_TURN)
     theta = torch.where(need, theta, torch.zeros_like(theta))
     n = axb / torch.where(need, sin_n, torch.ones_like(sin_n))[..., None]
     turn = quat(n * torch.sin(theta / 2)[..., None], torch.cos(theta / 2))
@@ -474,9 +471,7 @@ class BodySolver:
     kinematics, each arm solved to its wrist target, each leg to its ankle target aimed along the
     toe direction. Built once per batch of bodies (`offsets` (B, 22, 3)); rows are (B, T).
     With `reach_assist` (the default, as the runtime) a collar turns toward a wrist target the
-    torso left out of the arm's reach, or away from one it left nearer the shoulder than full
-    elbow flexion allows (`reach_collar`; since 2026-12-24, so the runs trained before learnt
-    with the far turn only); with `knee_softness` (default
+    torso left out of the arm's reach (`reach_collar`); with `knee_softness` (default
     KNEE_SOFTNESS, as the runtime) leg targets are softened (`soften_reach`)."""
 
     reach_assist = True
@@ -511,7 +506,7 @@ class BodySolver:
         if self.reach_assist:
             for limb, c in enumerate(COLLARS):
                 shoulder = LIMB_JOINTS[limb][0]
-                parts[c] = reach_collar(wp[..., c, :], wq[..., c, :], wq[..., PARENTS[c], :], parts[c], wp[..., shoulder, :], wrist_positions[..., limb, :], self.limbs[limb].d_min, self.limbs[limb].d_max)
+                parts[c] = reach_collar(wp[..., c, :], wq[..., c, :], wq[..., PARENTS[c], :], parts[c], wp[..., shoulder, :], wrist_positions[..., limb, :], self.limbs[limb].d_max)
             local = torch.stack(parts, dim=-2)
             wp, wq = forward_kinematics(self.offsets, root_position, local)
         for limb, (base, mid, end) in enumerate(LIMB_JOINTS):

@@ -47,26 +47,15 @@ def test_torch_twin_assembles_the_body_as_the_crate(i):
 
 
 def test_the_vectors_exercise_every_rule():
-    """Some cases turn a collar toward a target beyond reach, some away from one nearer than the
-    elbow's full flexion allows, some soften a leg, some have the assist off."""
-    turned_toward = turned_away = softened = assist_off = 0
+    """Some cases turn a collar, some soften a leg, some have the assist off."""
+    collars_turned = softened = assist_off = 0
     for case in DOC["cases"]:
         x, y = np.asarray(case["input"]), np.asarray(case["output"])
         assist_off += x[REACH_ASSIST] == 0.0
         collars = y[4 * 13:4 * 15].reshape(2, 4)
         given = x[LOCAL + 4 * 13:LOCAL + 4 * 15].reshape(2, 4)
-        turned = np.abs(np.abs((collars * given).sum(-1)) - 1.0) > 1e-9
-        world = y[OUT_WORLD:OUT_WORLD + 3 * JOINT_COUNT].reshape(JOINT_COUNT, 3)
-        for arm in np.flatnonzero(turned):
-            # Which way: the wrist target's distance from the collar-turned shoulder against the
-            # solved elbow's bend (a fully folded arm's wrist is nearer its shoulder than mid-reach).
-            target = x[LIMBS + arm * LIMB_LEN:LIMBS + arm * LIMB_LEN + 3]
-            upper = np.linalg.norm(world[18 + arm] - world[16 + arm])
-            fore = np.linalg.norm(world[20 + arm] - world[18 + arm])
-            d = np.linalg.norm(target - world[16 + arm])
-            turned_away += int(d < max(upper, fore))
-            turned_toward += int(d > upper + fore - 1e-3)
+        collars_turned += int(np.abs(np.abs((collars * given).sum(-1)) - 1.0).max() > 1e-9)
         ankles = y[OUT_WORLD + 3 * 7:OUT_WORLD + 3 * 9].reshape(2, 3)
         targets = x[LIMBS + 2 * LIMB_LEN:LIMBS + 4 * LIMB_LEN].reshape(2, LIMB_LEN)[:, :3]
         softened += int(x[KNEE_SOFTNESS] > 0 and np.linalg.norm(ankles - targets, axis=-1).max() > 1e-6)
-    assert turned_toward >= 5 and turned_away >= 3 and softened >= 5 and assist_off >= 3
+    assert collars_turned >= 5 and softened >= 5 and assist_off >= 3

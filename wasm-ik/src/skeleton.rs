@@ -21,9 +21,10 @@ pub mod body_input {
     /// 1: ROOT_POSITION is the head joint's target, and the root goes where the torso's forward
     /// kinematics puts the head on it; 0: ROOT_POSITION is the root's.
     pub const ROOT_FROM_HEAD: usize = 135;
-    /// The reach assist for wrist targets the torso leaves out of reach (or nearer than full elbow
-    /// flexion allows): 0 none; 1 the collars turn (`reach_collar`); 2 the torso bends about the
-    /// head joint (`bend`), then the collars turn (needs ROOT_FROM_HEAD).
+    /// The reach assist for wrist targets the torso leaves out of reach: 0 none; 1 the collars
+    /// turn toward them (`reach_collar`); 2 the torso bends about the head joint (`bend`), then the
+    /// collars turn, toward them or, for one nearer than full elbow flexion allows, back from it
+    /// (needs ROOT_FROM_HEAD).
     pub const REACH_ASSIST: usize = 136;
     /// Soft knees (`soften_reach`): the distance s (m) from full reach where the legs' targets
     /// start being drawn in; 0 turns it off.
@@ -83,8 +84,12 @@ pub(crate) fn in_torso(j: usize) -> bool {
 /// collar turns (about its joint, at most REACH_MAX_TURN) in the plane of collar, shoulder and
 /// target until the shoulder is within reach, as a reaching person's shoulder girdle does; where
 /// it leaves the target nearer the shoulder than the elbow's full flexion allows (`d_min`: a hand
-/// at the mouth or the chest), the collar turns the other way, drawing the shoulder back from it.
-/// Returns the turn (world frame, to put in front of the collar's world rotation), or None where
+/// at the mouth or the chest), the collar turns the other way, drawing the shoulder back from it
+/// (`d_min` 0: never). The whole-body solve gives it `d_min` in the torso mode only (REACH_ASSIST
+/// 2), where the alternative is the bend's turn about the head that swings the pelvis; in the
+/// collars mode (the five-point default) it measured worse: with the arm fully folded the turn
+/// back changes fast (up to 17 degrees a frame) and swings the elbow (people-test, manikin-5p: 6
+/// more pop frames of 8,530, the elbow stepping 12-22 cm in a frame). Returns the turn (world frame, to put in front of the collar's world rotation), or None where
 /// no turn is needed. Positions in any one frame.
 pub fn reach_collar(collar: DVec3, shoulder: DVec3, target: DVec3, d_min: f64, d_max: f64) -> Option<DQuat> {
     let a = shoulder - collar;
@@ -271,7 +276,10 @@ impl Rig {
             for arm in 0..2 {
                 let c = joint::LEFT_COLLAR + arm;
                 let shoulder = world_pos[c] + world_rot[c] * self.offsets[LIMB_JOINTS[arm][0]];
+                // The collar's turn back from a too-near wrist belongs to the torso mode only
+                // (`reach_collar`): a d_min of 0 leaves the collars mode its far rule alone.
                 let (d_min, d_max) = self.limbs[arm].reach();
+                let d_min = if input[REACH_ASSIST] == reach_assist::TORSO { d_min } else { 0.0 };
                 if let Some(turn) = reach_collar(world_pos[c], shoulder, target_of(arm) - root, d_min, d_max) {
                     let p = PARENTS[c] as usize;
                     let q = (world_rot[p].conjugate() * (turn * world_rot[c])).normalize();

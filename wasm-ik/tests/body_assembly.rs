@@ -109,20 +109,25 @@ fn a_collar_turns_at_most_its_limit_toward_a_wrist_out_of_reach_and_not_at_all_w
 }
 
 #[test]
-fn a_collar_turns_the_shoulder_back_from_a_wrist_target_nearer_than_full_flexion_allows() {
+fn in_the_torso_mode_a_collar_turns_the_shoulder_back_from_a_wrist_nearer_than_full_flexion_allows() {
     let body = Body::default_adult();
     let rig = Rig::from_offsets(&body.offsets).unwrap();
     let head = DVec3::new(0.0, 1.6, 0.0);
     let d_min = rig.limbs[0].reach().0;
     let mut out = [0.0; body_output::LEN];
-    // The last: the target 2 mm from the shoulder, farther than 35 degrees of collar can take it.
-    for (short, reached) in [(-0.01, true), (0.02, true), (0.06, true), (d_min - 0.002, false)] {
+    for short in [-0.01, 0.02, 0.06] {
         let (mut inp, shoulder, collar) = standing_left_arm(&rig, head);
         // In front of the shoulder and toward the body's middle (a hand at the chest), `short`
         // nearer than the elbow's full flexion allows.
         let dir = (DVec3::new(0.0, 0.0, 1.0) + (collar - shoulder).normalize() * 0.5).normalize();
         let target = shoulder + dir * (d_min - short);
         set_target(&mut inp, 0, target);
+        // The collars mode keeps its far rule alone: no turn, the wrist stops at full flexion.
+        rig.solve(&inp, &mut out, None);
+        let turn = collar_local(&out, joint::LEFT_COLLAR).angle_between(DQuat::IDENTITY);
+        assert!(turn < 1e-12, "no turn back in the collars mode, got {turn}");
+        // The torso mode: the collar turns back (the bend is not needed within 35 degrees of it).
+        inp[body_input::REACH_ASSIST] = 2.0;
         rig.solve(&inp, &mut out, None);
         let turn = collar_local(&out, joint::LEFT_COLLAR).angle_between(DQuat::IDENTITY);
         let wrist = joint_at(&out, LIMB_JOINTS[0][2]);
@@ -132,18 +137,21 @@ fn a_collar_turns_the_shoulder_back_from_a_wrist_target_nearer_than_full_flexion
         } else {
             assert!(turn > 1e-3 && turn <= REACH_MAX_TURN + 1e-9, "turn {turn} for {short} m too near");
             assert!((turned_shoulder - target).length() > (shoulder - target).length(), "the shoulder moves away from the target");
+            // The collar alone reaches it: the torso did not bend, the pelvis is where it was.
+            let mut plain = inp;
+            plain[body_input::REACH_ASSIST] = 0.0;
+            let mut unbent = [0.0; body_output::LEN];
+            rig.solve(&plain, &mut unbent, None);
+            assert!((joint_at(&out, joint::PELVIS) - joint_at(&unbent, joint::PELVIS)).length() < 1e-12, "the torso bent");
         }
-        if reached {
-            assert!((wrist - target).length() < 1e-6, "the wrist reaches a target {short} m too near: {}", (wrist - target).length());
-        } else {
-            assert!((turn - REACH_MAX_TURN).abs() < 1e-9, "the turn stops at its limit");
-        }
+        assert!((wrist - target).length() < 1e-6, "the wrist reaches a target {short} m too near: {}", (wrist - target).length());
         assert!(collar_local(&out, joint::RIGHT_COLLAR).angle_between(DQuat::IDENTITY) < 1e-12);
     }
-    // The rule itself: a target on the shoulder turns the collar as far as it may.
+    // The rule itself: a target on the shoulder turns the collar as far as it may; d_min 0 never.
     let (c, s) = (DVec3::ZERO, DVec3::new(0.15, 0.0, 0.0));
     let near = reach_collar(c, s, DVec3::new(0.16, 0.01, 0.0), 0.15, 0.55).unwrap();
     assert!((near.angle_between(DQuat::IDENTITY) - REACH_MAX_TURN).abs() < 1e-9);
+    assert!(reach_collar(c, s, DVec3::new(0.16, 0.01, 0.0), 0.0, 0.55).is_none());
     assert!(reach_collar(c, s, DVec3::new(0.35, 0.1, 0.0), 0.15, 0.55).is_none());
 }
 
