@@ -1,5 +1,5 @@
 import { execFileSync, spawnSync } from 'node:child_process';
-import { mkdtempSync, readFileSync, writeFileSync } from 'node:fs';
+import { copyFileSync, mkdtempSync, readFileSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { Bone, Vector3 } from 'three';
@@ -146,6 +146,26 @@ describe('manikin solve', () => {
     const r = spawnSync(process.execPath, [CLI, 'eval', TRACK, '--models', 'manikin-s', '--model-dir', dir], { encoding: 'utf8' });
     expect(r.status).toBe(1);
     expect(r.stderr).toMatch(/--models: no model "manikin-s" in .* \(no manikin-s\.onnx there\)/);
+    // Names a URL would read as escapes (found by the fuzzer: "%" threw an untyped URIError).
+    for (const [models, extra, message] of [
+      ['%', [], /--models: unknown model "%"/],
+      ['%', ['--model-dir', dir], /--models: no model "%" in .* \(no %\.onnx there\)/],
+      ['a%zz#b?.onnx', [], /a%zz#b\?\.onnx/],
+    ] as const) {
+      const bad = spawnSync(process.execPath, [CLI, 'eval', TRACK, '--models', models, ...extra], { encoding: 'utf8', cwd: dir });
+      expect(bad.status, `${models}: ${bad.stderr}`).toBe(1);
+      expect(bad.stderr).toMatch(message);
+      expect(bad.stderr).not.toMatch(/URIError|at .*\.js:\d+/);
+    }
+  });
+
+  it('reads an .onnx model whose file name holds characters a URL would read otherwise (#, %, ?)', () => {
+    const odd = mkdtempSync(join(tmpdir(), 'manikin-odd-'));
+    copyFileSync(join(ROOT, 'public/models/manikin-s.onnx'), join(odd, 'm#1%20?.onnx'));
+    const out = join(odd, 'out.json');
+    const r = spawnSync(process.execPath, [CLI, 'solve', TRACK, '--out', out, '--quiet', '--model', join(odd, 'm#1%20?.onnx')], { encoding: 'utf8' });
+    expect(r.status, r.stderr).toBe(0);
+    expect(JSON.parse(readFileSync(out, 'utf8')).model).toBe('manikin-s');
   });
 
   it('solves a five-point track (--mode five-point: the offline manikin-l5p) with the wrists and ankles on its points', () => {

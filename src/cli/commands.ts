@@ -5,8 +5,8 @@
  */
 import { existsSync, statSync } from 'node:fs';
 import { readFile, writeFile } from 'node:fs/promises';
-import { dirname, extname, resolve } from 'node:path';
-import { fileURLToPath } from 'node:url';
+import { dirname, extname, join, resolve } from 'node:path';
+import { fileURLToPath, pathToFileURL } from 'node:url';
 import { JOINT_NAMES } from '../body/skeleton.js';
 import { evaluateTracks, HEURISTICS, type EvalResult } from '../eval/evaluate.js';
 import { motionToBvh } from '../io/bvh-writer.js';
@@ -112,8 +112,11 @@ export async function solveTrackFile(trackPath: string, outPath: string, options
 /** The networks bundled with the package (dist/models). */
 export const BUNDLED_MODELS: readonly string[] = Object.freeze(['manikin-l', 'manikin-s', 'direct', 'manikin-l5p', 'manikin-5p', 'direct-5p']);
 
-/** A path to a file, relative to the working folder, as a URL. */
-const pathUrl = (file: string) => new URL(file, `file://${process.cwd()}/`);
+/**
+ * A path to a file, relative to the working folder, as a URL: `pathToFileURL` escapes what a URL
+ * would read otherwise (`#` a fragment, `?` a query, `%` an escape), so every name means its file.
+ */
+const pathUrl = (file: string) => pathToFileURL(resolve(file));
 /** A bundled model (dist/models/<name>.onnx). */
 const bundledUrl = (name: string) => new URL(`../models/${name}.onnx`, import.meta.url);
 
@@ -132,7 +135,8 @@ export async function evalTrackFiles(paths: readonly string[], models: readonly 
     if (HEURISTICS.includes(name)) sources[name] = null;
     else if (name.endsWith('.onnx')) sources[name] = pathUrl(name);
     else {
-      const url = modelDir ? new URL(`${name}.onnx`, `file://${resolve(modelDir)}/`) : bundledUrl(name);
+      if (!modelDir && !BUNDLED_MODELS.includes(name)) throw new CliError(`--models: unknown model "${name}" (names: ${known})`);
+      const url = modelDir ? pathUrl(join(modelDir, `${name}.onnx`)) : bundledUrl(name);
       if (!existsSync(fileURLToPath(url))) {
         throw new CliError(modelDir ? `--models: no model "${name}" in ${modelDir} (no ${name}.onnx there)` : `--models: unknown model "${name}" (names: ${known})`);
       }
