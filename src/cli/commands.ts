@@ -135,11 +135,10 @@ export async function evalTrackFiles(paths: readonly string[], models: readonly 
     if (HEURISTICS.includes(name)) sources[name] = null;
     else if (name.endsWith('.onnx')) sources[name] = pathUrl(name);
     else {
-      if (!modelDir && !BUNDLED_MODELS.includes(name)) throw new CliError(`--models: unknown model "${name}" (names: ${known})`);
+      const unknown = () => new CliError(`--models: unknown model "${name}" (names: ${known})`);
+      if (!modelDir && !BUNDLED_MODELS.includes(name)) throw unknown();
       const url = modelDir ? pathUrl(join(modelDir, `${name}.onnx`)) : bundledUrl(name);
-      if (!existsSync(fileURLToPath(url))) {
-        throw new CliError(modelDir ? `--models: no model "${name}" in ${modelDir} (no ${name}.onnx there)` : `--models: unknown model "${name}" (names: ${known})`);
-      }
+      if (!existsSync(fileURLToPath(url))) throw modelDir ? new CliError(`--models: no model "${name}" in ${modelDir} (no ${name}.onnx there)`) : unknown();
       sources[name] = url;
     }
   }

@@ -89,8 +89,9 @@ pub(crate) fn in_torso(j: usize) -> bool {
 /// 2), where the alternative is the bend's turn about the head that swings the pelvis; in the
 /// collars mode (the five-point default) it measured worse: with the arm fully folded the turn
 /// back changes fast (up to 17 degrees a frame) and swings the elbow (people-test, manikin-5p: 6
-/// more pop frames of 8,530, the elbow stepping 12-22 cm in a frame). Returns the turn (world frame, to put in front of the collar's world rotation), or None where
-/// no turn is needed. Positions in any one frame.
+/// more pop frames of 8,530, the elbow stepping 12-22 cm in a frame). Returns the turn (world
+/// frame, to put in front of the collar's world rotation), or None where no turn is needed.
+/// Positions in any one frame.
 pub fn reach_collar(collar: DVec3, shoulder: DVec3, target: DVec3, d_min: f64, d_max: f64) -> Option<DQuat> {
     let a = shoulder - collar;
     let b = target - collar;
@@ -99,16 +100,23 @@ pub fn reach_collar(collar: DVec3, shoulder: DVec3, target: DVec3, d_min: f64, d
     let n = a.cross(b);
     let sin_n = n.length();
     let dist = (target - shoulder).length();
-    let want = if dist > far { far } else if dist < near { near } else { return None };
+    // Toward a target beyond full reach, away from one nearer than full flexion allows.
+    let (want, toward) = if dist > far {
+        (far, true)
+    } else if dist < near {
+        (near, false)
+    } else {
+        return None;
+    };
     if !(sin_n > 1e-9 && r > 1e-6 && big_l > 1e-6) {
         return None;
     }
     // The angle at the collar between shoulder and target now, and where |target - shoulder| is `want`.
     let phi0 = sin_n.atan2(a.dot(b));
     let cos_phi = ((big_l * big_l + r * r - want * want) / (2.0 * r * big_l)).clamp(-1.0 + 1e-7, 1.0 - 1e-7);
-    // Positive turns the shoulder toward the target (far), negative away from it (near).
+    // Positive turns the shoulder toward the target, negative away from it.
     let theta = (phi0 - cos_phi.acos()).clamp(-REACH_MAX_TURN, REACH_MAX_TURN);
-    let theta = if dist > far { theta.max(0.0) } else { theta.min(0.0) };
+    let theta = if toward { theta.max(0.0) } else { theta.min(0.0) };
     (theta != 0.0).then(|| DQuat::from_axis_angle(n / sin_n, theta))
 }
 
