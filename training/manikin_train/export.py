@@ -163,9 +163,11 @@ def _training_data(run_config: dict) -> list[str]:
         mix = ", ".join(f"{k} {100 * v:.0f} %" for k, v in shares.items()) or "by length"
         if run_config.get("person_weighting", "length") == "sqrt":
             mix += " (within each, the people by the square root of their frames)"
+        n = run_config.get("new_people_variants", 1)
+        draws = f", {n} times as many" if n != 1 else ""
         out.append("- data: Bandai-Namco-Research-Motiondataset (sets 1 and 2, file split `training/splits/bandai.json`) and the training "
                    "people of the extra set (`training/splits/people.json`: CMU subjects on the Daz and MotionBuilder BVH rigs, HDM05 actors), "
-                   f"windows drawn {mix}; corrected and augmented as in docs/data-pipeline.md and docs/model.md (new-people variants{', their limbs perturbed' if run_config.get('limb_perturbation') else ''}, device offsets)")
+                   f"windows drawn {mix}; corrected and augmented as in docs/data-pipeline.md and docs/model.md (new-people variants{draws}{', their limbs perturbed' if run_config.get('limb_perturbation') else ''}, device offsets)")
     else:
         out.append("- data: Bandai-Namco-Research-Motiondataset (sets 1 and 2), training split `training/splits/bandai.json`, "
                    "corrected and augmented as in docs/data-pipeline.md")

@@ -93,6 +93,9 @@ class TrainConfig:
     holdout_people: list = field(default_factory=list)
     #: The new-people variants also get other arm poses and crouching (`augment.perturb_limbs`).
     limb_perturbation: bool = False
+    #: New-people variants drawn per Bandai clip (twice as many per extra clip): more draws of
+    #: the same augmentations (`training_data.training_variants`); 1 = the shipped recipe.
+    new_people_variants: int = 1
     #: One fixed random offset per training window for each tracker, in its own frame (a
     #: headset worn differently, a controller gripped another way): `augment.DEVICE_OFFSET_SIGMAS`.
     device_offsets: bool = False
@@ -533,7 +536,7 @@ REPO_ROOT = Path(__file__).resolve().parent.parent.parent
 def training_set(cfg: TrainConfig, given: FrameSet | None = None, *, progress: bool = False) -> FrameSet:
     """The windows' source: `given` or the cached training variants, less `cfg.holdout_people`."""
     fs = given if given is not None else training_variants(Path(cfg.cache), cfg.seed, cfg.model.reference_height, breadth=cfg.breadth, fps=cfg.model.fps, progress=progress,
-                                                                         limbs=cfg.limb_perturbation)
+                                                                         limbs=cfg.limb_perturbation, new_people=cfg.new_people_variants)
     return select_people(fs, cfg.holdout_people, keep=False) if cfg.holdout_people else fs
 
 

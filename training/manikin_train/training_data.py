@@ -9,7 +9,7 @@ clip also gets one variant aimed at new people: another random body across the a
 with its torso smoothly bent and twisted (`augment.perturb_torso`; with `limb_perturbation`, its
 arms posed otherwise and a crouch, `augment.perturb_limbs`); the extra clips (120 fps
 mostly) are brought to the model's rate by `time_warp` and get the same variants plus a second
-new-people one. Each variant is re-run through forward kinematics and `examples.make_example`,
+new-people one (`new_people` times each: more draws of the same augmentations, each one new). Each variant is re-run through forward kinematics and `examples.make_example`,
 so trackers and labels stay consistent. Rotation about the vertical axis
 needs no variant: the network's features do not depend on it (model.tracker_features). Tracker
 noise is added per batch (`noise`). The variants are cached next to the clips and rebuilt when
@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -151,16 +152,19 @@ def new_people_variant(c: CanonicalMotion, rng: np.random.Generator, fps: float,
 
 
 def training_variants(cache: Path, seed: int, reference_height: float, *, breadth: bool = False, fps: float = 30.0, progress: bool = True,
-                      limbs: bool = False) -> FrameSet:
+                      limbs: bool = False, new_people: int = 1) -> FrameSet:
     """The training split's variants (see the module docstring), built once and cached.
     `breadth` adds the extra people's training split and the new-people variants; `limbs`
-    perturbs their limbs too (cached apart, so both kinds can be kept)."""
+    perturbs their limbs too; `new_people` draws that many new-people variants per Bandai clip
+    and twice that per extra clip (each kind and count cached apart, so all can be kept)."""
+    if not isinstance(new_people, int) or new_people < 1:
+        raise ValueError(f"training_variants: new_people must be a whole number of at least 1, not {new_people!r}")
     from tqdm import tqdm
 
     cache = Path(cache)
     manifest = json.loads((cache / "manifest.json").read_text())
     key = hashlib.sha256(f"{manifest['fingerprint']}:{seed}:{reference_height}:{breadth}:{fps}:v2".encode()).hexdigest()[:16]
-    prefix = "train-variants-limbs-" if limbs else "train-variants-"
+    prefix = ("train-variants-limbs-" if limbs else "train-variants-") + (f"x{new_people}-" if new_people != 1 else "")
     path = cache / f"{prefix}{key}.npz"
     if path.exists():
         return load_frame_set(path)[0]
@@ -174,12 +178,11 @@ def training_variants(cache: Path, seed: int, reference_height: float, *, breadt
         out.append(mirror(own))
         out.append(random_clip_augment(own, rng, yaw=False, mirror_p=0.5, scale_range=(0.85, 1.15), segment_sigma=0.06))
         if breadth:
-            out.append(new_people_variant(c, rng, fps, limbs))
-            if c.labels.get("dataset") in EXTRA_SETS:
+            for _ in range(new_people * (2 if c.labels.get("dataset") in EXTRA_SETS else 1)):
                 out.append(new_people_variant(c, rng, fps, limbs))
     fs = frame_set([c for c in out if c.frames > 1], reference_height)
-    for stale in cache.glob("train-variants-*.npz"):
-        if stale.name.startswith("train-variants-limbs-") == limbs:  # the same kind, another key
+    for stale in cache.glob(f"{prefix}*.npz"):
+        if re.fullmatch(re.escape(prefix) + r"[0-9a-f]{16}\.npz", stale.name):  # the same kind and count, another key
             stale.unlink()
     save_frame_set(fs, path, {"seed": seed, "clips": len(out), "breadth": breadth})
     return fs

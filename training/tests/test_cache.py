@@ -80,3 +80,27 @@ def test_rejected_clips_kept_in_the_named_splits_only(tmp_path, monkeypatch):
         build_cache(bandai, cmu, tmp_path / "cache2", accept_correction_in=("validation",) if splits["bandai"] != "validation" else ("train",), progress=False)
     with pytest.raises(ValueError, match="names no split: tarin"):
         build_cache(bandai, cmu, tmp_path / "cache3", accept_correction_in=("tarin",), progress=False)
+
+
+def test_more_new_people_draws_are_cached_apart(tmp_path):
+    from manikin_train.training_data import training_variants
+
+    bandai, cmu = data_folders(tmp_path)
+    cache = tmp_path / "cache"
+    m = build_cache(bandai, cmu, cache, progress=False)
+    split = next(e["split"] for e in m["splits"] if e["dataset"] == "bandai")
+    if split != "train":
+        shutil.copy(cache / f"bandai-{split}.npz", cache / "bandai-train.npz")
+    one = training_variants(cache, 0, 1.67, breadth=True, progress=False)
+    three = training_variants(cache, 0, 1.67, breadth=True, progress=False, new_people=3)
+    # As captured, mirrored, rescaled, then the new-people draws: 1 + 3 for a Bandai clip.
+    assert len(one.lengths) == 4 and len(three.lengths) == 6
+    # The first four are the same draws: a count of 1 is the recipe as it was.
+    np.testing.assert_array_equal(three.lengths[:4], one.lengths)
+    files = sorted(p.name for p in cache.glob("train-variants-*.npz"))
+    assert len(files) == 2 and any(f.startswith("train-variants-x3-") for f in files)
+    # Rebuilding one count keeps the other's file.
+    assert training_variants(cache, 0, 1.67, breadth=True, progress=False).lengths.tolist() == one.lengths.tolist()
+    assert len(list(cache.glob("train-variants-*.npz"))) == 2
+    with pytest.raises(ValueError, match="new_people"):
+        training_variants(cache, 0, 1.67, breadth=True, progress=False, new_people=0)
