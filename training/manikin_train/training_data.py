@@ -9,8 +9,9 @@ clip also gets one variant aimed at new people: another random body across the a
 with its torso smoothly bent and twisted (`augment.perturb_torso`; with `limb_perturbation`, its
 arms posed otherwise and a crouch, `augment.perturb_limbs`); the extra clips (120 fps
 mostly) are brought to the model's rate by `time_warp` and get the same variants plus a second
-new-people one (`new_people` times each: more draws of the same augmentations, each one new). Each variant is re-run through forward kinematics and `examples.make_example`,
-so trackers and labels stay consistent. Rotation about the vertical axis
+new-people one (`new_people` times each: more draws of the same augmentations, each one new).
+Each variant is re-run through forward kinematics and `examples.make_example`, so trackers and
+labels stay consistent. Rotation about the vertical axis
 needs no variant: the network's features do not depend on it (model.tracker_features). Tracker
 noise is added per batch (`noise`). The variants are cached next to the clips and rebuilt when
 the clip cache or the seed changes.
