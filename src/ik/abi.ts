@@ -20,7 +20,9 @@ export const SPEC = {
   SWIVEL_SIGN: 28,
   TWIST_AT_MID: 29,
   AIM_OFFSET: 30,
-  LEN: 33,
+  /** Base rotation (x, y, z, w) the base twist is measured from; all zero: the rest pose. */
+  BASE_TWIST_REFERENCE: 33,
+  LEN: 37,
 } as const;
 
 export const INPUT = {
@@ -128,6 +130,7 @@ export const ERROR_MESSAGES: Readonly<Record<number, string>> = Object.freeze({
   [-6]: "spec has a range with min > max, a range outside [-pi, pi], or a hinge range that misses the flexion side",
   [-7]: "spec swivel reference is invalid (zero n0, t0 parallel to n0, or sign not +1/-1)",
   [-8]: "spec.swingAxis is zero or parallel to the end segment",
+  [-9]: "spec.baseTwistReference is neither all zero (the rest pose) nor a unit quaternion",
   [-10]: "input.parentRotation is not a finite unit quaternion",
   [-11]: "input.basePosition is not finite or beyond 1e6 m",
   [-12]: "input.targetPosition is not finite or beyond 1e6 m",

@@ -19,7 +19,8 @@ class SPEC:
     SWIVEL_SIGN = 28
     TWIST_AT_MID = 29
     AIM_OFFSET = 30
-    LEN = 33
+    BASE_TWIST_REFERENCE = 33
+    LEN = 37
 
 
 class INPUT:
@@ -108,6 +109,7 @@ ERROR_NAMES = {
     -6: "RangeInverted",
     -7: "SwivelReferenceInvalid",
     -8: "SwingAxisInvalid",
+    -9: "TwistReferenceInvalid",
     -10: "ParentRotationInvalid",
     -11: "BasePositionInvalid",
     -12: "TargetPositionInvalid",
@@ -133,6 +135,7 @@ ERROR_MESSAGES = {
     -6: "spec has a range with min > max, a range outside [-pi, pi], or a hinge range that misses the flexion side",
     -7: "spec swivel reference is invalid (zero n0, t0 parallel to n0, or sign not +1/-1)",
     -8: "spec.swingAxis is zero or parallel to the end segment",
+    -9: "spec.baseTwistReference is neither all zero (the rest pose) nor a unit quaternion",
     -10: "input.parentRotation is not a finite unit quaternion",
     -11: "input.basePosition is not finite or beyond 1e6 m",
     -12: "input.targetPosition is not finite or beyond 1e6 m",

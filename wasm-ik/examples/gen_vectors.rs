@@ -17,7 +17,8 @@ fn rom_json(r: &JointRom) -> Value {
         JointKind::Swing => "swing",
     };
     json!({"kind": kind, "twistAxis": r.twist_axis, "twist": r.twist, "swingAxis": r.swing_axis, "swing1": r.swing1,
-           "swing2": r.swing2, "hingeAxis": r.hinge_axis, "hinge": r.hinge, "enforced": r.enforced})
+           "swing2": r.swing2, "hingeAxis": r.hinge_axis, "hinge": r.hinge, "enforced": r.enforced,
+           "twistReference": r.twist_reference})
 }
 
 fn offsets_json(b: &Body) -> Value {

@@ -36,7 +36,8 @@ fn layouts() -> Vec<(&'static str, Vec<Field>)> {
         ("HINGE_RANGE", s::HINGE_RANGE, ""), ("BASE_TWIST", s::BASE_TWIST, ""), ("END_TWIST", s::END_TWIST, ""),
         ("SWING_AXIS", s::SWING_AXIS, ""), ("SWING1", s::SWING1, ""), ("SWING2", s::SWING2, ""),
         ("SWIVEL_AXIS", s::SWIVEL_AXIS, ""), ("SWIVEL_ZERO", s::SWIVEL_ZERO, ""), ("SWIVEL_SIGN", s::SWIVEL_SIGN, ""),
-        ("TWIST_AT_MID", s::TWIST_AT_MID, ""), ("AIM_OFFSET", s::AIM_OFFSET, ""), ("LEN", s::LEN, ""),
+        ("TWIST_AT_MID", s::TWIST_AT_MID, ""), ("AIM_OFFSET", s::AIM_OFFSET, ""),
+        ("BASE_TWIST_REFERENCE", s::BASE_TWIST_REFERENCE, "Base rotation (x, y, z, w) the base twist is measured from; all zero: the rest pose."), ("LEN", s::LEN, ""),
     ]),
     ("INPUT", vec![
         ("PARENT_ROTATION", input::PARENT_ROTATION, ""), ("BASE_POSITION", input::BASE_POSITION, ""),

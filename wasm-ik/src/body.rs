@@ -115,6 +115,9 @@ pub const DEFAULT_HEAD_TOP: f64 = 0.1523;
 /// How a joint moves. Angles in degrees, T-pose relative. Twist is about `twist_axis` (the bone);
 /// swing is a rotation vector perpendicular to it, split into components about `swing_axis`
 /// and `twist_axis x swing_axis`, each limited to its range; a hinge rotates about `hinge_axis`.
+/// A joint with a `twist_reference` other than the identity (the hips) measures its twist from
+/// that orientation instead of the rest pose: the twist of `rotation * reference^-1` about
+/// `reference * twist_axis` (docs/body-model.md, "The hip's twist").
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum JointKind {
     /// The root: unconstrained.
@@ -139,10 +142,19 @@ pub struct JointRom {
     pub hinge: [f64; 2],
     /// Whether the solver enforces this range (documented per joint in docs/body-model.md).
     pub enforced: bool,
+    /// The orientation (x, y, z, w) the twist is measured from; the identity for all but the hips.
+    pub twist_reference: [f64; 4],
 }
 
 const Z3: [f64; 3] = [0.0, 0.0, 0.0];
 const Z2: [f64; 2] = [0.0, 0.0];
+const IDENTITY: [f64; 4] = [0.0, 0.0, 0.0, 1.0];
+/// The hips' twist reference: 60 degrees of flexion (about -x in the pelvis frame, the thigh
+/// forward and down), the middle of where people's thighs go in squats, sitting and steps, so
+/// that large flexion with abduction is not read as twist (Codman's paradox, measured in
+/// docs/body-model.md). Its swing-twist singularity, the thigh pointing backward and 30 degrees
+/// up, is outside the hip's range.
+pub const HIP_TWIST_REFERENCE: [f64; 4] = [-0.5, 0.0, 0.0, 0.866_025_403_784_438_6];
 const X: [f64; 3] = [1.0, 0.0, 0.0];
 const NX: [f64; 3] = [-1.0, 0.0, 0.0];
 const Y: [f64; 3] = [0.0, 1.0, 0.0];
@@ -168,6 +180,13 @@ const fn ball(
         hinge_axis: Z3,
         hinge: Z2,
         enforced,
+        twist_reference: IDENTITY,
+    }
+}
+const fn hip(rom: JointRom) -> JointRom {
+    JointRom {
+        twist_reference: HIP_TWIST_REFERENCE,
+        ..rom
     }
 }
 const fn hinge(
@@ -187,6 +206,7 @@ const fn hinge(
         hinge_axis,
         hinge: range,
         enforced,
+        twist_reference: IDENTITY,
     }
 }
 const fn swing(
@@ -205,6 +225,7 @@ const fn swing(
         hinge_axis: Z3,
         hinge: Z2,
         enforced: true,
+        twist_reference: IDENTITY,
     }
 }
 
@@ -220,9 +241,12 @@ pub const ROM: [JointRom; JOINT_COUNT] = [
         hinge_axis: Z3,
         hinge: Z2,
         enforced: false,
+        twist_reference: IDENTITY,
     },
-    ball(NY, [-40.0, 40.0], X, [-120.0, 30.0], [-30.0, 50.0], false),
-    ball(NY, [-40.0, 40.0], X, [-120.0, 30.0], [-50.0, 30.0], false),
+    // Hips: the twist from HIP_TWIST_REFERENCE, internal rotation to 45 degrees and external to
+    // 60 (about -y, external is negative on the left, positive on the right).
+    hip(ball(NY, [-60.0, 45.0], X, [-120.0, 30.0], [-30.0, 50.0], false)),
+    hip(ball(NY, [-45.0, 60.0], X, [-120.0, 30.0], [-50.0, 30.0], false)),
     ball(Y, [-20.0, 20.0], X, [-40.0, 60.0], [-20.0, 20.0], false),
     hinge(NY, Z2, X, [0.0, 150.0], true),
     hinge(NY, Z2, X, [0.0, 150.0], true),

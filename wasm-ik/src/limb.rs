@@ -24,7 +24,8 @@ pub mod spec {
     pub const SWIVEL_SIGN: usize = 28; // 1: +1 or -1
     pub const TWIST_AT_MID: usize = 29; // 1: 1 = the end twist is carried by the mid joint (forearm), 0 = by the end (ankle)
     pub const AIM_OFFSET: usize = 30; // 3: rest offset of the bone the end joint aims (toe), zero if none
-    pub const LEN: usize = 33;
+    pub const BASE_TWIST_REFERENCE: usize = 33; // 4: base rotation (x, y, z, w) the base twist is measured from; all zero = the rest pose
+    pub const LEN: usize = 37;
 }
 
 /// Flat layout of one limb's input.
@@ -88,6 +89,7 @@ pub enum SolveError {
     RangeInverted = 6,
     SwivelReferenceInvalid = 7,
     SwingAxisInvalid = 8,
+    TwistReferenceInvalid = 9,
     ParentRotationInvalid = 10,
     BasePositionInvalid = 11,
     TargetPositionInvalid = 12,
@@ -106,7 +108,7 @@ pub enum SolveError {
 
 impl SolveError {
     /// Every error, in code order.
-    pub const ALL: [SolveError; 21] = [
+    pub const ALL: [SolveError; 22] = [
         SolveError::SpecNotFinite,
         SolveError::MidOffsetZero,
         SolveError::EndOffsetZero,
@@ -115,6 +117,7 @@ impl SolveError {
         SolveError::RangeInverted,
         SolveError::SwivelReferenceInvalid,
         SolveError::SwingAxisInvalid,
+        SolveError::TwistReferenceInvalid,
         SolveError::ParentRotationInvalid,
         SolveError::BasePositionInvalid,
         SolveError::TargetPositionInvalid,
@@ -142,6 +145,7 @@ impl SolveError {
             SolveError::RangeInverted => "spec has a range with min > max, a range outside [-pi, pi], or a hinge range that misses the flexion side",
             SolveError::SwivelReferenceInvalid => "spec swivel reference is invalid (zero n0, t0 parallel to n0, or sign not +1/-1)",
             SolveError::SwingAxisInvalid => "spec.swingAxis is zero or parallel to the end segment",
+            SolveError::TwistReferenceInvalid => "spec.baseTwistReference is neither all zero (the rest pose) nor a unit quaternion",
             SolveError::ParentRotationInvalid => "input.parentRotation is not a finite unit quaternion",
             SolveError::BasePositionInvalid => "input.basePosition is not finite or beyond 1e6 m",
             SolveError::TargetPositionInvalid => "input.targetPosition is not finite or beyond 1e6 m",
@@ -192,6 +196,10 @@ pub struct Limb {
     pub(crate) d_max: f64,
     pub(crate) base_twist: [f64; 2],
     pub(crate) base_twist_half: [(f64, f64); 2],
+    // The base twist is that of `base * twist_ref_inv` about `twist_axis` (= reference * o1n):
+    // the swing-twist split taken from the reference orientation instead of the rest pose.
+    pub(crate) twist_ref_inv: DQuat,
+    pub(crate) twist_axis: DVec3,
     pub(crate) end_twist: [f64; 2],
     pub(crate) end_twist_half: [(f64, f64); 2],
     pub(crate) swing_f: DVec3,
@@ -437,6 +445,12 @@ impl Limb {
         if t0.length() < 1e-6 {
             return Err(SolveError::SwivelReferenceInvalid);
         }
+        let tr = &raw[spec::BASE_TWIST_REFERENCE..spec::BASE_TWIST_REFERENCE + 4];
+        let twist_ref = if tr.iter().all(|x| *x == 0.0) {
+            DQuat::IDENTITY
+        } else {
+            unit_quat(tr[0], tr[1], tr[2], tr[3]).ok_or(SolveError::TwistReferenceInvalid)?
+        };
         let aim = v3(raw, spec::AIM_OFFSET);
         let aim = if aim.length() > 1e-9 {
             aim.normalize()
@@ -489,6 +503,8 @@ impl Limb {
             d_max,
             base_twist,
             base_twist_half: half_angles(base_twist),
+            twist_ref_inv: twist_ref.conjugate(),
+            twist_axis: (twist_ref * o1n).normalize(),
             end_twist,
             end_twist_half: half_angles(end_twist),
             swing_f,
@@ -510,6 +526,10 @@ impl Limb {
 
     pub fn raw(&self) -> &[f64; spec::LEN] {
         &self.raw
+    }
+    /// The base segment's rest direction (unit, in the base's rest frame).
+    pub fn rest_axis(&self) -> DVec3 {
+        self.o1n
     }
     /// Reachable distances from base to end within the hinge range: [min, max].
     pub fn reach(&self) -> (f64, f64) {
@@ -659,9 +679,11 @@ impl Limb {
             _ => self.base_rotation_general(n, hinge_q, phi),
         };
 
-        if !twist_in_range(base_q, self.o1n, &self.base_twist_half) {
-            let lo = rotation_for_twist(base_q, n, self.o1n, self.base_twist_half[0]);
-            let hi = rotation_for_twist(base_q, n, self.o1n, self.base_twist_half[1]);
+        let twisted = base_q * self.twist_ref_inv;
+        if !twist_in_range(twisted, self.twist_axis, &self.base_twist_half) {
+            // A rotation about the limb axis (pre-multiplied) turns `twisted` as it turns `base_q`.
+            let lo = rotation_for_twist(twisted, n, self.twist_axis, self.base_twist_half[0]);
+            let hi = rotation_for_twist(twisted, n, self.twist_axis, self.base_twist_half[1]);
             // The smaller rotation has the larger cos(half angle).
             let r = match (lo, hi) {
                 (Some(a), Some(b)) => Some(if a.0 >= b.0 { a } else { b }),
@@ -829,14 +851,18 @@ impl Limb {
     /// Local rotations (base, mid, end) from degrees of freedom [base twist, hinge flexion, end
     /// twist, swing1, swing2] (radians, as `joint_angles` returns them) and the base joint's swing
     /// (a rotation about an axis perpendicular to the upper segment, which moves the limb about).
-    /// The inverse of `joint_angles` for angles inside the ranges.
+    /// The inverse of `joint_angles` for angles inside the ranges. With a twist reference (the
+    /// hips) the base is `base_swing` turned about its bone until its twist from the reference is
+    /// the given one.
     pub fn rotations_from_angles(
         &self,
         base_swing: DQuat,
         angles: [f64; 5],
     ) -> (DQuat, DQuat, DQuat) {
         let [base_twist, flex, end_twist, swing1, swing2] = angles;
-        let base = base_swing * DQuat::from_axis_angle(self.o1n, base_twist);
+        // Post-multiplying by a twist about the bone adds to the twist from the reference.
+        let had = twist_angle(base_swing * self.twist_ref_inv, self.twist_axis);
+        let base = base_swing * DQuat::from_axis_angle(self.o1n, base_twist - had);
         let hinge = DQuat::from_axis_angle(self.hinge, flex);
         let twist = DQuat::from_axis_angle(self.o2n, end_twist);
         let v = self.swing_f * (0.5 * swing1).sin() + self.swing_g * (0.5 * swing2).sin();
@@ -853,7 +879,7 @@ impl Limb {
     /// the bones; swing1 and swing2 are 2 asin of the swing quaternion's components along the two
     /// swing axes (the exact angle for a swing about one axis). Used by tests and the converter.
     pub fn joint_angles(&self, base: DQuat, mid: DQuat, end: DQuat) -> [f64; 5] {
-        let base_twist = twist_angle(base, self.o1n);
+        let base_twist = twist_angle(base * self.twist_ref_inv, self.twist_axis);
         // mid = hinge(theta) * twist(tau): the hinge alone moves the end bone, so theta is the angle
         // about the hinge axis from the rest end bone to the rotated one; tau is what remains.
         let p0 = perpendicular(self.o2n, self.hinge);

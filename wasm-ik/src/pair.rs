@@ -412,9 +412,10 @@ pub struct Pair {
     rest_frame_inv: Q,
     o1: V3,
     o2: V3,
-    o1n: V3,
     o2n: V3,
     base_twist: [F2; 4],
+    twist_ref_inv: Q,
+    twist_axis: V3,
     end_twist: [F2; 4],
     swing_f: V3,
     swing_g: V3,
@@ -470,9 +471,10 @@ impl Pair {
             rest_frame_inv: Q::of(pa.rest_frame_inv, pb.rest_frame_inv),
             o1: v(&|l| l.o1),
             o2: v(&|l| l.o2),
-            o1n: v(&|l| l.o1n),
             o2n: v(&|l| l.o2n),
             base_twist: half(&|l| l.base_twist_half),
+            twist_ref_inv: Q::of(a.twist_ref_inv, b.twist_ref_inv),
+            twist_axis: v(&|l| l.twist_axis),
             end_twist: half(&|l| l.end_twist_half),
             swing_f: v(&|l| l.swing_f),
             swing_g: v(&|l| l.swing_g),
@@ -558,7 +560,7 @@ impl Pair {
         let base_q = arc
             .mul(self.swivel_frame.mul(spin_turn))
             .mul(self.rest_frame_inv);
-        if twist_inside(base_q.canonical(), self.o1n, &self.base_twist)
+        if twist_inside(base_q.mul(self.twist_ref_inv).canonical(), self.twist_axis, &self.base_twist)
             .not()
             .any()
         {

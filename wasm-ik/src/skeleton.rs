@@ -150,6 +150,7 @@ pub fn limb_spec(offsets: &[DVec3; JOINT_COUNT], limb: usize) -> [f64; spec::LEN
     put(spec::HINGE_AXIS, &mid_rom.hinge_axis);
     put(spec::HINGE_RANGE, &deg(mid_rom.hinge));
     put(spec::BASE_TWIST, &deg(ROM[base].twist));
+    put(spec::BASE_TWIST_REFERENCE, &ROM[base].twist_reference);
     // The arm's forearm twist lives on the elbow; the leg's end twist on the ankle.
     let twist_owner = if is_arm { mid_rom } else { &ROM[end] };
     put(spec::END_TWIST, &deg(twist_owner.twist));
