@@ -40,7 +40,7 @@ describe('body model matches tests/vectors/body.json', () => {
   });
 
   it('has the same ranges of motion and swivel references', () => {
-    expect(RANGE_OF_MOTION.map((r) => ({ ...r, twistAxis: [...r.twistAxis], twist: [...r.twist], swingAxis: [...r.swingAxis], swing1: [...r.swing1], swing2: [...r.swing2], hingeAxis: [...r.hingeAxis], hinge: [...r.hinge] }))).toEqual(v.rom);
+    expect(RANGE_OF_MOTION.map((r) => ({ ...r, twistAxis: [...r.twistAxis], twist: [...r.twist], swingAxis: [...r.swingAxis], swing1: [...r.swing1], swing2: [...r.swing2], hingeAxis: [...r.hingeAxis], hinge: [...r.hinge], twistReference: [...r.twistReference] }))).toEqual(v.rom);
     expect(SWIVEL_REFERENCES.map((r) => ({ n0: [...r.n0], t0: [...r.t0], sign: r.sign }))).toEqual(v.swivelReferences);
   });
 

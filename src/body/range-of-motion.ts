@@ -24,6 +24,11 @@ export interface JointRom {
   readonly hinge: Range;
   /** Whether the limb solver enforces this joint's range. */
   readonly enforced: boolean;
+  /**
+   * The orientation (x, y, z, w) the twist is measured from: the twist of `rotation *
+   * reference^-1` about `reference * twistAxis`. The identity but for the hips (docs/body-model.md).
+   */
+  readonly twistReference: readonly [number, number, number, number];
 }
 
 const Z3: Vec3Tuple = [0, 0, 0];
@@ -34,22 +39,26 @@ const Y: Vec3Tuple = [0, 1, 0];
 const NY: Vec3Tuple = [0, -1, 0];
 const Z: Vec3Tuple = [0, 0, 1];
 const NZ: Vec3Tuple = [0, 0, -1];
+const IDENTITY = [0, 0, 0, 1] as const;
+/** The hips' twist reference: 60 degrees of flexion about -x (wasm-ik body::HIP_TWIST_REFERENCE). */
+export const HIP_TWIST_REFERENCE = [-0.5, 0, 0, 0.8660254037844386] as const;
 
 const ball = (twistAxis: Vec3Tuple, twist: Range, swingAxis: Vec3Tuple, swing1: Range, swing2: Range, enforced: boolean): JointRom => ({
-  kind: 'ball', twistAxis, twist, swingAxis, swing1, swing2, hingeAxis: Z3, hinge: Z2, enforced,
+  kind: 'ball', twistAxis, twist, swingAxis, swing1, swing2, hingeAxis: Z3, hinge: Z2, enforced, twistReference: IDENTITY,
 });
 const hinge = (twistAxis: Vec3Tuple, twist: Range, hingeAxis: Vec3Tuple, range: Range, enforced = true): JointRom => ({
-  kind: 'hinge', twistAxis, twist, swingAxis: Z3, swing1: Z2, swing2: Z2, hingeAxis, hinge: range, enforced,
+  kind: 'hinge', twistAxis, twist, swingAxis: Z3, swing1: Z2, swing2: Z2, hingeAxis, hinge: range, enforced, twistReference: IDENTITY,
 });
 const swing = (twistAxis: Vec3Tuple, swingAxis: Vec3Tuple, swing1: Range, swing2: Range): JointRom => ({
-  kind: 'swing', twistAxis, twist: Z2, swingAxis, swing1, swing2, hingeAxis: Z3, hinge: Z2, enforced: true,
+  kind: 'swing', twistAxis, twist: Z2, swingAxis, swing1, swing2, hingeAxis: Z3, hinge: Z2, enforced: true, twistReference: IDENTITY,
 });
 
 /** Range of motion per joint, SMPL order. */
 export const RANGE_OF_MOTION: readonly JointRom[] = Object.freeze([
-  { kind: 'free', twistAxis: Y, twist: Z2, swingAxis: Z3, swing1: Z2, swing2: Z2, hingeAxis: Z3, hinge: Z2, enforced: false },
-  ball(NY, [-40, 40], X, [-120, 30], [-30, 50], false), // left_hip
-  ball(NY, [-40, 40], X, [-120, 30], [-50, 30], false), // right_hip
+  { kind: 'free', twistAxis: Y, twist: Z2, swingAxis: Z3, swing1: Z2, swing2: Z2, hingeAxis: Z3, hinge: Z2, enforced: false, twistReference: IDENTITY },
+  // Hips: internal rotation to 45 degrees, external to 60, from HIP_TWIST_REFERENCE.
+  { ...ball(NY, [-60, 45], X, [-120, 30], [-30, 50], false), twistReference: HIP_TWIST_REFERENCE }, // left_hip
+  { ...ball(NY, [-45, 60], X, [-120, 30], [-50, 30], false), twistReference: HIP_TWIST_REFERENCE }, // right_hip
   ball(Y, [-20, 20], X, [-40, 60], [-20, 20], false), // spine1
   hinge(NY, Z2, X, [0, 150]), // left_knee
   hinge(NY, Z2, X, [0, 150]), // right_knee

@@ -5,6 +5,7 @@
  */
 import { quat, vec3 } from 'gl-matrix';
 import { JOINT_COUNT, Joint, LIMB_JOINTS } from '../body/skeleton.js';
+import { SPEC } from '../ik/abi.js';
 import type { LimbSolver } from '../ik/limb-solver.js';
 
 export const UPPER = [0, 3, 6, 9, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21] as const;
@@ -39,7 +40,7 @@ export function romViolations(solver: LimbSolver, localRotations: ArrayLike<numb
   const q = [quat.create(), quat.create(), quat.create()];
   const rest = quat.create();
   const axisQ = quat.create();
-  const spec = new Float64Array(33);
+  const spec = new Float64Array(SPEC.LEN);
   for (let l = 0; l < 4; l++) {
     solver.limbSpec(l, spec);
     const hinge = vec3.normalize(vec3.create(), vec3.fromValues(spec[6]!, spec[7]!, spec[8]!));

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import IntEnum
 from typing import Literal, Optional
 
@@ -137,7 +137,9 @@ class JointRom:
     hinge rotates about `hinge_axis`. Kinds: "free" (the root, unconstrained), "ball" (twist plus
     2-DoF swing), "hinge" (1-DoF hinge, plus the forearm's twist for the elbow), "swing" (2-DoF
     swing, the wrist). `enforced` says whether the solver enforces this range (documented per
-    joint in docs/body-model.md).
+    joint in docs/body-model.md). `twist_reference` (x, y, z, w), the identity but for the hips,
+    is the orientation the twist is measured from: the twist of `rotation * reference^-1` about
+    `reference * twist_axis` (docs/body-model.md, "The hip's twist").
     """
 
     kind: JointKind
@@ -149,6 +151,7 @@ class JointRom:
     hinge_axis: Vec3
     hinge: Range
     enforced: bool
+    twist_reference: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
 
     def __post_init__(self) -> None:
         if self.kind not in JOINT_KINDS:
@@ -163,6 +166,10 @@ _Y: Vec3 = (0.0, 1.0, 0.0)
 _NY: Vec3 = (0.0, -1.0, 0.0)
 _Z: Vec3 = (0.0, 0.0, 1.0)
 _NZ: Vec3 = (0.0, 0.0, -1.0)
+
+#: The hips' twist reference: 60 degrees of flexion (about -x, the thigh forward and down), as
+#: wasm-ik's body::HIP_TWIST_REFERENCE.
+HIP_TWIST_REFERENCE: tuple[float, float, float, float] = (-0.5, 0.0, 0.0, 0.8660254037844386)
 
 
 def _ball(twist_axis: Vec3, twist: Range, swing_axis: Vec3, swing1: Range, swing2: Range, enforced: bool) -> JointRom:
@@ -180,8 +187,10 @@ def _swing(twist_axis: Vec3, swing_axis: Vec3, swing1: Range, swing2: Range) -> 
 #: Range of motion of every joint, SMPL order (degrees; sources in docs/body-model.md).
 ROM: tuple[JointRom, ...] = (
     JointRom("free", _Y, _Z2, _Z3, _Z2, _Z2, _Z3, _Z2, False),
-    _ball(_NY, (-40.0, 40.0), _X, (-120.0, 30.0), (-30.0, 50.0), False),
-    _ball(_NY, (-40.0, 40.0), _X, (-120.0, 30.0), (-50.0, 30.0), False),
+    # Hips: internal rotation to 45 degrees, external to 60 (about -y: external is negative on the
+    # left, positive on the right), measured from HIP_TWIST_REFERENCE.
+    replace(_ball(_NY, (-60.0, 45.0), _X, (-120.0, 30.0), (-30.0, 50.0), False), twist_reference=HIP_TWIST_REFERENCE),
+    replace(_ball(_NY, (-45.0, 60.0), _X, (-120.0, 30.0), (-50.0, 30.0), False), twist_reference=HIP_TWIST_REFERENCE),
     _ball(_Y, (-20.0, 20.0), _X, (-40.0, 60.0), (-20.0, 20.0), False),
     _hinge(_NY, _Z2, _X, (0.0, 150.0)),
     _hinge(_NY, _Z2, _X, (0.0, 150.0)),
@@ -386,6 +395,7 @@ __all__ = [
     "LIMB_JOINTS",
     "LIMB_NAMES",
     "PARENTS",
+    "HIP_TWIST_REFERENCE",
     "ROM",
     "SWIVEL_REFERENCES",
     "SwivelReference",

@@ -151,7 +151,7 @@ def _addr(a: np.ndarray) -> int:
 
 
 def _raw(spec) -> np.ndarray:
-    """A flat spec (33,) as a contiguous float64 array, from a LimbSpec (its `raw`) or numbers."""
+    """A flat spec (37,) as a contiguous float64 array, from a LimbSpec (its `raw`) or numbers."""
     try:
         s = np.ascontiguousarray(getattr(spec, "raw", spec), dtype=np.float64)
     except (TypeError, ValueError) as e:
@@ -175,7 +175,7 @@ def _put(slot: int, spec) -> None:
 
 
 def check_spec(spec) -> np.ndarray:
-    """The flat spec (33,) if the crate accepts it (`ik_set_limb`); else LimbSolverError."""
+    """The flat spec (37,) if the crate accepts it (`ik_set_limb`); else LimbSolverError."""
     with _lock:
         _put(_LIMB_SLOT, spec)
     return _raw(spec).copy()
@@ -192,7 +192,7 @@ def _set_body(off: np.ndarray) -> ctypes.CDLL:
 
 
 def body_specs(offsets) -> np.ndarray:
-    """The four limb specs (4, 33) of a body of 22 x 3 rest offsets, as the crate builds them
+    """The four limb specs (4, 37) of a body of 22 x 3 rest offsets, as the crate builds them
     (`ik_set_body`, then `ik_get_limb`): left arm, right arm, left leg, right leg."""
     try:
         off = np.ascontiguousarray(offsets, dtype=np.float64)
@@ -311,7 +311,7 @@ def solve(spec, parent_rot, base, target, target_rot, swivel, aim=None, state: O
 
 
 def solve_limbs(specs, parent_rot, base, target, target_rot, swivel, aim=None, state: Optional[np.ndarray] = None) -> dict:
-    """Frames x the four limbs of `specs` ((4, 33) or four LimbSpecs) in one `ik_solve_batch`
+    """Frames x the four limbs of `specs` ((4, 37) or four LimbSpecs) in one `ik_solve_batch`
     call: rows (T, 4, k), results (T, 4, ...). With `state` ((4, 4), `new_state(4)`, updated in
     place) each limb is a sequence over the frames in order (the stateful variant); without, the
     crate solves them two limbs at a time where it can (`wasm-ik/src/pair.rs`)."""

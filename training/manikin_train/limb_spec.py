@@ -13,7 +13,7 @@ import numpy as np
 
 from . import crate_solver
 from .abi import SPEC
-from .rotations import cross, dot3, normalize3, perpendicular, quat_from_axis_angle, quat_rotate
+from .rotations import cross, dot3, normalize3, perpendicular, quat_conjugate, quat_from_axis_angle, quat_rotate
 
 #: Slack (sine-of-half-angle units) a twist or swing may pass a bound and still count inside
 #: (Rust `limb::LIMIT_TOLERANCE`).
@@ -31,7 +31,7 @@ def _half_angles(r: Range) -> tuple[tuple[float, float], tuple[float, float]]:
 @dataclass(frozen=True, eq=False)
 class LimbSpec:
     """A limb spec the crate accepts, with the constants `Limb::new` derives from it. Build it
-    with `LimbSpec.from_flat(spec33)` or `limb_spec(offsets, limb)`; the solver calls of
+    with `LimbSpec.from_flat(spec37)` or `limb_spec(offsets, limb)`; the solver calls of
     `crate_solver` take it (its `raw`) as a spec."""
 
     raw: np.ndarray
@@ -53,6 +53,10 @@ class LimbSpec:
     d_max: float
     base_twist: Range
     base_twist_half: tuple[tuple[float, float], tuple[float, float]]
+    #: The base twist is that of `base * twist_ref_inv` about `twist_axis` (the rest pose's
+    #: `o1n` and the identity for all but the hips; Rust `Limb::twist_ref_inv`, `twist_axis`).
+    twist_ref_inv: np.ndarray
+    twist_axis: np.ndarray
     end_twist: Range
     end_twist_half: tuple[tuple[float, float], tuple[float, float]]
     swing_f: np.ndarray
@@ -71,7 +75,7 @@ class LimbSpec:
 
     @classmethod
     def from_flat(cls, spec) -> "LimbSpec":
-        """A flat 33-number spec (docs/solver-abi.md), validated by the crate (`ik_set_limb`:
+        """A flat 37-number spec (docs/solver-abi.md), validated by the crate (`ik_set_limb`:
         `crate_solver.LimbSolverError` with its code when refused)."""
         raw = crate_solver.check_spec(spec)
         raw.setflags(write=False)
@@ -105,6 +109,10 @@ class LimbSpec:
         aim = v3(SPEC.AIM_OFFSET)
         has_aim = float(np.sqrt(dot3(aim, aim))) > 1e-9
         bent = o1 + quat_rotate(quat_from_axis_angle(hinge, theta_lo + 1e-4), o2)
+        ref = raw[SPEC.BASE_TWIST_REFERENCE : SPEC.BASE_TWIST_REFERENCE + 4].copy()
+        if not np.any(ref):
+            ref = np.array([0.0, 0.0, 0.0, 1.0])  # all zero: the rest pose (the crate checked the rest)
+        ref = ref / np.linalg.norm(ref)
         return cls(
             raw=raw,
             o1=o1,
@@ -125,6 +133,8 @@ class LimbSpec:
             d_max=math.sqrt(max(a + r * k_max, 0.0)),
             base_twist=base_twist,
             base_twist_half=_half_angles(base_twist),
+            twist_ref_inv=quat_conjugate(ref),
+            twist_axis=normalize3(quat_rotate(ref, o1n)),
             end_twist=end_twist,
             end_twist_half=_half_angles(end_twist),
             swing_f=swing_f,

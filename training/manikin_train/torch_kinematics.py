@@ -188,6 +188,8 @@ class TorchLimbSpec:
     n0: torch.Tensor
     t0: torch.Tensor
     aim: torch.Tensor
+    twist_axis: torch.Tensor
+    twist_ref_inv: torch.Tensor
     l1: torch.Tensor
     a: torch.Tensor
     r_inv: torch.Tensor
@@ -215,7 +217,8 @@ class TorchLimbSpec:
     twist_at_mid: bool
     has_aim: bool
 
-    _VECTORS = ("o1", "o2", "o1n", "o2n", "hinge", "straight_side", "swing_f", "swing_g", "n0", "t0", "aim")
+    _VECTORS = ("o1", "o2", "o1n", "o2n", "hinge", "straight_side", "swing_f", "swing_g", "n0", "t0", "aim", "twist_axis")
+    _QUATERNIONS = ("twist_ref_inv",)
 
     @staticmethod
     def _values(L: LimbSpec) -> dict:
@@ -223,6 +226,7 @@ class TorchLimbSpec:
         return {
             "o1": L.o1, "o2": L.o2, "o1n": L.o1n, "o2n": L.o2n, "hinge": L.hinge, "straight_side": L.straight_side,
             "swing_f": L.swing_f, "swing_g": L.swing_g, "n0": L.n0, "t0": L.t0, "aim": L.aim,
+            "twist_axis": L.twist_axis, "twist_ref_inv": L.twist_ref_inv,
             "l1": L.l1, "a": L.a, "r_inv": L.r_inv, "c0": L.half0[0], "s0": L.half0[1], "k_min": L.k_min, "k_max": L.k_max,
             "d_min": L.d_min, "d_max": L.d_max, "sign": L.sign,
             "bt_lo_c": bt[0][0], "bt_lo_s": bt[0][1], "bt_hi_c": bt[1][0], "bt_hi_s": bt[1][1],
@@ -243,8 +247,8 @@ class TorchLimbSpec:
                 continue
             arr = np.stack([np.asarray(v[f.name], dtype=np.float64) for v in vals])
             t = torch.as_tensor(arr, dtype=dtype, device=device)
-            vec = f.name in cls._VECTORS
-            shape = (len(specs),) + (1,) * row_dims + ((3,) if vec else ())
+            width = (3,) if f.name in cls._VECTORS else (4,) if f.name in cls._QUATERNIONS else ()
+            shape = (len(specs),) + (1,) * row_dims + width
             out[f.name] = t.reshape(shape)
         return cls(**out, twist_at_mid=specs[0].twist_at_mid, has_aim=specs[0].has_aim)
 
@@ -306,17 +310,19 @@ def solve_limb(L: TorchLimbSpec, parent_rot, base, target, target_rot, swivel, a
     base_q = frame_to_frame(wn, side, n, u * torch.cos(phi)[..., None] + v * torch.sin(phi)[..., None])
 
     # Base twist limit: the rotation about the limb axis (end unmoved) that brings the twist to
-    # the nearer bound.
-    bq = canonical(base_q)
-    ty = dot(bq[..., :3], L.o1n)
+    # the nearer bound. The twist is that of base_q * twist_ref_inv about twist_axis (the rest
+    # pose's bone but for the hips, whose twist is measured from 60 degrees of flexion).
+    twisted = qmul(base_q, L.twist_ref_inv)
+    bq = canonical(twisted)
+    ty = dot(bq[..., :3], L.twist_axis)
     tw = bq[..., 3]
     in_twist = (ty * L.bt_lo_c - tw * L.bt_lo_s >= -LIMIT_TOLERANCE) & (ty * L.bt_hi_c - tw * L.bt_hi_s <= LIMIT_TOLERANCE)
 
     def rotation_for_twist(ch, sh):
-        qv = base_q[..., :3]
-        y0 = dot(qv, L.o1n)
-        y1 = base_q[..., 3] * dot(n, L.o1n) + dot(cross(n, qv), L.o1n)
-        x0 = base_q[..., 3]
+        qv = twisted[..., :3]
+        y0 = dot(qv, L.twist_axis)
+        y1 = twisted[..., 3] * dot(n, L.twist_axis) + dot(cross(n, qv), L.twist_axis)
+        x0 = twisted[..., 3]
         x1 = -dot(n, qv)
         alpha = sh * x0 - ch * y0
         beta = sh * x1 - ch * y1

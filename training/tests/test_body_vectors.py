@@ -100,6 +100,7 @@ def test_rom(vectors):
         assert list(r.hinge_axis) == e["hingeAxis"], name
         assert list(r.hinge) == e["hinge"], name
         assert r.enforced is e["enforced"], name
+        assert list(r.twist_reference) == e["twistReference"], name
 
 
 def test_swivel_references(vectors):
