@@ -83,3 +83,27 @@ def test_a_torso_past_its_range_is_clamped_and_the_hands_stay_on_the_mocap():
         ok = flags["target_far"] == 0 and flags["target_near"] == 0
         if ok:
             assert np.abs(fixed.positions[:, end] - before[:, end]).max() < 1e-6
+
+
+def test_a_deep_squat_keeps_its_knees_with_the_hip_twist_measured_from_flexion():
+    """HDM05 bd's squat (a clip the correction check used to reject, its knees moved 9.6 cm): the
+    hips need far more than 40 degrees of twist measured from the straight-down rest, but stay
+    within internal 45 / external 60 measured from 60 degrees of flexion, so the check passes and
+    the knees stay near the actor's."""
+    from pathlib import Path
+
+    from manikin_train.dataset import load_clip
+    from manikin_train.rotations import canonical
+
+    fixtures = Path(__file__).parent / "fixtures" / "mocap"
+    c, report = load_clip(fixtures / "HDM_bd_squat_60f.amc", asf=fixtures / "HDM_bd.asf", joint_map="hdm05")
+    assert report.moved_mean["left_knee"] < 0.01 and report.moved_mean["right_knee"] < 0.03, report.moved_mean
+    for limb in (2, 3):
+        base, mid, end = LIMB_JOINTS[limb]
+        spec = limb_spec(c.offsets, limb)
+        q = canonical(c.local_rotations[:, base])
+        from_rest = np.degrees(2 * np.arctan2(q[:, :3] @ spec.o1n, q[:, 3]))
+        assert np.abs(from_rest).max() > 75, f"limb {limb}: {np.abs(from_rest).max()}"
+        twist = np.degrees(joint_angles(spec, c.local_rotations[:, base], c.local_rotations[:, mid], c.local_rotations[:, end])[:, 0])
+        lo, hi = np.degrees(spec.ranges()[0])
+        assert twist.min() >= lo - 1e-6 and twist.max() <= hi + 1e-6
