@@ -55,7 +55,10 @@ class CorrectionReport:
 
 def _swing_twist(q: np.ndarray, rom):
     """q (N, 4) with w >= 0, its twist angle about `rom.twist_axis` and its swing's components
-    along the two swing axes, plus the axes (t, s1, s2)."""
+    along the two swing axes, plus the axes (t, s1, s2). For joints measured from the rest pose
+    (the torso's): a hip's twist is measured from its `twist_reference`, by the limb solver."""
+    if tuple(rom.twist_reference) != (0.0, 0.0, 0.0, 1.0):
+        raise ValueError("correction: this joint's twist is measured from a reference orientation (a hip); the limb solver limits it, not clamp_ball_joint")
     t = np.asarray(rom.twist_axis, float)
     s1 = np.asarray(rom.swing_axis, float)
     s2 = np.cross(t, s1)
