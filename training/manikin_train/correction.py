@@ -28,7 +28,7 @@ from .body import JOINT_NAMES, LIMB_JOINTS, LIMB_NAMES, PARENTS, ROM, Joint
 from . import crate_solver
 from .crate_solver import LIMB_BASES, LIMB_ENDS, LIMB_PARENTS, body_specs, set_limb_rotations, solve_limbs, swivel_from_pose
 from .retarget import TORSO_CHAIN, CanonicalMotion, forward_kinematics
-from .rotations import matrix_to_quat, quat_multiply
+from .rotations import matrix_to_quat, quat_conjugate, quat_multiply, quat_rotate
 
 TOES = {2: Joint.LEFT_FOOT, 3: Joint.RIGHT_FOOT}
 LIMIT_FLAGS = {name.lower(): getattr(crate_solver, name) for name in ("TARGET_FAR", "TARGET_NEAR", "BASE_TWIST_LIMIT", "END_TWIST_LIMIT", "END_SWING_LIMIT", "AXIS_FALLBACK")}
@@ -53,12 +53,12 @@ class CorrectionReport:
         return out
 
 
+_IDENTITY = (0.0, 0.0, 0.0, 1.0)
+
+
 def _swing_twist(q: np.ndarray, rom):
-    """q (N, 4) with w >= 0, its twist angle about `rom.twist_axis` and its swing's components
-    along the two swing axes, plus the axes (t, s1, s2). For joints measured from the rest pose
-    (the torso's): a hip's twist is measured from its `twist_reference`, by the limb solver."""
-    if tuple(rom.twist_reference) != (0.0, 0.0, 0.0, 1.0):
-        raise ValueError("correction: this joint's twist is measured from a reference orientation (a hip); the limb solver limits it, not clamp_ball_joint")
+    """q (N, 4) with w >= 0, its twist angle about `rom.twist_axis` from the rest pose and its
+    swing's components along the two swing axes, plus the axes (t, s1, s2)."""
     t = np.asarray(rom.twist_axis, float)
     s1 = np.asarray(rom.swing_axis, float)
     s2 = np.cross(t, s1)
@@ -69,12 +69,27 @@ def _swing_twist(q: np.ndarray, rom):
     return q, tw, sw[:, :3] @ s1, sw[:, :3] @ s2, (t, s1, s2)
 
 
+def _limited_twist(q: np.ndarray, rom, tw_from_rest: np.ndarray) -> np.ndarray:
+    """The twist `rom.twist` limits: from the rest pose, or for a joint with a twist reference (the
+    hips) that of `q * reference^-1` about `reference * twist_axis` (docs/body-model.md, "The hip's
+    twist"); the swing stays measured from rest."""
+    if tuple(rom.twist_reference) == _IDENTITY:
+        return tw_from_rest
+    ref = np.asarray(rom.twist_reference, float)
+    axis = quat_rotate(ref, np.asarray(rom.twist_axis, float))
+    r = quat_multiply(q, np.broadcast_to(quat_conjugate(ref), q.shape))
+    r = np.where(r[:, 3:4] < 0, -r, r)
+    return 2 * np.arctan2(r[:, :3] @ axis, r[:, 3])
+
+
 def ball_joint_out_of_range(q: np.ndarray, rom) -> np.ndarray:
     """(N,) bool: local rotations (N, 4) of a 3-DoF joint outside its range, in the solver's
-    parametrization: q = swing * twist, the twist about `rom.twist_axis` against `rom.twist`, the
-    swing's quaternion components along `rom.swing_axis` and `twist_axis x swing_axis` against the
-    sines of half `rom.swing1` and `rom.swing2`."""
+    parametrization: q = swing * twist, the twist about `rom.twist_axis` against `rom.twist`
+    (measured from `rom.twist_reference`), the swing's quaternion components along
+    `rom.swing_axis` and `twist_axis x swing_axis` against the sines of half `rom.swing1` and
+    `rom.swing2`."""
     q, tw, a, b, _ = _swing_twist(q, rom)
+    tw = _limited_twist(q, rom, tw)
     # A tolerance like the solver's LIMIT_TOLERANCE, so a clamped rotation (on the boundary) is in.
     outside = lambda x, r: (x < r[0] - 1e-9) | (x > r[1] + 1e-9)  # noqa: E731
     return outside(np.degrees(tw), rom.twist) | outside(a, np.sin(np.radians(rom.swing1) / 2)) | outside(b, np.sin(np.radians(rom.swing2) / 2))
@@ -83,9 +98,12 @@ def ball_joint_out_of_range(q: np.ndarray, rom) -> np.ndarray:
 def clamp_ball_joint(q: np.ndarray, rom) -> tuple[np.ndarray, np.ndarray]:
     """Local rotations (N, 4) of a 3-DoF joint projected into its range (the parametrization of
     `ball_joint_out_of_range`: the twist angle clamped, then each swing quaternion component), and
-    the (N,) mask of rotations that changed. Rotations already inside are returned bit for bit."""
+    the (N,) mask of rotations that changed. Rotations already inside are returned bit for bit.
+    With a twist reference the swing is clamped first, its rest twist kept, and then the twist
+    from the reference by a turn about the bone (which leaves the swing from rest as it is)."""
     q, tw, a, b, (t, s1, s2) = _swing_twist(q, rom)
-    tw_c = np.clip(tw, *np.radians(rom.twist))
+    referenced = tuple(rom.twist_reference) != _IDENTITY
+    tw_c = tw if referenced else np.clip(tw, *np.radians(rom.twist))
     a_c = np.clip(a, *np.sin(np.radians(rom.swing1) / 2))
     b_c = np.clip(b, *np.sin(np.radians(rom.swing2) / 2))
     changed = (tw_c != tw) | (a_c != a) | (b_c != b)
@@ -94,7 +112,18 @@ def clamp_ball_joint(q: np.ndarray, rom) -> tuple[np.ndarray, np.ndarray]:
     twist = np.concatenate([np.sin(tw_c / 2)[:, None] * t, np.cos(tw_c / 2)[:, None]], axis=1)
     out = quat_multiply(swing, twist)
     out /= np.linalg.norm(out, axis=1, keepdims=True)
-    return np.where(changed[:, None], out, q), changed
+    out = np.where(changed[:, None], out, q)
+    if referenced:
+        # Post-multiplying by a turn about the bone adds its angle to the twist from the reference.
+        tr = _limited_twist(out, rom, _swing_twist(out, rom)[1])
+        tr_c = np.clip(tr, *np.radians(rom.twist))
+        turn = tr_c != tr
+        d = tr_c - tr
+        fix = quat_multiply(out, np.concatenate([np.sin(d / 2)[:, None] * t, np.cos(d / 2)[:, None]], axis=1))
+        fix /= np.linalg.norm(fix, axis=1, keepdims=True)
+        out = np.where(turn[:, None], fix, out)
+        changed = changed | turn
+    return out, changed
 
 
 def correct(c: CanonicalMotion) -> tuple[CanonicalMotion, CorrectionReport]:
