@@ -28,7 +28,7 @@ from .body import JOINT_NAMES, LIMB_JOINTS, LIMB_NAMES, PARENTS, ROM, Joint
 from . import crate_solver
 from .crate_solver import LIMB_BASES, LIMB_ENDS, LIMB_PARENTS, body_specs, set_limb_rotations, solve_limbs, swivel_from_pose
 from .retarget import TORSO_CHAIN, CanonicalMotion, forward_kinematics
-from .rotations import matrix_to_quat, quat_conjugate, quat_multiply, quat_rotate
+from .rotations import matrix_to_quat, quat_conjugate, quat_multiply, quat_rotate, twist_angle
 
 TOES = {2: Joint.LEFT_FOOT, 3: Joint.RIGHT_FOOT}
 LIMIT_FLAGS = {name.lower(): getattr(crate_solver, name) for name in ("TARGET_FAR", "TARGET_NEAR", "BASE_TWIST_LIMIT", "END_TWIST_LIMIT", "END_SWING_LIMIT", "AXIS_FALLBACK")}
@@ -77,9 +77,7 @@ def _limited_twist(q: np.ndarray, rom, tw_from_rest: np.ndarray) -> np.ndarray:
         return tw_from_rest
     ref = np.asarray(rom.twist_reference, float)
     axis = quat_rotate(ref, np.asarray(rom.twist_axis, float))
-    r = quat_multiply(q, np.broadcast_to(quat_conjugate(ref), q.shape))
-    r = np.where(r[:, 3:4] < 0, -r, r)
-    return 2 * np.arctan2(r[:, :3] @ axis, r[:, 3])
+    return twist_angle(quat_multiply(q, np.broadcast_to(quat_conjugate(ref), q.shape)), axis)
 
 
 def ball_joint_out_of_range(q: np.ndarray, rom) -> np.ndarray:

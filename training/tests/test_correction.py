@@ -93,7 +93,7 @@ def test_a_deep_squat_keeps_its_knees_with_the_hip_twist_measured_from_flexion()
     from pathlib import Path
 
     from manikin_train.dataset import load_clip
-    from manikin_train.rotations import canonical
+    from manikin_train.rotations import twist_angle
 
     fixtures = Path(__file__).parent / "fixtures" / "mocap"
     c, report = load_clip(fixtures / "HDM_bd_squat_60f.amc", asf=fixtures / "HDM_bd.asf", joint_map="hdm05")
@@ -101,8 +101,7 @@ def test_a_deep_squat_keeps_its_knees_with_the_hip_twist_measured_from_flexion()
     for limb in (2, 3):
         base, mid, end = LIMB_JOINTS[limb]
         spec = limb_spec(c.offsets, limb)
-        q = canonical(c.local_rotations[:, base])
-        from_rest = np.degrees(2 * np.arctan2(q[:, :3] @ spec.o1n, q[:, 3]))
+        from_rest = np.degrees(twist_angle(c.local_rotations[:, base], spec.o1n))
         assert np.abs(from_rest).max() > 75, f"limb {limb}: {np.abs(from_rest).max()}"
         twist = np.degrees(joint_angles(spec, c.local_rotations[:, base], c.local_rotations[:, mid], c.local_rotations[:, end])[:, 0])
         lo, hi = np.degrees(spec.ranges()[0])

@@ -3,7 +3,7 @@
 //! degrees of twist (Codman's paradox), is inside the hip's range and keeps its knees.
 
 use glam::{DQuat, DVec3};
-use wasm_ik::body::{joint, Body, HIP_TWIST_REFERENCE, JOINT_COUNT, ROM};
+use wasm_ik::body::{joint, Body, HIP_TWIST_REFERENCE, JOINT_COUNT, LIMB_JOINTS, ROM};
 use wasm_ik::limb::{flags, spec, Limb, LimbInput, SolveError};
 use wasm_ik::skeleton::limb_spec;
 use wasm_ik::twist_angle;
@@ -28,6 +28,11 @@ fn hip(left: bool, flexion: f64, abduction: f64, external: f64) -> DQuat {
     DQuat::from_rotation_x(-flexion.to_radians())
         * DQuat::from_rotation_z(side * abduction.to_radians())
         * DQuat::from_rotation_y(side * external.to_radians())
+}
+
+/// Hips flexed 110, abducted 45, turned out 20 (the ISB order): a frog-like squat.
+fn frog_squat_hip(limb: usize) -> DQuat {
+    hip(limb == LEFT_LEG, 110.0, 45.0, 20.0)
 }
 
 #[test]
@@ -80,12 +85,9 @@ fn external_rotation_is_negative_on_the_left_and_positive_on_the_right_and_reach
 fn a_deep_squat_with_the_knees_out_is_inside_the_range_that_rest_swing_twist_puts_it_outside() {
     for limb in [LEFT_LEG, RIGHT_LEG] {
         let (l, _, _) = leg(limb);
-        let left = limb == LEFT_LEG;
-        // Hips flexed 110, abducted 45, turned out 20: a frog-like squat.
-        let q = hip(left, 110.0, 45.0, 20.0);
+        let q = frog_squat_hip(limb);
         let from_rest = deg(twist_angle(q, l.rest_axis()));
         let measured = deg(l.joint_angles(q, DQuat::IDENTITY, DQuat::IDENTITY)[0]);
-        eprintln!("limb {limb}: from rest {from_rest:.1}, from the reference {measured:.1}");
         assert!(from_rest.abs() > 40.0, "limb {limb}: rest swing-twist {from_rest}");
         let [lo, hi] = l.ranges()[0].map(deg);
         assert!(measured > lo && measured < hi, "limb {limb}: {measured} outside [{lo}, {hi}]");
@@ -97,11 +99,7 @@ fn a_deep_squat_with_the_knees_out_is_inside_the_range_that_rest_swing_twist_put
 /// The world pose of a leg from its hip rotation and knee flexion, the pelvis at the origin with
 /// the identity rotation.
 fn leg_pose(offsets: &[DVec3; JOINT_COUNT], limb: usize, hip_q: DQuat, knee: f64) -> (DVec3, DVec3, DVec3) {
-    let (h, k, a) = if limb == LEFT_LEG {
-        (joint::LEFT_HIP, joint::LEFT_KNEE, joint::LEFT_ANKLE)
-    } else {
-        (joint::RIGHT_HIP, joint::RIGHT_KNEE, joint::RIGHT_ANKLE)
-    };
+    let [h, k, a] = LIMB_JOINTS[limb];
     let base = offsets[h];
     let mid = base + hip_q * offsets[k];
     let end = mid + hip_q * DQuat::from_rotation_x(knee.to_radians()) * offsets[a];
@@ -112,8 +110,7 @@ fn leg_pose(offsets: &[DVec3; JOINT_COUNT], limb: usize, hip_q: DQuat, knee: f64
 fn the_solver_keeps_the_knees_of_a_deep_squat_where_the_old_rest_measure_moved_them() {
     for limb in [LEFT_LEG, RIGHT_LEG] {
         let (l, s, offsets) = leg(limb);
-        let left = limb == LEFT_LEG;
-        let q = hip(left, 110.0, 45.0, 20.0);
+        let q = frog_squat_hip(limb);
         let (base, mid, end) = leg_pose(&offsets, limb, q, 120.0);
         let (swivel, _) = l.swivel_from_pose(DQuat::IDENTITY, base, mid, end, Some(q));
         let inp = LimbInput {
