@@ -133,7 +133,7 @@ def _eval(a: argparse.Namespace) -> int:
     from .evaluate import evaluate, evaluation_set
 
     fs = evaluation_set(a.target, a.cache, people=[x for x in a.people.split(",") if x] if a.people else None)
-    result = evaluate(a.models.split(","), fs, progress=not a.json, reach_assist=a.reach_assist, mirror_ensemble=a.mirror_ensemble)
+    result = evaluate(a.models.split(","), fs, progress=not a.json, reach_assist=a.reach_assist, mirror_ensemble=a.mirror_ensemble, pops=a.pops)
     if not a.by_content:
         result.pop("by_content")
     if a.save:
@@ -150,6 +150,10 @@ def _eval(a: argparse.Namespace) -> int:
     else:
         for name, m in result["models"].items():
             print(f"{name:12s} " + " ".join(f"{k} {v:.3f}" for k, v in m.items()))
+        for name, listed in result.get("pops", {}).items():
+            for p in listed:
+                joints = ", ".join(f"{j} {v['step']:.1f} cm (truth {v['truth_step']:.1f}, off by {v['error']:.1f})" for j, v in p["joints"].items())
+                print(f"{name:12s} pop: {p['sequence']} frame {p['frame']}: {joints}")
     return 0
 
 
@@ -241,6 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     ev.add_argument("--people", help="only these people's clips, comma-separated (cmu:08,hdm05:mm): e.g. a run's holdout_people in people-train")
     ev.add_argument("--json", action="store_true")
     ev.add_argument("--save", type=Path, help="also write {tracks, models, result} to this file (tests/fixtures/eval/python-eval.json)")
+    ev.add_argument("--pops", action="store_true", help="list every pop frame (sequence, frame, the joints that pop with their steps and errors, cm)")
     ev.add_argument("--reach-assist", choices=["none", "collars", "torso"], help="the solver models' reach assist (default: the runtime's, torso in three-point mode, collars in five-point)")
     ev.add_argument("--no-mirror-ensemble", dest="mirror_ensemble", action="store_false",
                     help="run the solver models (manikin, manikin-l, manikin-5p, manikin-l5p) once, without the mirror ensemble (the runtime's `mirrorEnsemble: false`)")

@@ -33,7 +33,7 @@ from .crate_solver import new_state, solve_body
 from .examples import TORSO_JOINTS
 from .heuristic import heuristic_pose, heuristic_pose_5p
 from . import mirror_ensemble
-from .metrics import sequence_metrics, summarize
+from .metrics import pop_list, sequence_metrics, summarize
 from .mirror_ensemble import applies as mirror_ensemble_kind
 from .model import ModelConfig, load_model, matrix_to_quat
 from .offline_windows import run_windowed
@@ -301,23 +301,33 @@ def tracks_frame_set(paths: list[Path], fps: float, reference_height: float) -> 
                     np.array([reference_height / rest_head_height(o) for o in offs]), names, content, fps)
 
 
-def evaluate(models: list[str], fs: FrameSet, *, progress: bool = False, reach_assist: str | None = None, mirror_ensemble: bool = True) -> dict:
+def evaluate(models: list[str], fs: FrameSet, *, progress: bool = False, reach_assist: str | None = None, mirror_ensemble: bool = True,
+             pops: bool = False) -> dict:
+    """Each model's metrics on `fs` (`summarize`), by content and, for sets of several datasets or
+    people, by each; `pops` adds `result["pops"][model]`: every pop frame (`metrics.pop_list`)
+    with its sequence's name, to see where a model's pops are."""
     from tqdm import tqdm
 
     resolved = {name: resolve_model(name, mirror_ensemble) for name in models}
     result: dict = {"models": {}, "sequences": fs.clips, "frames": int(fs.lengths.sum()), "by_content": {}}
+    if pops:
+        result["pops"] = {}
     # Sets of several datasets or people (people-test) are also broken down by each.
     breakdowns = {out: getattr(fs, key) for key, out in (("datasets", "by_dataset"), ("people", "by_person")) if len(set(getattr(fs, key))) > 1}
     for out in breakdowns:
         result[out] = {}
     for name, model in resolved.items():
         per_seq, by_content = [], {}
+        if pops:
+            result["pops"][name] = []
         groups: dict[str, dict[str, list]] = {key: {} for key in breakdowns}
         for i in tqdm(range(fs.clips), desc=name, unit="seq", disable=not progress):
             ex = fs.clip(i)
             wp, local = predict_sequence(model, ex, fs.offsets[i], float(fs.scale[i]), reach_assist)
             m = sequence_metrics(wp, ex["joint_positions"], fs.fps, contacts=ex["contacts"], offsets=fs.offsets[i], local_rotations=local)
             per_seq.append(m)
+            if pops:
+                result["pops"][name].extend({"sequence": fs.names[i], **p} for p in pop_list(wp, ex["joint_positions"]))
             by_content.setdefault(fs.content[i], []).append(m)
             for key, labels in breakdowns.items():
                 groups[key].setdefault(labels[i], []).append(m)

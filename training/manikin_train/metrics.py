@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .body import LIMB_JOINTS, Joint
+from .body import JOINT_NAMES, LIMB_JOINTS, Joint
 from .crate_solver import joint_angles
 from .limb_spec import limb_spec
 from .rotations import canonical, quat_from_axis_angle, quat_multiply, twist_angle
@@ -61,6 +61,34 @@ def rom_violations(offsets: np.ndarray, local_rotations: np.ndarray) -> np.ndarr
     return bad
 
 
+def pop_steps(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
+    """(T-1, 4) bool: per step t -> t+1 and per mid joint (MIDS: elbows, knees), whether the
+    prediction's step is more than POP_THRESHOLD_M longer than the ground truth's (a pop)."""
+    step_p = np.linalg.norm(np.diff(np.asarray(pred, dtype=np.float64)[:, MIDS], axis=0), axis=-1)
+    step_g = np.linalg.norm(np.diff(np.asarray(gt, dtype=np.float64)[:, MIDS], axis=0), axis=-1)
+    return step_p - step_g > POP_THRESHOLD_M
+
+
+def pop_list(pred: np.ndarray, gt: np.ndarray) -> list[dict]:
+    """Each pop frame of a sequence (the frame a popping step ends on), with the joints that pop
+    and, per joint, the prediction's and the truth's step and the prediction's error there (cm)."""
+    pred = np.asarray(pred, dtype=np.float64)
+    gt = np.asarray(gt, dtype=np.float64)
+    bad = pop_steps(pred, gt)
+    out = []
+    for t in np.nonzero(bad.any(axis=1))[0]:
+        joints = {}
+        for k in np.nonzero(bad[t])[0]:
+            j = MIDS[k]
+            joints[JOINT_NAMES[j]] = {
+                "step": round(100 * float(np.linalg.norm(pred[t + 1, j] - pred[t, j])), 2),
+                "truth_step": round(100 * float(np.linalg.norm(gt[t + 1, j] - gt[t, j])), 2),
+                "error": round(100 * float(np.linalg.norm(pred[t + 1, j] - gt[t + 1, j])), 2),
+            }
+        out.append({"frame": int(t + 1), "joints": joints})
+    return out
+
+
 def sequence_metrics(pred: np.ndarray, gt: np.ndarray, fps: float, *, contacts: np.ndarray, offsets: np.ndarray, local_rotations: np.ndarray | None,
                      floor: float = 0.0) -> dict:
     """Metrics of one sequence: pred and gt (T, 22, 3) metres; contacts (T, 2) ground-truth
@@ -80,9 +108,7 @@ def sequence_metrics(pred: np.ndarray, gt: np.ndarray, fps: float, *, contacts: 
     if t > 1:
         vp, vg = np.diff(pred, axis=0) * fps, np.diff(gt, axis=0) * fps
         out["MPJVE"] = np.linalg.norm(vp - vg, axis=-1).mean() * 100
-        step_p = np.linalg.norm(np.diff(pred[:, MIDS], axis=0), axis=-1)
-        step_g = np.linalg.norm(np.diff(gt[:, MIDS], axis=0), axis=-1)
-        pops = int(np.any(step_p - step_g > POP_THRESHOLD_M, axis=1).sum())
+        pops = int(pop_steps(pred, gt).any(axis=1).sum())
         toe_speed = np.linalg.norm(np.diff(pred[:, TOES][..., [0, 2]], axis=0), axis=-1) * fps * 100
         planted = np.asarray(contacts, dtype=bool)[1:]
         out["FootSkate"] = float(toe_speed[planted].mean()) if planted.any() else 0.0

@@ -412,3 +412,9 @@ def test_eval_breaks_a_set_of_several_people_down_by_person_and_dataset():
     assert r["by_person"]["heuristic"]["cmu:08"]["sequences"] == 1
     one = evaluate(["heuristic"], frame_set([resample(a, 30.0)], 1.6715))
     assert "by_person" not in one
+    # --pops lists each pop frame with its sequence, as many as Pops counts.
+    listed = evaluate(["heuristic"], fs, pops=True)
+    frames = sum(int(n) - 1 for n in fs.lengths)
+    assert len(listed["pops"]["heuristic"]) == round(listed["models"]["heuristic"]["Pops"] * frames / 1e5)
+    assert listed["pops"]["heuristic"] and all(0 < p["frame"] < fs.lengths[fs.names.index(p["sequence"])] for p in listed["pops"]["heuristic"])
+    assert "pops" not in r

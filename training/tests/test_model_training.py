@@ -15,7 +15,7 @@ from manikin_train.augment import rotate_yaw  # noqa: E402
 from manikin_train.body import Body, Joint  # noqa: E402
 from manikin_train.dataset import load_clip  # noqa: E402
 from manikin_train.evaluate import predict_sequence, tracks_frame_set  # noqa: E402
-from manikin_train.metrics import rom_violations, sequence_metrics, summarize  # noqa: E402
+from manikin_train.metrics import pop_list, rom_violations, sequence_metrics, summarize  # noqa: E402
 from manikin_train.model import ModelConfig, StreamingModel, matrix_to_quat, point_features, quat_to_matrix, sixd_to_matrix, tracker_features  # noqa: E402
 from manikin_train.train import TrainConfig, train  # noqa: E402
 from manikin_train.training_data import frame_set  # noqa: E402
@@ -473,6 +473,11 @@ def test_metrics_on_hand_made_cases():
     m = sequence_metrics(pop, gt, 30.0, contacts=np.zeros((20, 2), bool), offsets=body, local_rotations=rot)
     assert m["Pops"] == 1
     assert abs(summarize([m])["Pops"] - 1e5 / 19) < 1e-6
+    # Listed where it is: the step into frame 10, the left elbow alone, 10 cm against a still truth.
+    listed = pop_list(pop, gt)
+    assert [p["frame"] for p in listed] == [10] and list(listed[0]["joints"]) == ["left_elbow"]
+    assert listed[0]["joints"]["left_elbow"] == {"step": 10.0, "truth_step": 0.0, "error": 10.0}
+    assert pop_list(gt, gt) == []
     # A toe sliding 1 cm a frame while planted: FootSkate 30 cm/s.
     slide = gt.copy()
     slide[:, int(Joint.LEFT_FOOT), 0] += np.arange(20) * 0.01
