@@ -69,12 +69,15 @@ def _swing_twist(q: np.ndarray, rom):
     return q, tw, sw[:, :3] @ s1, sw[:, :3] @ s2, (t, s1, s2)
 
 
-def _limited_twist(q: np.ndarray, rom, tw_from_rest: np.ndarray) -> np.ndarray:
-    """The twist `rom.twist` limits: from the rest pose, or for a joint with a twist reference (the
-    hips) that of `q * reference^-1` about `reference * twist_axis` (docs/body-model.md, "The hip's
-    twist"); the swing stays measured from rest."""
-    if tuple(rom.twist_reference) == _IDENTITY:
-        return tw_from_rest
+def _has_twist_reference(rom) -> bool:
+    """Whether `rom.twist` limits the twist from a reference orientation (the hips), not from rest."""
+    return tuple(rom.twist_reference) != _IDENTITY
+
+
+def _twist_from_reference(q: np.ndarray, rom) -> np.ndarray:
+    """(N,) the twist of a joint with a twist reference (the hips) that `rom.twist` limits: that
+    of `q * reference^-1` about `reference * twist_axis` (docs/body-model.md, "The hip's twist");
+    the swing stays measured from rest."""
     ref = np.asarray(rom.twist_reference, float)
     axis = quat_rotate(ref, np.asarray(rom.twist_axis, float))
     return twist_angle(quat_multiply(q, np.broadcast_to(quat_conjugate(ref), q.shape)), axis)
@@ -87,7 +90,8 @@ def ball_joint_out_of_range(q: np.ndarray, rom) -> np.ndarray:
     `rom.swing_axis` and `twist_axis x swing_axis` against the sines of half `rom.swing1` and
     `rom.swing2`."""
     q, tw, a, b, _ = _swing_twist(q, rom)
-    tw = _limited_twist(q, rom, tw)
+    if _has_twist_reference(rom):
+        tw = _twist_from_reference(q, rom)
     # A tolerance like the solver's LIMIT_TOLERANCE, so a clamped rotation (on the boundary) is in.
     outside = lambda x, r: (x < r[0] - 1e-9) | (x > r[1] + 1e-9)  # noqa: E731
     return outside(np.degrees(tw), rom.twist) | outside(a, np.sin(np.radians(rom.swing1) / 2)) | outside(b, np.sin(np.radians(rom.swing2) / 2))
@@ -100,7 +104,7 @@ def clamp_ball_joint(q: np.ndarray, rom) -> tuple[np.ndarray, np.ndarray]:
     With a twist reference the swing is clamped first, its rest twist kept, and then the twist
     from the reference by a turn about the bone (which leaves the swing from rest as it is)."""
     q, tw, a, b, (t, s1, s2) = _swing_twist(q, rom)
-    referenced = tuple(rom.twist_reference) != _IDENTITY
+    referenced = _has_twist_reference(rom)
     tw_c = tw if referenced else np.clip(tw, *np.radians(rom.twist))
     a_c = np.clip(a, *np.sin(np.radians(rom.swing1) / 2))
     b_c = np.clip(b, *np.sin(np.radians(rom.swing2) / 2))
@@ -113,7 +117,7 @@ def clamp_ball_joint(q: np.ndarray, rom) -> tuple[np.ndarray, np.ndarray]:
     out = np.where(changed[:, None], out, q)
     if referenced:
         # Post-multiplying by a turn about the bone adds its angle to the twist from the reference.
-        tr = _limited_twist(out, rom, _swing_twist(out, rom)[1])
+        tr = _twist_from_reference(out, rom)
         tr_c = np.clip(tr, *np.radians(rom.twist))
         turn = tr_c != tr
         d = tr_c - tr

@@ -112,7 +112,7 @@ def test_a_hip_is_clamped_with_its_twist_measured_from_the_reference():
     """clamp_ball_joint on a hip (augment's limb variation uses it): the swing from rest and the
     twist from the hip's reference both land in range; rotations inside come back unchanged."""
     from manikin_train.body import ROM
-    from manikin_train.correction import _limited_twist, _swing_twist, ball_joint_out_of_range, clamp_ball_joint
+    from manikin_train.correction import _swing_twist, _twist_from_reference, ball_joint_out_of_range, clamp_ball_joint
     from manikin_train.rotations import quat_normalize
 
     rng = np.random.default_rng(5)
@@ -124,7 +124,7 @@ def test_a_hip_is_clamped_with_its_twist_measured_from_the_reference():
         inside = ~ball_joint_out_of_range(q, rom)
         assert inside.any() and changed.any()
         assert not changed[inside].any()
-        tw = np.degrees(_limited_twist(out, rom, _swing_twist(out, rom)[1]))
+        tw = np.degrees(_twist_from_reference(out, rom))
         assert tw.min() >= rom.twist[0] - 1e-6 and tw.max() <= rom.twist[1] + 1e-6
         # The twist from rest alone would have called some of these outside +-40 inside now.
         rest = np.degrees(_swing_twist(out, rom)[1])
