@@ -63,8 +63,8 @@ export const RANGE_OF_MOTION: readonly JointRom[] = Object.freeze([
   hinge(NY, Z2, X, [0, 150]), // left_knee
   hinge(NY, Z2, X, [0, 150]), // right_knee
   ball(Y, [-35, 35], X, [-30, 50], [-30, 30], false), // spine2
-  ball(NY, [-30, 30], X, [-30, 40], [-20, 20], true), // left_ankle
-  ball(NY, [-30, 30], X, [-30, 40], [-20, 20], true), // right_ankle
+  ball(NY, [-45, 45], X, [-45, 40], [-20, 20], true), // left_ankle
+  ball(NY, [-45, 45], X, [-45, 40], [-20, 20], true), // right_ankle
   ball(Y, [-20, 20], X, [-30, 30], [-20, 20], false), // spine3
   hinge(Z, Z2, X, [-30, 30], false), // left_foot (toes)
   hinge(Z, Z2, X, [-30, 30], false), // right_foot (toes)

@@ -56,8 +56,10 @@ def _calibrate(a: argparse.Namespace) -> int:
     doc = {**{k: v for k, v in jm.to_json().items() if not k.startswith("_")}, "_right_side_roll": found["_right_side_roll"], "_torso_neutral": found["_torso_neutral"]}
     if jm.head_level is not None:
         doc["_head_level"] = list(jm.head_level)
+    if found["_foot_pitch"] is not None:
+        doc["_foot_pitch"] = found["_foot_pitch"]
     Path(a.out).write_text(json.dumps(doc, indent=1) + "\n")
-    print(json.dumps({"out": str(a.out), **{k: found[k] for k in ("clips", "frames", "_right_side_roll", "right_hand_evidence")}}))
+    print(json.dumps({"out": str(a.out), **{k: found[k] for k in ("clips", "frames", "_right_side_roll", "right_hand_evidence", "_foot_pitch", "foot_pitch_clips")}}))
     return 0
 
 

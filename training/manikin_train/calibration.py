@@ -42,7 +42,7 @@ import numpy as np
 
 from .body import JOINT_NAMES, Joint
 from .mocap.motion import MocapFileError
-from .retarget import CanonicalMotion, forward_kinematics, measure_torso_neutral, retarget
+from .retarget import CanonicalMotion, forward_kinematics, measure_foot_pitch, measure_torso_neutral, retarget, source_positions
 from .rotations import matrix_to_quat, mean_quaternion, quat_multiply
 
 #: Mean movement (m) of an end joint (head, wrists, ankles) above which a conversion fails.
@@ -68,10 +68,15 @@ class Calibration:
     measured: list[str] = field(default_factory=list)
     # Mean sign of wrist_y . hinge per side (left, right) at roll 0, when measured.
     hand_evidence: tuple[float | None, float | None] | None = None
+    # The feet's flat pitch used (degrees, left and right; None: the canonical body's), and where
+    # each came from: "measured" (the clip's flat-foot frames), "map" (its constant), "canonical".
+    foot_pitch: tuple[float | None, float | None] = (None, None)
+    foot_pitch_source: tuple[str, str] = ("canonical", "canonical")
 
     def as_dict(self) -> dict:
         out = {"right_side_roll": self.right_side_roll, "measured": self.measured,
-               "torso_neutral": {k: [round(float(x), 6) for x in v] for k, v in self.torso_neutral.items()}}
+               "torso_neutral": {k: [round(float(x), 6) for x in v] for k, v in self.torso_neutral.items()},
+               "foot_pitch": [None if v is None else round(float(v), 2) for v in self.foot_pitch], "foot_pitch_source": list(self.foot_pitch_source)}
         if self.hand_evidence is not None:
             out["hand_evidence"] = [None if v is None else round(v, 3) for v in self.hand_evidence]
         return out
@@ -104,11 +109,37 @@ def _roll_from_right_sign(right: float | None) -> float:
     return 180.0 if right is not None and right < 0 else 0.0
 
 
-def calibrated_retarget(positions: np.ndarray, rotations: np.ndarray, *, right_side_roll: float | None, torso_neutral: dict | None, **kw) -> tuple[CanonicalMotion, Calibration]:
+def feet_calibration(positions: np.ndarray, fps: float, unit_to_metres: float, up: str, given: tuple | None) -> tuple[tuple, tuple]:
+    """Each foot's flat pitch for `retarget` and where it came from: measured from the clip's
+    flat-foot frames (`retarget.measure_foot_pitch`: a property of the rig and the actor's
+    skeleton, which any clip where the actor stands or walks shows), else the map's constant
+    (`given`, a preset's measured over its walks), else the canonical body's (None)."""
+    measured = measure_foot_pitch(source_positions(positions, unit_to_metres, up), fps)
+    pitch, source = [], []
+    for side in (0, 1):
+        if measured[side] is not None:
+            pitch.append(measured[side])
+            source.append("measured")
+        elif given is not None and given[side] is not None:
+            pitch.append(float(given[side]))
+            source.append("map")
+        else:
+            pitch.append(None)
+            source.append("canonical")
+    return tuple(pitch), tuple(source)
+
+
+def calibrated_retarget(positions: np.ndarray, rotations: np.ndarray, *, right_side_roll: float | None, torso_neutral: dict | None, foot_pitch: tuple | None = None,
+                        **kw) -> tuple[CanonicalMotion, Calibration]:
     """`retarget.retarget` with the constants given, measuring those that are None from the
-    clip itself (roll first, then the neutral posture under that roll)."""
+    clip itself (roll first, then the neutral posture under that roll); the feet's pitch is
+    measured from every clip that shows a flat foot, `foot_pitch` (the map's) where it does not
+    (`feet_calibration`)."""
     measured = []
     evidence = None
+    # Not in `measured` (the map's constants measured because it lacks them): the feet are
+    # measured whenever the clip shows a flat foot; `foot_pitch_source` says what each side used.
+    kw["foot_pitch"], feet_source = feet_calibration(positions, kw["fps"], kw["unit_to_metres"], kw.get("up", "y"), foot_pitch)
     if right_side_roll is None:
         probe = retarget(positions, rotations, right_side_roll=0.0, torso_neutral=None, **kw)
         right_side_roll, evidence = measure_right_side_roll(probe)
@@ -118,7 +149,7 @@ def calibrated_retarget(positions: np.ndarray, rotations: np.ndarray, *, right_s
         torso_neutral = measure_torso_neutral([probe])
         measured.append("torso_neutral")
     c = retarget(positions, rotations, right_side_roll=right_side_roll, torso_neutral=torso_neutral, **kw)
-    return c, Calibration(float(right_side_roll), dict(torso_neutral), measured, evidence)
+    return c, Calibration(float(right_side_roll), dict(torso_neutral), measured, evidence, kw["foot_pitch"], feet_source)
 
 
 #: Frames count as upright where the pelvis-to-neck line is within this angle (deg) of vertical;
@@ -233,7 +264,9 @@ def calibrate_rig(sources: list[tuple[np.ndarray, np.ndarray, dict]], right_side
     are (positions, rotations, retarget keywords) of each clip's mapped joints (the actor
     walking or standing upright, ideally). The right-side roll is the sign test over all the
     clips' bent-elbow frames together (unless given), the neutral torso posture the mean over
-    all their frames. Returns {"_right_side_roll": .., "_torso_neutral": {..}, "clips": n, "hand_evidence": ..}."""
+    all their frames, the feet's flat pitch the median of the clips' (None unless both sides were
+    measured on some clip). Returns {"_right_side_roll": .., "_torso_neutral": {..}, "_foot_pitch":
+    [l, r] or None, "foot_pitch_clips": [n, n], "clips": n, "hand_evidence": ..}."""
     if not sources:
         raise ValueError("calibrate_rig: no clips given")
     evidence = None
@@ -247,5 +280,10 @@ def calibrate_rig(sources: list[tuple[np.ndarray, np.ndarray, dict]], right_side
         right_side_roll = _roll_from_right_sign(evidence)
     clips = [retarget(p, r, right_side_roll=right_side_roll, torso_neutral=None, **kw) for p, r, kw in sources]
     neutral = measure_torso_neutral(clips)
+    # The feet: the median over the clips that show a flat foot of each one's measurement.
+    feet = [measure_foot_pitch(source_positions(p, kw["unit_to_metres"], kw.get("up", "y")), kw["fps"]) for p, _, kw in sources]
+    per_side = [[f[side] for f in feet if f[side] is not None] for side in (0, 1)]
+    foot_pitch = [round(float(np.median(v)), 2) if v else None for v in per_side]
     return {"_right_side_roll": right_side_roll, "_torso_neutral": {k: [round(float(x), 6) for x in q] for k, q in neutral.items()},
+            "_foot_pitch": foot_pitch if None not in foot_pitch else None, "foot_pitch_clips": [len(v) for v in per_side],
             "clips": len(sources), "frames": int(sum(c.frames for c in clips)), "right_hand_evidence": evidence}

@@ -136,7 +136,7 @@ def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str
     labels = bandai_labels(path) if path.suffix.lower() == ".bvh" and jm.name == "bandai" else {}
     _check_pose(path.name, p, r, motion.unit_to_metres)
     c, calibration = calibrated_retarget(p, r, fps=motion.fps, unit_to_metres=motion.unit_to_metres, up=motion.up, right_side_roll=jm.right_side_roll,
-                                         torso_neutral=jm.torso_neutral, source=path.name, licence=licence[1], labels=labels)
+                                         torso_neutral=jm.torso_neutral, foot_pitch=jm.foot_pitch, source=path.name, licence=licence[1], labels=labels)
     try:
         fixed, report = correct(c)
     except LimbSolverError as e:

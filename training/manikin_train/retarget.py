@@ -106,17 +106,73 @@ def forward_kinematics(offsets: np.ndarray, root: np.ndarray, local: np.ndarray)
     return wp, wr
 
 
+#: The toe joints, and which side of `foot_pitch` each takes.
+_FOOT_SIDES = {Joint.LEFT_FOOT: 0, Joint.RIGHT_FOOT: 1}
+
 #: Torso joints a rig's neutral posture calibrates (parents before children).
 TORSO_CHAIN = (Joint.SPINE1, Joint.SPINE2, Joint.SPINE3, Joint.NECK, Joint.LEFT_COLLAR, Joint.RIGHT_COLLAR, Joint.HEAD)
 
 
-def retarget(positions: np.ndarray, rotations: np.ndarray, *, fps: float, unit_to_metres: float, up: str = "y", right_side_roll: float = 0.0, torso_neutral: dict | None = None, source: str = "", licence: str = "", labels: dict | None = None) -> CanonicalMotion:
+#: The canonical body's foot below the horizontal when it stands flat (degrees): its ankle-to-toe
+#: joint offset, the toe joint DEFAULT_ANKLE_HEIGHT - FOOT_CLEARANCE under the ankle.
+CANONICAL_FOOT_PITCH = float(np.degrees(np.arcsin(-DEFAULT_OFFSETS[Joint.LEFT_FOOT][1] / np.linalg.norm(DEFAULT_OFFSETS[Joint.LEFT_FOOT]))))
+#: A foot is planted flat where its ankle and toe joints both move slower than this (m/s) and the
+#: ankle is within FLAT_ANKLE_SPAN (m) of its lowest such height (the heel down, not on tiptoe).
+FLAT_SPEED = 0.15
+FLAT_ANKLE_SPAN = 0.015
+#: Fewer flat frames than this leave a side's foot pitch unmeasured.
+MIN_FLAT_FRAMES = 5
+#: Measured foot pitches outside this range (degrees) are not a flat foot (a clip on tiptoe, a
+#: wrong map) and are not used.
+FOOT_PITCH_RANGE = (0.0, 70.0)
+
+
+def source_positions(positions: np.ndarray, unit_to_metres: float, up: str = "y") -> np.ndarray:
+    """A source's global joint positions (T, 22, 3) in metres, y up (retarget's first step)."""
+    if up not in _AXES:
+        raise ValueError(f"retarget: up must be 'y' or 'z', got {up!r}")
+    return unit_to_metres * np.einsum("ij,tkj->tki", _AXES[up], positions)
+
+
+def measure_foot_pitch(p: np.ndarray, fps: float) -> tuple[float | None, float | None]:
+    """The rig's foot below the horizontal when it stands flat (degrees), left and right: the
+    median angle of the ankle-to-toe joint line over the frames where that foot is planted flat
+    (FLAT_SPEED, FLAT_ANKLE_SPAN), from positions `p` (T, 22, 3) in metres, y up; None for a side
+    with fewer than MIN_FLAT_FRAMES such frames or a pitch outside FOOT_PITCH_RANGE. Rigs place
+    the ankle and toe joints differently on the foot (docs/data-pipeline.md: 12 to 46 degrees
+    between rigs and actors, against the canonical body's CANONICAL_FOOT_PITCH)."""
+    out: list[float | None] = []
+    for ankle, toe in ((Joint.LEFT_ANKLE, Joint.LEFT_FOOT), (Joint.RIGHT_ANKLE, Joint.RIGHT_FOOT)):
+        if p.shape[0] < 2:
+            out.append(None)
+            continue
+        va = np.linalg.norm(np.diff(p[:, ankle], axis=0), axis=-1) * fps
+        vt = np.linalg.norm(np.diff(p[:, toe], axis=0), axis=-1) * fps
+        still = np.nonzero((va < FLAT_SPEED) & (vt < FLAT_SPEED))[0] + 1
+        if len(still) < MIN_FLAT_FRAMES:
+            out.append(None)
+            continue
+        height = p[still, ankle, 1]
+        flat = still[height <= np.percentile(height, 5.0) + FLAT_ANKLE_SPAN]
+        v = p[flat, toe] - p[flat, ankle]
+        pitch = np.degrees(np.arcsin(np.clip(-v[:, 1] / np.maximum(np.linalg.norm(v, axis=-1), 1e-9), -1.0, 1.0)))
+        m = float(np.median(pitch)) if len(flat) >= MIN_FLAT_FRAMES else None
+        out.append(m if m is not None and FOOT_PITCH_RANGE[0] <= m <= FOOT_PITCH_RANGE[1] else None)
+    return out[0], out[1]
+
+
+def retarget(positions: np.ndarray, rotations: np.ndarray, *, fps: float, unit_to_metres: float, up: str = "y", right_side_roll: float = 0.0, torso_neutral: dict | None = None,
+             foot_pitch: tuple[float | None, float | None] | None = None, source: str = "", licence: str = "", labels: dict | None = None) -> CanonicalMotion:
     """Canonical clip from the 22 mapped joints of a source: global `positions` (T, 22, 3) and
     global rotation matrices `rotations` (T, 22, 3, 3), in the source's axes and units.
 
     `right_side_roll` (degrees) turns the right side's bone frames about their own bones: rigs
     built by mirroring the left side's joint behaviour (the Bandai rig) have right-side frames
-    a half turn about the bone from the left side's, so 180 there (`JointMap.right_side_roll`)."""
+    a half turn about the bone from the left side's, so 180 there (`JointMap.right_side_roll`).
+    `foot_pitch` (degrees, left and right; None for the canonical body's) is how far below the
+    horizontal the rig's ankle-to-toe joint line is when the foot stands flat
+    (`measure_foot_pitch`): each foot's rest offset is pitched so, so that a flat foot is the
+    ankle's neutral (no swing) and its ranges are measured from there; no position moves."""
     if up not in _AXES:
         raise ValueError(f"retarget: up must be 'y' or 'z', got {up!r}")
     if positions.ndim != 3 or positions.shape[1:] != (JOINT_COUNT, 3) or rotations.shape != positions.shape[:2] + (3, 3):
@@ -125,7 +181,7 @@ def retarget(positions: np.ndarray, rotations: np.ndarray, *, fps: float, unit_t
         bad = np.argwhere(~np.isfinite(positions).all(axis=-1))
         raise ValueError(f"retarget: non-finite source pose (first at frame {bad[0][0] if len(bad) else '?'})")
     a = _AXES[up]
-    p = unit_to_metres * np.einsum("ij,tkj->tki", a, positions)
+    p = source_positions(positions, unit_to_metres, up)
     r = np.einsum("ij,tkjl->tkil", a, rotations)
     t = p.shape[0]
 
@@ -147,6 +203,10 @@ def retarget(positions: np.ndarray, rotations: np.ndarray, *, fps: float, unit_t
             length = float(np.median(np.linalg.norm(rel[k], axis=-1)))
             d = np.asarray(DEFAULT_OFFSETS[k], float)
             d /= np.linalg.norm(d)
+            side = _FOOT_SIDES.get(k)
+            if side is not None and foot_pitch is not None and foot_pitch[side] is not None:
+                # Turned about x (the ankle's flexion axis; +x tilts the toes down).
+                d = _axis_angle(np.array([1.0, 0.0, 0.0]), np.radians(foot_pitch[side] - CANONICAL_FOOT_PITCH)) @ d
             offsets[k] = length * d
             correction[j] = shortest_arc(d, rel[k].mean(axis=0), np.array([0.0, 1.0, 0.0]))
             if right_side_roll and JOINT_NAMES[j].startswith("right_"):

@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 from manikin_train.augment import fk_error, perturb_limbs, perturb_torso, time_warp
-from manikin_train.body import JOINT_NAMES, ROM
+from manikin_train.body import JOINT_NAMES, ROM, Joint
 from manikin_train.calibration import CorrectionError, check_correction, correction_problems
 from manikin_train.correction import ball_joint_out_of_range
 from manikin_train.dataset import clip_to_track, load_clip
 from manikin_train.mocap.bvh import read_bvh
-from manikin_train.mocap.joint_maps import PRESETS, detect_joint_map
+from manikin_train.mocap.joint_maps import PRESETS, JointMap, detect_joint_map
 from manikin_train.retarget import TORSO_CHAIN
 from manikin_train.splits import load_people, people_split, people_table, person_of
 
@@ -116,6 +116,66 @@ def test_user_map_constants_are_validated(tmp_path):
     path.write_text(json.dumps(PRESETS["bandai"].to_json()))
     _, report = load_clip(BANDAI, joint_map=str(path))
     assert report.calibration["measured"] == []
+
+
+# --- the feet's flat pitch -----------------------------------------------------------------
+
+
+def _flat_foot_flexion_and_lean(clip, limb: int):
+    """Over the frames where the limb's foot is planted flat (retarget's rule): the ankle's flexion
+    (swing1, degrees; negative is dorsiflexion) and the shank's forward lean over the foot."""
+    from manikin_train.body import LIMB_JOINTS
+    from manikin_train.crate_solver import joint_angles
+    from manikin_train.limb_spec import limb_spec
+    from manikin_train.retarget import FLAT_SPEED
+
+    hip, knee, ankle = LIMB_JOINTS[limb]
+    toe = Joint.LEFT_FOOT if limb == 2 else Joint.RIGHT_FOOT
+    p = clip.positions
+    speed = lambda j: np.linalg.norm(np.diff(p[:, j], axis=0), axis=-1) * clip.fps  # noqa: E731
+    flat = np.nonzero((speed(ankle) < FLAT_SPEED) & (speed(toe) < FLAT_SPEED))[0] + 1
+    angles = joint_angles(limb_spec(clip.offsets, limb), *[clip.local_rotations[flat, j] for j in (hip, knee, ankle)])
+    shank, foot = p[flat, ankle] - p[flat, knee], p[flat, toe] - p[flat, ankle]
+    ahead = foot[:, [0, 2]] / np.linalg.norm(foot[:, [0, 2]], axis=-1, keepdims=True)
+    lean = np.arctan2(-(shank[:, 0] * ahead[:, 0] + shank[:, 2] * ahead[:, 1]), -shank[:, 1])
+    return np.degrees(angles[:, 3]), np.degrees(lean)
+
+
+@pytest.mark.parametrize("path,kw", [(BANDAI, {}), (MB, {}), (DAZ, {}), (HDM_AMC, {"asf": HDM_ASF, "joint_map": "hdm05"}), (CMU_AMC, {"asf": CMU_ASF})])
+def test_a_flat_foot_is_the_ankles_neutral_on_every_rig(path, kw):
+    # Rigs put the ankle and toe joints in different places on the foot (a flat foot's
+    # ankle-to-toe line 11-46 degrees below the horizontal): measured from the clip's flat-foot
+    # frames, each foot's rest offset is pitched so, and the ankle's flexion there is the
+    # shank's lean over the foot, as anatomy has it (before: 5-15 degrees off on these clips).
+    from manikin_train.retarget import CANONICAL_FOOT_PITCH
+
+    clip, report = load_clip(path, **kw)
+    pitch, source = report.calibration["foot_pitch"], report.calibration["foot_pitch_source"]
+    assert CANONICAL_FOOT_PITCH == pytest.approx(27.25, abs=0.01)
+    for side, (limb, toe) in enumerate(((2, Joint.LEFT_FOOT), (3, Joint.RIGHT_FOOT))):
+        if source[side] != "measured":  # CMU 02's 60-frame cut shows the left foot flat only
+            assert path == CMU_AMC and side == 1 and source[side] == "map" and pitch[side] == PRESETS["cmu-asf"].foot_pitch[1]
+            continue
+        o = clip.offsets[toe]
+        assert np.degrees(np.arcsin(-o[1] / np.linalg.norm(o))) == pytest.approx(pitch[side], abs=0.1)
+        flexion, lean = _flat_foot_flexion_and_lean(clip, limb)
+        assert abs(float(np.median(flexion + lean))) < 1.0
+
+
+def test_feet_fall_back_to_the_maps_pitch_then_the_canonical_one(tmp_path):
+    from manikin_train.calibration import feet_calibration
+
+    still = np.zeros((3, 22, 3))  # three frames: too few to show a flat foot
+    assert feet_calibration(still, 30.0, 1.0, "y", (20.0, 21.0)) == ((20.0, 21.0), ("map", "map"))
+    assert feet_calibration(still, 30.0, 1.0, "y", None) == ((None, None), ("canonical", "canonical"))
+    # A user map's pitch is checked, and stands in where a clip shows no flat foot.
+    doc = {k: v for k, v in PRESETS["bandai"].to_json().items() if not k.startswith("_")}
+    for bad in ("flat", [30.0], [30.0, "x"], [30.0, 95.0], [True, 30.0]):
+        path = tmp_path / "m.json"
+        path.write_text(json.dumps({**doc, "_foot_pitch": bad}))
+        with pytest.raises(ValueError, match="_foot_pitch must be"):
+            load_clip(BANDAI, joint_map=str(path))
+    assert JointMap.from_dict({**doc, "_foot_pitch": [30, 31.5]}).foot_pitch == (30.0, 31.5)
 
 
 # --- the correction check ------------------------------------------------------------------
@@ -386,6 +446,8 @@ def test_calibrate_command_measures_a_rig_as_the_presets_were(tmp_path):
     assert main(["calibrate", str(MB), "--map", str(user), "--out", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert doc["_right_side_roll"] == 0.0 and set(doc["_torso_neutral"]) == {JOINT_NAMES[j] for j in TORSO_CHAIN}
+    _, measured = load_clip(MB, joint_map=str(user))
+    assert doc["_foot_pitch"] == [round(x, 2) for x in measured.calibration["foot_pitch"]]
     # Through the calibrated map the clip converts with nothing measured and as the measured one did.
     got, report = load_clip(MB, joint_map=str(out))
     assert report.calibration["measured"] == []

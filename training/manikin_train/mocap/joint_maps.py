@@ -100,6 +100,10 @@ class JointMap:
     #: The turn (x, y, z, w) that levels the head's frame (`calibration.level_head`); None:
     #: measured from each clip.
     head_level: tuple | None = None
+    #: How far below the horizontal the rig's ankle-to-toe joint line is when a foot stands flat
+    #: (degrees, left and right), for clips that show no flat foot (`calibration.feet_calibration`
+    #: measures it from every clip that does). None: the canonical body's.
+    foot_pitch: tuple | None = None
 
     def __post_init__(self) -> None:
         if len(self.sources) != len(JOINT_NAMES):
@@ -128,6 +132,8 @@ class JointMap:
             out["_torso_neutral"] = {k: list(v) for k, v in self.torso_neutral.items()}
         if self.head_level is not None:
             out["_head_level"] = list(self.head_level)
+        if self.foot_pitch is not None:
+            out["_foot_pitch"] = list(self.foot_pitch)
         return out
 
     @classmethod
@@ -174,7 +180,22 @@ class JointMap:
         head = data.get("_head_level")
         if head is not None:
             head = _unit_quaternion(head, f"joint map {name}: _head_level")
-        return cls(name, tuple(sources), None if roll is None else float(roll), _torso_neutral_from_json(data.get("_torso_neutral"), name), head)
+        return cls(name, tuple(sources), None if roll is None else float(roll), _torso_neutral_from_json(data.get("_torso_neutral"), name), head,
+                   _foot_pitch_from_json(data.get("_foot_pitch"), name))
+
+
+def _foot_pitch_from_json(value, name: str) -> tuple | None:
+    """`_foot_pitch` of a user map: [left, right] degrees within retarget.FOOT_PITCH_RANGE, or None."""
+    if value is None:
+        return None
+    from ..retarget import FOOT_PITCH_RANGE
+
+    lo, hi = FOOT_PITCH_RANGE
+    ok = isinstance(value, list) and len(value) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and lo <= x <= hi for x in value)
+    if not ok:
+        raise JointMapError(f"joint map {name}: _foot_pitch must be [left, right], degrees between {lo:g} and {hi:g} "
+                            f"(the ankle-to-toe joint line below the horizontal when the foot stands flat), got {_shown(value)}")
+    return (float(value[0]), float(value[1]))
 
 
 def _torso_neutral_from_json(value, name: str) -> dict | None:
@@ -210,9 +231,17 @@ def _sided(left: dict[str, Source], right_of) -> dict[str, Source]:
     return out
 
 
-def _preset(name: str, entries: dict[str, Source], right_side_roll: float = 0.0, torso_neutral: Mapping | None = None, head_level: tuple | None = None) -> JointMap:
-    return JointMap(name, tuple(entries[k] for k in JOINT_NAMES), right_side_roll, torso_neutral, head_level)
+def _preset(name: str, entries: dict[str, Source], right_side_roll: float = 0.0, torso_neutral: Mapping | None = None, head_level: tuple | None = None,
+            foot_pitch: tuple | None = None) -> JointMap:
+    return JointMap(name, tuple(entries[k] for k in JOINT_NAMES), right_side_roll, torso_neutral, head_level, foot_pitch)
 
+
+# The feet's flat pitch (degrees, left and right), the median of retarget.measure_foot_pitch over
+# the same walks as the torso postures below (cmu-asf-bvh's clips are not in the extra set: the
+# canonical body's): the fallback for a clip that shows no flat foot, since every clip that does
+# is measured (calibration.feet_calibration). Across those clips: Bandai 39.6-40.5, CMU 02
+# 16.9-17.5, cmu-bvh 10.3-19.6, cmu-daz 8.5-25.4, HDM05 17.5-59.7 (its five actors' skeletons).
+_FOOT_PITCH = {"bandai": (39.6, 39.6), "cmu-asf": (17.0, 17.3), "cmu-bvh": (11.5, 12.4), "cmu-daz": (15.8, 16.1), "hdm05": (31.2, 33.5)}
 
 # Neutral torso postures, measured with retarget.measure_torso_neutral (6 decimals): Bandai from
 # the 24 dataset-2 walk_normal clips, CMU from subject 02's walks 02_01 and 02_02, cmu-bvh from
@@ -340,13 +369,13 @@ PRESETS: dict[str, JointMap] = {
     # The Bandai rig mirrors joint behaviour: its right-side bones run along local -x and its
     # right frames are a half turn about the bone from the left's (left/right joint angles of a
     # walk come out mirror images with 180, not with 0: tests/test_pipeline.py).
-    "bandai": _preset("bandai", _BANDAI, right_side_roll=180.0, torso_neutral=_BANDAI_TORSO_NEUTRAL),
-    "cmu-asf": _preset("cmu-asf", _CMU_ASF, torso_neutral=_CMU_TORSO_NEUTRAL),
-    "cmu-bvh": _preset("cmu-bvh", _CMU_BVH, torso_neutral=_CMU_BVH_TORSO_NEUTRAL),
-    "cmu-daz": _preset("cmu-daz", _CMU_DAZ, torso_neutral=_CMU_DAZ_TORSO_NEUTRAL),
+    "bandai": _preset("bandai", _BANDAI, right_side_roll=180.0, torso_neutral=_BANDAI_TORSO_NEUTRAL, foot_pitch=_FOOT_PITCH["bandai"]),
+    "cmu-asf": _preset("cmu-asf", _CMU_ASF, torso_neutral=_CMU_TORSO_NEUTRAL, foot_pitch=_FOOT_PITCH["cmu-asf"]),
+    "cmu-bvh": _preset("cmu-bvh", _CMU_BVH, torso_neutral=_CMU_BVH_TORSO_NEUTRAL, foot_pitch=_FOOT_PITCH["cmu-bvh"]),
+    "cmu-daz": _preset("cmu-daz", _CMU_DAZ, torso_neutral=_CMU_DAZ_TORSO_NEUTRAL, foot_pitch=_FOOT_PITCH["cmu-daz"]),
     "cmu-asf-bvh": _preset("cmu-asf-bvh", _CMU_ASF_BVH, torso_neutral=_CMU_ASF_BVH_TORSO_NEUTRAL),
     # HDM05's ASF/AMC is CMU's dialect (Vicon BodyBuilder, the same bone names and axes).
-    "hdm05": _preset("hdm05", _CMU_ASF, torso_neutral=_HDM05_TORSO_NEUTRAL),
+    "hdm05": _preset("hdm05", _CMU_ASF, torso_neutral=_HDM05_TORSO_NEUTRAL, foot_pitch=_FOOT_PITCH["hdm05"]),
     # Mixamo rigs differ between characters: their neutral posture is measured per clip.
     "mixamo": _preset("mixamo", _MIXAMO, torso_neutral=None),
 }
