@@ -183,9 +183,11 @@ describe('five-point mode', () => {
     expect(ankle[Math.floor(ankle.length / 2)]!).toBeLessThan(1e-6);
     // The same walk from a headset and controllers: the same body (the rig reads the joints).
     const b = heuristicMotion(solver, body, trackFrames(asVr(walk)), 'throw', 'five-point');
+    // (To 0.02 mm: the devices' round trip differs in the last bits, and a knee near full reach,
+    // as the walk's right knee on frame 23, turns that into 1.5e-5 m.)
     let worst = 0;
     for (let k = 0; k < a.worldPositions.length; k++) worst = Math.max(worst, Math.abs(a.worldPositions[k]! - b.worldPositions[k]!));
-    expect(worst).toBeLessThan(1e-5);
+    expect(worst).toBeLessThan(2e-5);
     // A frame without a foot: an error naming it, or the pose before held.
     const frames = trackFrames(walk);
     frames[5]!.feet = { left: null, right: frames[5]!.feet!.right };
@@ -224,6 +226,8 @@ describe('five-point mode', () => {
     const o = trackBody(wave).offsets;
     const armLength = dist(o, 3 * Joint.right_elbow, [0, 0, 0], 0) + dist(o, 3 * Joint.right_wrist, [0, 0, 0], 0);
     const legLength = dist(o, 3 * Joint.left_knee, [0, 0, 0], 0) + dist(o, 3 * Joint.left_ankle, [0, 0, 0], 0);
+    // The rest left hip's distance to the side of the head (the rest pose's offsets along x).
+    const restHipSide = o[3 * Joint.left_hip]! - [Joint.spine1, Joint.spine2, Joint.spine3, Joint.neck, Joint.head].reduce((x, j) => x + o[3 * j]!, 0);
     const frames = Array.from({ length: foundAt + 30 }, (_, i) => {
       const f = pointsFrame(wave, i);
       if (i >= lostFrom && i < foundAt) {
@@ -258,8 +262,9 @@ describe('five-point mode', () => {
         last[3 + c] = w[3 * Joint.right_wrist + c]!;
       }
       if (leftFoot === 'held') {
-        // Where it was last seen, in the world (where the leg reaches it); the wrist where it was relative to the head.
-        if (dist(w, 3 * Joint.left_hip, wave.feet!.left.positions, 3 * (lostFrom - 1)) < legLength - 0.02) {
+        // Where it was last seen, in the world (where the leg reaches it: the hip within the leg's
+        // length less 1 cm); the wrist where it was relative to the head.
+        if (dist(w, 3 * Joint.left_hip, wave.feet!.left.positions, 3 * (lostFrom - 1)) < legLength - 0.01) {
           heldAnkle = Math.max(heldAnkle, dist(w, 3 * Joint.left_ankle, wave.feet!.left.positions, 3 * (lostFrom - 1)));
           heldFrames++;
         }
@@ -268,9 +273,12 @@ describe('five-point mode', () => {
       }
       if (i === foundAt - 1) {
         expect(leftFoot).toBe('relaxed');
-        // Near below the hip (the relaxed place comes from the head: below it front to back, its rest
-        // hip's distance to the side) at the height it was lost at; the wrist hanging by the shoulder.
-        expect(Math.hypot(w[3 * Joint.left_ankle]! - w[3 * Joint.left_hip]!, w[3 * Joint.left_ankle + 2]! - w[3 * Joint.left_hip + 2]!)).toBeLessThan(0.05);
+        // At the relaxed place: below the head front to back, its rest hip's distance to the side,
+        // at the height it was lost at; so near below the hip wherever the network puts the pelvis
+        // under the head (4.2 cm on this track with the bundled manikin-5p before the feet's
+        // calibration changed the track's input scale, 5.9 cm since); the wrist hanging by the shoulder.
+        expect(Math.abs(Math.hypot(w[3 * Joint.left_ankle]! - w[3 * Joint.head]!, w[3 * Joint.left_ankle + 2]! - w[3 * Joint.head + 2]!) - Math.abs(restHipSide))).toBeLessThan(0.005);
+        expect(Math.hypot(w[3 * Joint.left_ankle]! - w[3 * Joint.left_hip]!, w[3 * Joint.left_ankle + 2]! - w[3 * Joint.left_hip + 2]!)).toBeLessThan(0.08);
         expect(Math.abs(w[3 * Joint.left_ankle + 1]! - wave.feet!.left.positions[3 * (lostFrom - 1) + 1]!)).toBeLessThan(0.01);
         expect(Math.hypot(w[3 * Joint.right_wrist]! - w[3 * Joint.right_shoulder]!, w[3 * Joint.right_wrist + 2]! - w[3 * Joint.right_shoulder + 2]!)).toBeLessThan(0.08);
         expect(w[3 * Joint.right_shoulder + 1]! - w[3 * Joint.right_wrist + 1]!).toBeGreaterThan(0.9 * armLength);
@@ -297,7 +305,8 @@ describe('five-point mode', () => {
     const solved = await m.solveFrames(frames);
     const i = foundAt - 1;
     const sw = solved.worldPositions;
-    expect(Math.hypot(sw[66 * i + 3 * Joint.left_ankle]! - sw[66 * i + 3 * Joint.left_hip]!, sw[66 * i + 3 * Joint.left_ankle + 2]! - sw[66 * i + 3 * Joint.left_hip + 2]!)).toBeLessThan(0.05);
+    expect(Math.abs(Math.hypot(sw[66 * i + 3 * Joint.left_ankle]! - sw[66 * i + 3 * Joint.head]!, sw[66 * i + 3 * Joint.left_ankle + 2]! - sw[66 * i + 3 * Joint.head + 2]!) - Math.abs(restHipSide))).toBeLessThan(0.005);
+    expect(Math.hypot(sw[66 * i + 3 * Joint.left_ankle]! - sw[66 * i + 3 * Joint.left_hip]!, sw[66 * i + 3 * Joint.left_ankle + 2]! - sw[66 * i + 3 * Joint.left_hip + 2]!)).toBeLessThan(0.08);
     expect(sw[66 * i + 3 * Joint.right_shoulder + 1]! - sw[66 * i + 3 * Joint.right_wrist + 1]!).toBeGreaterThan(0.9 * armLength);
   });
 
