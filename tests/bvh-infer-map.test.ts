@@ -181,4 +181,18 @@ describe('bvhToTrack without a preset', () => {
     }
     expect(Math.abs(t.body.height - DAZ_PYTHON.body.height)).toBeLessThan(0.01);
   });
+
+  it('drops a leading reference pose (the T-pose frame of the CMU conversions) as the Python importer does, and keeps a clip that starts with its motion whole', () => {
+    for (const [text, python] of [[DAZ, DAZ_PYTHON], [MB, MB_PYTHON]] as const) {
+      const t = bvhToTrack(text, { name: 'ref.bvh' });
+      expect(t.frames).toBe(59);
+      expect(python.frames).toBe(59);
+      // No jump into the motion left: the first step as slow as the clip's others (under 7.5 m/s).
+      for (const k of ['head', 'left', 'right'] as const) {
+        const p = t[k].positions;
+        expect(Math.hypot(p[3]! - p[0]!, p[4]! - p[1]!, p[5]! - p[2]!) * t.fps!).toBeLessThan(7.5);
+      }
+    }
+    expect(bvhToTrack(BANDAI, { name: 'bandai.bvh' }).frames).toBe(60);
+  });
 });

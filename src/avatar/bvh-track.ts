@@ -6,7 +6,8 @@
  * The conversion is the Python importer's (`training/manikin_train/mocap/bvh.py`, `retarget.py`)
  * for the parts a track needs: position channels replace the offset (as the Python reader; three's
  * BVHLoader adds them, which is undone here), positions scaled to metres (the unit guess of the
- * Python reader: the candidate unit that stands the hips nearest 0.95 m high), y up, the floor under
+ * Python reader: the candidate unit that stands the hips nearest 0.95 m high), y up, a leading
+ * reference pose (a T-pose frame) dropped, the floor under
  * the toes (5th percentile less the foot clearance); each tracker's rotation is the source joint's
  * world rotation times a constant correction that turns the canonical T-pose bone direction into
  * the source's (the elbow->wrist bone for a wrist, neck->head for the head, averaged over the clip
@@ -24,6 +25,37 @@ import { Joint } from '../body/skeleton.js';
 import { checkBvhStructure } from './bvh-structure.js';
 import { INFERRED, UnreadableSkeletonError, bvhJointMapFrom, inferJointMap, type SkeletonJoints } from './bvh-infer-map.js';
 import { TRACK_FORMAT, TRACK_VERSION, TrackFormatError, validateTrack, type Track } from '../tracks/track-format.js';
+
+/**
+ * A leading reference pose: many BVH conversions (CMU's MotionBuilder- and Daz-friendly ones among
+ * them) start with a T-pose frame, some held or blending out over a few frames, and the body then
+ * jumps into the motion. A jump is a step on which a joint moves faster than
+ * LEADING_REFERENCE_SPEED (m/s): the first step, or one over LEADING_REFERENCE_JUMP times faster
+ * than the step before. Within the first LEADING_REFERENCE_SECONDS, the frames up to the last jump
+ * and the fast steps straight after it go: the Python importer's
+ * `retarget.leading_reference_frames`, the same rule and constants.
+ */
+const LEADING_REFERENCE_SPEED = 15;
+const LEADING_REFERENCE_JUMP = 3;
+const LEADING_REFERENCE_SECONDS = 0.5;
+
+/** How many leading frames of `positions` (per joint, 3 per frame, in the file's units) are a reference pose. */
+export function leadingReferenceFrames(positions: readonly Float64Array[], frames: number, fps: number, unitToMetres: number): number {
+  if (frames < 3) return 0;
+  const n = Math.min(frames - 1, Math.max(1, Math.floor(LEADING_REFERENCE_SECONDS * fps)));
+  const steps = new Float64Array(Math.min(n + 1, frames - 1));
+  for (let i = 0; i < steps.length; i++) {
+    let step = 0;
+    for (const p of positions) step = Math.max(step, Math.hypot(p[3 * i + 3]! - p[3 * i]!, p[3 * i + 4]! - p[3 * i + 1]!, p[3 * i + 5]! - p[3 * i + 2]!));
+    steps[i] = step * unitToMetres * fps;
+  }
+  let k = 0;
+  for (let t = 0; t < n; t++) {
+    if (steps[t]! > LEADING_REFERENCE_SPEED && (t === 0 || steps[t]! > LEADING_REFERENCE_JUMP * steps[t - 1]!)) k = t + 1;
+  }
+  while (k > 0 && k < Math.min(n, steps.length) && steps[k]! > LEADING_REFERENCE_SPEED) k++;
+  return frames - k >= 2 ? k : 0;
+}
 
 /** Upright frames (hips-to-neck within this many degrees of vertical) for levelling the head, widest last. */
 const UPRIGHT_DEG = [25, 45, 60] as const;
@@ -342,13 +374,12 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
   const bone = (n: string) => find(n)!;
 
   // Per-frame local poses straight from the clip's tracks.
-  const frames = parsed.clip.tracks[0]?.times.length ?? 0;
+  let frames = parsed.clip.tracks[0]?.times.length ?? 0;
   if (frames < 2) throw new BvhTrackError(`${source}: the BVH file has no frames`);
   for (const t of parsed.clip.tracks) {
     if (t.times.length !== frames) throw new BvhTrackError(`${source}: ${t.name} has ${t.times.length} frames, not ${frames}`);
     for (const v of t.values) if (!Number.isFinite(v)) throw new BvhTrackError(`${source}: ${t.name} has a value that is not a number (a short or malformed frame line?)`);
   }
-  const times = Array.from({ length: frames }, (_, i) => i / fps);
   const root = bones[0]!;
   const pose = (i: number) => {
     for (const j of joints) {
@@ -406,6 +437,17 @@ export function bvhToTrack(text: string, options: BvhTrackOptions = {}): Track {
   let hipsHeight = 0;
   for (let i = 0; i < frames; i++) hipsHeight = Math.max(hipsHeight, at(map.hips, i)[1]! - lowest[i]!);
   const unit = guessUnitToMetres(hipsHeight);
+  // A leading reference pose (a T-pose frame, or a few frames blending out of it) is dropped, as
+  // the Python importer drops it.
+  const reference = leadingReferenceFrames([...world.values()].map((w) => w.p), frames, fps, unit);
+  if (reference > 0) {
+    for (const w of world.values()) {
+      w.p = w.p.slice(3 * reference);
+      w.q = w.q.slice(4 * reference);
+    }
+    frames -= reference;
+  }
+  const times = Array.from({ length: frames }, (_, i) => i / fps);
 
   // Corrections: canonical bone direction (the default body's offset) to the source's, in the
   // parent joint's frame, averaged over the clip.

@@ -252,10 +252,11 @@ describe.skipIf(!haveChromium)('demo (built, vite preview) in headless Chromium'
     await page.waitForFunction(() => /walk\.bvh .*60 frames at 30 fps/.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 30_000 });
     expect(await page.textContent('#status')).toMatch(/joint map bandai/);
     expect(await page.evaluate(() => (window as unknown as { __manikinDemo: Demo }).__manikinDemo.frames())).toBe(60);
-    // A rig no preset fits (CMU's Daz-friendly conversion): its joint map read off the names.
+    // A rig no preset fits (CMU's Daz-friendly conversion): its joint map read off the names, its
+    // leading T-pose frame dropped (59 of the file's 60 frames).
     const daz = readFileSync(new URL('../../training/tests/fixtures/mocap/cmu_daz_10_04_60f.bvh', import.meta.url));
     await page.setInputFiles('#open', { name: 'daz.bvh', mimeType: 'text/plain', buffer: daz });
-    await page.waitForFunction(() => /daz\.bvh .*60 frames at 30 fps/.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 30_000 });
+    await page.waitForFunction(() => /daz\.bvh .*59 frames at 30 fps/.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 30_000 });
     expect(await page.textContent('#status')).toMatch(/joint map inferred/);
     await page.setInputFiles('#open', { name: 'walk.bvh', mimeType: 'text/plain', buffer: bvh });
     await page.waitForFunction(() => /walk\.bvh .*joint map bandai/.test(document.getElementById('status')!.textContent ?? ''), undefined, { timeout: 30_000 });

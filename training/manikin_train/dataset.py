@@ -28,7 +28,7 @@ from .mocap.joint_maps import DETECT_ORDER, JointMap, apply_joint_map, load_join
 from .crate_solver import LimbSolverError
 from .mocap.motion import MocapFileError, Motion
 from .calibration import CorrectionError, calibrated_retarget, check_correction, guess_up_axis, level_head
-from .retarget import CanonicalMotion, forward_kinematics
+from .retarget import CanonicalMotion, forward_kinematics, leading_reference_frames
 from .rotations import matrix_to_quat
 from .splits import EXTRA_DATASETS, SPLIT_NAMES, load_people, load_splits, person_of
 
@@ -132,6 +132,8 @@ def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str
         axis = "xyz".index(up)
         unit = unit_for_hips_height(float(np.max(p[:, 0, axis] - motion.positions[:, :, axis].min(axis=1))))
         motion = replace(motion, up=up, unit_to_metres=unit)
+    reference = leading_reference_frames(p, motion.fps, motion.unit_to_metres)
+    p, r = p[reference:], r[reference:]
     licence = file_licence(path, jm.name)
     labels = bandai_labels(path) if path.suffix.lower() == ".bvh" and jm.name == "bandai" else {}
     _check_pose(path.name, p, r, motion.unit_to_metres)
@@ -142,7 +144,7 @@ def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str
     except LimbSolverError as e:
         raise MocapFileError(path.name, None, f"the correction's limb solver refuses this motion ({e}): a degenerate skeleton (a bone of zero length, a joint on its parent) or a corrupt frame") from None
     fixed, level = level_head(fixed, jm.head_level)
-    report.calibration = {"joint_map": jm.name, "unit_to_metres": motion.unit_to_metres, "up": motion.up, **calibration.as_dict(), **level}
+    report.calibration = {"joint_map": jm.name, "unit_to_metres": motion.unit_to_metres, "up": motion.up, "reference_frames_dropped": reference, **calibration.as_dict(), **level}
     if jm.name == INFERRED:
         report.calibration["inferred_map"] = jm.to_json()
     if not accept_correction:

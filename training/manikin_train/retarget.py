@@ -127,6 +127,38 @@ MIN_FLAT_FRAMES = 5
 FOOT_PITCH_RANGE = (0.0, 70.0)
 
 
+#: A leading reference pose: many BVH conversions (CMU's MotionBuilder- and Daz-friendly ones
+#: among them) start with a T-pose frame, some held for a few frames or blending out over a few,
+#: and the body then jumps into its first real pose (a wrist at 20-300 m/s). A jump is a step on
+#: which a mapped joint moves faster than LEADING_REFERENCE_SPEED: the first step, or one over
+#: LEADING_REFERENCE_JUMP times faster than the step before (fast motion ramps up; a cut does
+#: not). Within the first LEADING_REFERENCE_SECONDS of a clip, the frames up to the last jump, and
+#: the fast steps straight after it (the blend out of the T-pose), are dropped at import. No
+#: captured motion in the data comes near it there (Bandai, CMU's ASF/AMC and HDM05: at most
+#: 11.2 m/s in their first half second).
+LEADING_REFERENCE_SPEED = 15.0  # m/s
+LEADING_REFERENCE_JUMP = 3.0
+LEADING_REFERENCE_SECONDS = 0.5
+
+
+def leading_reference_frames(positions: np.ndarray, fps: float, unit_to_metres: float) -> int:
+    """How many frames at the start of a source motion (positions (T, J, 3) in its units) are a
+    reference pose to drop (LEADING_REFERENCE_SPEED): 0 when there is none, or when dropping
+    would leave fewer than 2 frames."""
+    p = np.asarray(positions, dtype=np.float64)
+    if len(p) < 3:
+        return 0
+    n = min(len(p) - 1, max(1, int(LEADING_REFERENCE_SECONDS * fps)))
+    steps = np.linalg.norm(np.diff(p[: n + 2], axis=0), axis=-1).max(axis=-1) * (unit_to_metres * fps)
+    k = 0
+    for t in range(n):
+        if steps[t] > LEADING_REFERENCE_SPEED and (t == 0 or steps[t] > LEADING_REFERENCE_JUMP * steps[t - 1]):
+            k = t + 1
+    while 0 < k < min(n, len(steps)) and steps[k] > LEADING_REFERENCE_SPEED:
+        k += 1
+    return k if len(p) - k >= 2 else 0
+
+
 def source_positions(positions: np.ndarray, unit_to_metres: float, up: str = "y") -> np.ndarray:
     """A source's global joint positions (T, 22, 3) in metres, y up (retarget's first step)."""
     if up not in _AXES:

@@ -480,3 +480,36 @@ def test_eval_breaks_a_set_of_several_people_down_by_person_and_dataset():
     assert len(listed["pops"]["heuristic"]) == round(listed["models"]["heuristic"]["Pops"] * frames / 1e5)
     assert listed["pops"]["heuristic"] and all(0 < p["frame"] < fs.lengths[fs.names.index(p["sequence"])] for p in listed["pops"]["heuristic"])
     assert "pops" not in r
+
+
+def test_a_leading_reference_pose_is_dropped_at_import():
+    """CMU's BVH conversions start with a T-pose frame (the Daz one with a few frames blending out
+    of it): load_clip drops it, so no clip starts with a jump no body makes; clips that start
+    with their motion keep every frame."""
+    from manikin_train.retarget import LEADING_REFERENCE_SPEED
+
+    for path, asf, dropped in ((DAZ, None, 1), (MB, None, 1), (BANDAI, None, 0), (CMU_AMC, CMU_ASF, 0), (HDM_AMC, HDM_ASF, 0)):
+        clip, report = load_clip(path, asf=asf, accept_correction=True)
+        assert report.calibration["reference_frames_dropped"] == dropped, path.name
+        first = np.linalg.norm(clip.positions[1] - clip.positions[0], axis=-1).max() * clip.fps
+        assert first < LEADING_REFERENCE_SPEED / 2, (path.name, first)
+        assert len(clip.positions) == 60 - dropped
+
+
+def test_leading_reference_frames_rule():
+    """Only jumps within the first half second count, the last of them sets how many frames go,
+    and a clip is never left with fewer than two frames."""
+    from manikin_train.retarget import leading_reference_frames
+
+    fps = 30.0
+    p = np.zeros((60, 3, 3))
+    p[:, :, 0] = np.arange(60)[:, None] * 0.02  # 0.6 m/s
+    assert leading_reference_frames(p, fps, 1.0) == 0
+    q = p.copy()
+    q[:3, 1] += 0.8  # a wrist 0.8 m off for three frames: a jump into frame 3 (24 m/s)
+    assert leading_reference_frames(q, fps, 1.0) == 3
+    assert leading_reference_frames(q * 100.0, fps, 0.01) == 3  # in centimetres
+    late = p.copy()
+    late[20:, 1] += 0.8  # the same jump 0.67 s in: not a reference pose
+    assert leading_reference_frames(late, fps, 1.0) == 0
+    assert leading_reference_frames(q[:4], fps, 1.0) == 0  # would leave one frame
