@@ -25,6 +25,7 @@ DEFAULT_CACHE = Path(__file__).resolve().parent.parent.parent / ".cache" / "mani
 
 def _track(a: argparse.Namespace) -> int:
     from .dataset import clip_to_track, file_licence, load_clip
+    from .retarget import capture_glitches, glitch_warning
     from .track_format import write_track
 
     if a.write_map:  # before the conversion, so that a map that fails the correction can be read and fixed
@@ -36,7 +37,11 @@ def _track(a: argparse.Namespace) -> int:
     if licence[0] == "unknown":
         licence = ("unknown", a.attribution or "")
     write_track(a.out, clip_to_track(clip, licence))
-    print(json.dumps({"out": str(a.out), "frames": clip.frames, "fps": clip.fps, "correction": report.as_dict()}))
+    glitches = capture_glitches(clip.positions, clip.fps, first_frame=report.calibration["reference_frames_dropped"])
+    warning = glitch_warning(Path(a.file).name, glitches)
+    if warning:
+        print(warning, file=sys.stderr)
+    print(json.dumps({"out": str(a.out), "frames": clip.frames, "fps": clip.fps, "correction": report.as_dict(), "glitches": glitches}))
     return 0
 
 

@@ -159,6 +159,57 @@ def leading_reference_frames(positions: np.ndarray, fps: float, unit_to_metres: 
     return k if len(p) - k >= 2 else 0
 
 
+#: A step on which a joint moves faster than GLITCH_SPEED (m/s) inside a clip is no body's motion
+#: (a kick's foot peaks near 20 m/s; the fastest joint of Bandai's, CMU 02's and HDM05's first half
+#: seconds is 11.2): a capture glitch, a swapped marker or a frame out of place. `track` reports
+#: them (the cache's clips have 139 such steps in 17 clips: docs/data-pipeline.md, "Retargeting").
+GLITCH_SPEED = 20.0
+#: Glitch runs `track` lists by frame; the rest are counted.
+GLITCH_RUNS_LISTED = 10
+
+
+def capture_glitches(positions: np.ndarray, fps: float, first_frame: int = 0) -> dict:
+    """Where a clip's joints (positions (T, 22, 3), metres) step faster than GLITCH_SPEED: the
+    number of such steps, and the runs of consecutive ones (frames [first, last]: the frames the
+    run's first and last steps end on, counted from 0 with `positions[0]` as frame `first_frame`,
+    so that they are the source file's frames when leading frames were dropped), each with its
+    joints and its fastest step (m/s); at most GLITCH_RUNS_LISTED runs are listed (`runs_total`
+    counts all)."""
+    p = np.asarray(positions, dtype=np.float64)
+    if len(p) < 2:
+        return {"steps": 0, "runs_total": 0, "runs": []}
+    speed = np.linalg.norm(np.diff(p, axis=0), axis=-1) * fps  # (T-1, 22)
+    fast = speed > GLITCH_SPEED
+    steps = np.nonzero(fast.any(axis=1))[0]
+    runs: list[dict] = []
+    total = 0
+    start = 0
+    while start < len(steps):
+        end = start
+        while end + 1 < len(steps) and steps[end + 1] == steps[end] + 1:
+            end += 1
+        total += 1
+        if len(runs) < GLITCH_RUNS_LISTED:
+            span = slice(int(steps[start]), int(steps[end]) + 1)
+            joints = np.nonzero(fast[span].any(axis=0))[0]
+            runs.append({"frames": [first_frame + int(steps[start]) + 1, first_frame + int(steps[end]) + 1], "joints": [JOINT_NAMES[j] for j in joints],
+                         "peak_speed": round(float(speed[span].max()), 1)})
+        start = end + 1
+    return {"steps": int(len(steps)), "runs_total": total, "runs": runs}
+
+
+def glitch_warning(source: str, glitches: dict) -> str | None:
+    """A one-paragraph warning for `track`'s stderr, or None when the clip has no glitch."""
+    if not glitches["steps"]:
+        return None
+    shown = "; ".join(f"frames {r['frames'][0]}-{r['frames'][1]}: {', '.join(r['joints'][:4])}{' ...' if len(r['joints']) > 4 else ''} "
+                      f"at up to {r['peak_speed']:g} m/s" for r in glitches["runs"][:3])
+    more = f" and {glitches['runs_total'] - 3} more" if glitches["runs_total"] > 3 else ""
+    return (f"warning: {source}: {glitches['steps']} steps in {glitches['runs_total']} places where a joint moves faster than {GLITCH_SPEED:g} m/s "
+            f"({shown}{more}): a capture glitch, a swapped marker or a frame out of place, kept as it is in the track's trackers and ground truth; "
+            "cut or repair those frames in the source if they matter (the list is under \"glitches\" in the output)")
+
+
 def source_positions(positions: np.ndarray, unit_to_metres: float, up: str = "y") -> np.ndarray:
     """A source's global joint positions (T, 22, 3) in metres, y up (retarget's first step)."""
     if up not in _AXES:

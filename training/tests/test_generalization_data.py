@@ -513,3 +513,53 @@ def test_leading_reference_frames_rule():
     late[20:, 1] += 0.8  # the same jump 0.67 s in: not a reference pose
     assert leading_reference_frames(late, fps, 1.0) == 0
     assert leading_reference_frames(q[:4], fps, 1.0) == 0  # would leave one frame
+
+
+def test_capture_glitches_rule():
+    """A step faster than GLITCH_SPEED inside a clip is counted, runs of them are found with their
+    joints and fastest step, and a clean clip lists none."""
+    from manikin_train.retarget import GLITCH_SPEED, capture_glitches, glitch_warning
+
+    fps = 30.0
+    p = np.zeros((60, 22, 3))
+    p[:, :, 0] = np.arange(60)[:, None] * 0.05  # 1.5 m/s
+    clean = capture_glitches(p, fps)
+    assert clean == {"steps": 0, "runs_total": 0, "runs": []}
+    assert glitch_warning("clean.bvh", clean) is None
+    q = p.copy()
+    q[40, JOINT_NAMES.index("left_wrist"), 1] += 0.8  # one frame 0.8 m off: into it and out of it at 24 m/s
+    g = capture_glitches(q, fps)
+    assert g["steps"] == 2 and g["runs_total"] == 1
+    assert capture_glitches(q[3:], fps, first_frame=3)["runs"][0]["frames"] == [40, 41]
+    assert g["runs"] == [{"frames": [40, 41], "joints": ["left_wrist"], "peak_speed": pytest.approx(24.0, abs=0.1)}]
+    assert g["runs"][0]["peak_speed"] > GLITCH_SPEED
+    assert "frames 40-41: left_wrist" in glitch_warning("q.bvh", g)
+    many = p.copy()
+    for k in range(5, 60, 4):  # 14 separate one-frame glitches: 10 listed, all counted
+        many[k, 0, 2] += 1.0
+    g = capture_glitches(many, fps)
+    assert g["runs_total"] == 14 and len(g["runs"]) == 10 and g["steps"] == 28
+    assert "and 11 more" in glitch_warning("many.bvh", g)
+
+
+def test_track_command_reports_a_glitch(tmp_path, capsys):
+    """`track` on a clip with one frame out of place says where, on stderr and in its JSON; the
+    fixture as it is reports none."""
+    from manikin_train.__main__ import main
+
+    assert main(["track", str(MB), "--out", str(tmp_path / "clean.json")]) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)["glitches"]["steps"] == 0 and "warning" not in out.err
+    lines = MB.read_text().splitlines()
+    first = next(i for i, line in enumerate(lines) if line.startswith("Frame Time")) + 1
+    values = lines[first + 40].split()
+    values[0] = f"{float(values[0]) + 80.0:.4f}"  # the root 80 cm aside on frame 40 (a centimetre rig)
+    lines[first + 40] = " ".join(values)
+    bad = tmp_path / "glitch.bvh"
+    bad.write_text("\n".join(lines) + "\n")
+    assert main(["track", str(bad), "--out", str(tmp_path / "glitch.json")]) == 0
+    out = capsys.readouterr()
+    g = json.loads(out.out)["glitches"]
+    assert g["runs_total"] == 1 and "pelvis" in g["runs"][0]["joints"]
+    assert g["runs"][0]["frames"] == [40, 41]  # the file's frames (its leading T-pose frame is dropped from the track)
+    assert "warning: glitch.bvh" in out.err and "faster than 20 m/s" in out.err
