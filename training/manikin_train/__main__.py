@@ -47,18 +47,14 @@ def _track(a: argparse.Namespace) -> int:
 
 def _calibrate(a: argparse.Namespace) -> int:
     from .calibration import calibrate_rig
-    from .mocap.asf_amc import read_amc, read_asf
-    from .mocap.bvh import read_bvh
-    from .mocap.joint_maps import apply_joint_map, load_joint_map
-    from .retarget import leading_reference_frames
+    from .dataset import read_mapped
+    from .mocap.joint_maps import load_joint_map
 
     jm = load_joint_map(a.map)
     sources = []
     for f in a.files:
-        motion = read_amc(f, read_asf(a.asf)) if Path(f).suffix.lower() == ".amc" else read_bvh(f, end_sites=True)
-        p, r = apply_joint_map(motion, jm)
-        reference = leading_reference_frames(p, motion.fps, motion.unit_to_metres)
-        sources.append((p[reference:], r[reference:], {"fps": motion.fps, "unit_to_metres": motion.unit_to_metres, "up": motion.up}))
+        motion, _, p, r, _ = read_mapped(f, asf=a.asf, joint_map=a.map)  # as `track` reads it: a BVH's up axis and unit too
+        sources.append((p, r, {"fps": motion.fps, "unit_to_metres": motion.unit_to_metres, "up": motion.up}))
     found = calibrate_rig(sources, jm.right_side_roll)
     doc = {**{k: v for k, v in jm.to_json().items() if not k.startswith("_")}, "_right_side_roll": found["_right_side_roll"], "_torso_neutral": found["_torso_neutral"]}
     if jm.head_level is not None:

@@ -110,15 +110,12 @@ def file_licence(path: str | Path, joint_map_name: str) -> tuple[str, str]:
     return BANDAI_LICENCE if joint_map_name == "bandai" else ("unknown", "")
 
 
-def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str | None = None, accept_correction: bool = False) -> tuple[CanonicalMotion, CorrectionReport]:
-    """One mocap file as a corrected canonical clip, and the correction report (with the
-    calibration used, `report.calibration`). Without `joint_map` a BVH gets the preset whose
-    joint names it has, an AMC (which needs its ASF skeleton) `cmu-asf`, else either gets a map
-    read off its joint names and hierarchy (`_motion_and_map`; kept in
-    `report.calibration["inferred_map"]`); a BVH's up axis, y or z, is read from where its body
-    stands upright (`calibration.guess_up_axis`). Constants the map lacks are measured from the
-    clip (`calibration`). Raises `calibration.CorrectionError` when the correction moved the body
-    past its limits, unless `accept_correction`."""
+def read_mapped(path: str | Path, *, asf: str | Path | None = None, joint_map: str | None = None) -> tuple[Motion, JointMap, np.ndarray, np.ndarray, int]:
+    """A mocap file read as every command reads it, before any retargeting: its motion (a BVH's
+    up axis and unit read from the mapped pelvis), its joint map (as `_motion_and_map` picks it),
+    the mapped joints' positions and rotations with a leading reference pose dropped, and how many
+    frames that was. `load_clip` and `calibrate` both start here, so a rig is measured in the frame
+    and unit it is converted in."""
     path = Path(path)
     motion, jm = _motion_and_map(path, asf, joint_map)
     if motion.positions.shape[0] == 0:
@@ -133,7 +130,20 @@ def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str
         unit = unit_for_hips_height(float(np.max(p[:, 0, axis] - motion.positions[:, :, axis].min(axis=1))))
         motion = replace(motion, up=up, unit_to_metres=unit)
     reference = leading_reference_frames(p, motion.fps, motion.unit_to_metres)
-    p, r = p[reference:], r[reference:]
+    return motion, jm, p[reference:], r[reference:], reference
+
+
+def load_clip(path: str | Path, *, asf: str | Path | None = None, joint_map: str | None = None, accept_correction: bool = False) -> tuple[CanonicalMotion, CorrectionReport]:
+    """One mocap file as a corrected canonical clip, and the correction report (with the
+    calibration used, `report.calibration`). Without `joint_map` a BVH gets the preset whose
+    joint names it has, an AMC (which needs its ASF skeleton) `cmu-asf`, else either gets a map
+    read off its joint names and hierarchy (`_motion_and_map`; kept in
+    `report.calibration["inferred_map"]`); a BVH's up axis, y or z, is read from where its body
+    stands upright (`calibration.guess_up_axis`). Constants the map lacks are measured from the
+    clip (`calibration`). Raises `calibration.CorrectionError` when the correction moved the body
+    past its limits, unless `accept_correction`."""
+    path = Path(path)
+    motion, jm, p, r, reference = read_mapped(path, asf=asf, joint_map=joint_map)
     licence = file_licence(path, jm.name)
     labels = bandai_labels(path) if path.suffix.lower() == ".bvh" and jm.name == "bandai" else {}
     _check_pose(path.name, p, r, motion.unit_to_metres)

@@ -419,3 +419,29 @@ def test_asf_skeletons_read_as_their_presets_and_a_renamed_one_converts_without_
         assert main(["track", str(amc), "--asf", str(asf), "--out", str(tmp_path / "t.json"), "--write-map", str(tmp_path / "m.json")]) == 0
         assert json.loads((tmp_path / "t.json").read_text())["licence"]["id"] == licence
     assert json.loads((tmp_path / "m.json").read_text())["left_knee"] == "lshin"
+
+
+@pytest.mark.parametrize("path", [MB, BANDAI], ids=["cmu-mb", "bandai"])
+def test_calibrate_measures_a_z_up_source_as_it_measures_the_y_up_one(tmp_path, path, capsys):
+    """`calibrate` reads a file as `track` does (the up axis and unit from the mapped pelvis, the
+    leading reference pose dropped), so a z-up copy of a rig's clip gives the same constants."""
+    from manikin_train.__main__ import main
+
+    preset = "cmu-bvh" if path == MB else "bandai"
+    user = tmp_path / "map.json"
+    user.write_text(json.dumps({k: v for k, v in PRESETS[preset].to_json().items() if not k.startswith("_")}))
+    z = tmp_path / f"zup-{path.name}"
+    z.write_text(z_up_text(path))
+    docs = []
+    for f in (path, z):
+        out = tmp_path / f"calibrated-{f.name}.json"
+        assert main(["calibrate", str(f), "--map", str(user), "--out", str(out)]) == 0
+        docs.append(json.loads(out.read_text()))
+        capsys.readouterr()
+    y_up, z_up = docs
+    assert z_up["_right_side_roll"] == y_up["_right_side_roll"]
+    for joint, q in y_up["_torso_neutral"].items():
+        other = np.asarray(z_up["_torso_neutral"][joint])
+        assert min(np.abs(other - q).max(), np.abs(other + q).max()) < 1e-5, joint  # the same rotation (written to 6 places)
+    assert y_up.get("_foot_pitch") is not None
+    np.testing.assert_allclose(z_up["_foot_pitch"], y_up["_foot_pitch"], atol=0.02)
