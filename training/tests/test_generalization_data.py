@@ -127,13 +127,14 @@ def _flat_foot_flexion_and_lean(clip, limb: int):
     from manikin_train.body import LIMB_JOINTS
     from manikin_train.crate_solver import joint_angles
     from manikin_train.limb_spec import limb_spec
-    from manikin_train.retarget import FLAT_SPEED
+    from manikin_train.retarget import FLAT_ANKLE_SPAN, FLAT_SPEED
 
     hip, knee, ankle = LIMB_JOINTS[limb]
     toe = Joint.LEFT_FOOT if limb == 2 else Joint.RIGHT_FOOT
     p = clip.positions
     speed = lambda j: np.linalg.norm(np.diff(p[:, j], axis=0), axis=-1) * clip.fps  # noqa: E731
-    flat = np.nonzero((speed(ankle) < FLAT_SPEED) & (speed(toe) < FLAT_SPEED))[0] + 1
+    still = np.nonzero((speed(ankle) < FLAT_SPEED) & (speed(toe) < FLAT_SPEED))[0] + 1
+    flat = still[p[still, ankle, 1] <= np.percentile(p[still, ankle, 1], 5.0) + FLAT_ANKLE_SPAN]  # the heel down, not on tiptoe
     angles = joint_angles(limb_spec(clip.offsets, limb), *[clip.local_rotations[flat, j] for j in (hip, knee, ankle)])
     shank, foot = p[flat, ankle] - p[flat, knee], p[flat, toe] - p[flat, ankle]
     ahead = foot[:, [0, 2]] / np.linalg.norm(foot[:, [0, 2]], axis=-1, keepdims=True)
@@ -151,7 +152,7 @@ def test_a_flat_foot_is_the_ankles_neutral_on_every_rig(path, kw):
 
     clip, report = load_clip(path, **kw)
     pitch, source = report.calibration["foot_pitch"], report.calibration["foot_pitch_source"]
-    assert CANONICAL_FOOT_PITCH == pytest.approx(27.25, abs=0.01)
+    assert CANONICAL_FOOT_PITCH == pytest.approx(27.24, abs=0.01)
     for side, (limb, toe) in enumerate(((2, Joint.LEFT_FOOT), (3, Joint.RIGHT_FOOT))):
         if source[side] != "measured":  # CMU 02's 60-frame cut shows the left foot flat only
             assert path == CMU_AMC and side == 1 and source[side] == "map" and pitch[side] == PRESETS["cmu-asf"].foot_pitch[1]
