@@ -181,21 +181,13 @@ def capture_glitches(positions: np.ndarray, fps: float, first_frame: int = 0) ->
     speed = np.linalg.norm(np.diff(p, axis=0), axis=-1) * fps  # (T-1, 22)
     fast = speed > GLITCH_SPEED
     steps = np.nonzero(fast.any(axis=1))[0]
-    runs: list[dict] = []
-    total = 0
-    start = 0
-    while start < len(steps):
-        end = start
-        while end + 1 < len(steps) and steps[end + 1] == steps[end] + 1:
-            end += 1
-        total += 1
-        if len(runs) < GLITCH_RUNS_LISTED:
-            span = slice(int(steps[start]), int(steps[end]) + 1)
-            joints = np.nonzero(fast[span].any(axis=0))[0]
-            runs.append({"frames": [first_frame + int(steps[start]) + 1, first_frame + int(steps[end]) + 1], "joints": [JOINT_NAMES[j] for j in joints],
-                         "peak_speed": round(float(speed[span].max()), 1)})
-        start = end + 1
-    return {"steps": int(len(steps)), "runs_total": total, "runs": runs}
+    groups = np.split(steps, np.nonzero(np.diff(steps) != 1)[0] + 1) if len(steps) else []
+    runs = []
+    for g in groups[:GLITCH_RUNS_LISTED]:
+        span = slice(int(g[0]), int(g[-1]) + 1)
+        runs.append({"frames": [first_frame + int(g[0]) + 1, first_frame + int(g[-1]) + 1], "joints": [JOINT_NAMES[j] for j in np.nonzero(fast[span].any(axis=0))[0]],
+                     "peak_speed": round(float(speed[span].max()), 1)})
+    return {"steps": int(len(steps)), "runs_total": len(groups), "runs": runs}
 
 
 def glitch_warning(source: str, glitches: dict) -> str | None:
